@@ -1,0 +1,13 @@
+# rehab_config: strict JSON configuration and command-line parsing (no DDS).
+add_library(rehab_config STATIC src/config.cpp src/cli.cpp)
+target_include_directories(rehab_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(rehab_config PUBLIC nlohmann_json::nlohmann_json PRIVATE rehab_warnings)
+
+# rehab_common: the DDS runtime (participant, topic contracts, typed writers/readers) and what every
+# service process shares (logging, signals, loop timing, heartbeat).
+if(TARGET rehab_idl)
+  add_library(rehab_common STATIC src/topics.cpp src/dds.cpp src/node.cpp)
+  target_include_directories(rehab_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(rehab_common PUBLIC rehab_config rehab_idl spdlog::spdlog Threads::Threads
+                        PRIVATE rehab_warnings)
+endif()

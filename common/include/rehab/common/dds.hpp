@@ -1,0 +1,327 @@
+// The DDS runtime every service uses: a participant created from the XML profiles in deploy/dds,
+// and typed writers/readers built from the topic contracts in topics.hpp. Matched, deadline-missed
+// and liveliness events are surfaced to the service through callbacks and counters.
+#pragma once
+
+#include <atomic>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rehab/common/time.hpp"
+#include "rehab/common/topics.hpp"
+#include "rehab/common/types.hpp"
+
+namespace rehab::dds {
+
+namespace fdds = eprosima::fastdds::dds;
+
+class DdsError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct ParticipantOptions {
+  int domain_id = 0;
+  std::string bed_id;          // "" = all beds (monitoring); otherwise readers see only this bed
+  std::string profiles_file;   // "" = default search (see default_profiles_file())
+  std::string profile = "rehab_participant";
+  std::string name;            // participant name shown in discovery tools
+};
+
+// $REHAB_DDS_PROFILES, else <exe>/../../deploy/dds/profiles.xml, else ./deploy/dds/profiles.xml.
+std::string default_profiles_file();
+
+fdds::DataWriterQos writer_qos(const topics::QosContract& c);
+fdds::DataReaderQos reader_qos(const topics::QosContract& c);
+
+class Participant;
+
+// Counters of a writer's or reader's DDS status events; safe to read from any thread.
+struct StreamCounters {
+  std::atomic<int> matched{0};
+  std::atomic<std::uint32_t> deadline_misses{0};
+  std::atomic<int> alive_writers{0};           // readers only
+  std::atomic<std::uint32_t> liveliness_losses{0};
+  std::atomic<std::uint32_t> incompatible_qos{0};
+  std::atomic<std::uint64_t> samples{0};
+};
+
+template <class T>
+class Writer {
+ public:
+  struct Callbacks {
+    std::function<void(int current_matched)> on_matched;
+    std::function<void()> on_deadline_missed;
+  };
+
+  // Fills bed_id, sequence_number and (when 0) source_timestamp_ns, then writes.
+  bool write(T& sample) {
+    sample.bed_id(bed_id_);
+    sample.sequence_number(++sequence_);
+    if (sample.source_timestamp_ns() == 0) sample.source_timestamp_ns(now_ns());
+    const bool ok = writer_->write(&sample);
+    if (ok) counters_.samples.fetch_add(1, std::memory_order_relaxed);
+    return ok;
+  }
+  // Writes with the bed id already in the sample (monitoring stations / tools addressing a bed).
+  bool write_for_bed(T& sample, const std::string& bed) {
+    sample.bed_id(bed);
+    sample.sequence_number(++sequence_);
+    if (sample.source_timestamp_ns() == 0) sample.source_timestamp_ns(now_ns());
+    return writer_->write(&sample);
+  }
+  void assert_liveliness() { writer_->assert_liveliness(); }
+  const StreamCounters& counters() const { return counters_; }
+  std::uint64_t last_sequence() const { return sequence_; }
+  const topics::TopicSpec& spec() const { return *spec_; }
+  // Blocks until at least `n` readers matched or the timeout passes.
+  bool wait_for_matched(int n, std::chrono::milliseconds timeout) const;
+  ~Writer();
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+ private:
+  friend class Participant;
+  class Listener : public fdds::DataWriterListener {
+   public:
+    explicit Listener(Writer* w) : w_(w) {}
+    void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
+      w_->counters_.matched = s.current_count;
+      if (w_->callbacks_.on_matched) w_->callbacks_.on_matched(s.current_count);
+    }
+    void on_offered_deadline_missed(fdds::DataWriter*,
+                                    const fdds::OfferedDeadlineMissedStatus&) override {
+      w_->counters_.deadline_misses++;
+      if (w_->callbacks_.on_deadline_missed) w_->callbacks_.on_deadline_missed();
+    }
+    void on_liveliness_lost(fdds::DataWriter*, const fdds::LivelinessLostStatus&) override {
+      w_->counters_.liveliness_losses++;
+    }
+    void on_offered_incompatible_qos(fdds::DataWriter*,
+                                     const fdds::OfferedIncompatibleQosStatus&) override {
+      w_->counters_.incompatible_qos++;
+    }
+
+   private:
+    Writer* w_;
+  };
+
+  Writer(const topics::TopicSpec& spec, std::string bed, Callbacks cb)
+      : spec_(&spec), bed_id_(std::move(bed)), callbacks_(std::move(cb)), listener_(this) {}
+
+  Participant* owner_ = nullptr;
+  const topics::TopicSpec* spec_;
+  std::string bed_id_;
+  Callbacks callbacks_;
+  Listener listener_;
+  fdds::DataWriter* writer_ = nullptr;
+  std::uint64_t sequence_ = 0;
+  StreamCounters counters_;
+};
+
+template <class T>
+class Reader {
+ public:
+  struct Callbacks {
+    std::function<void(const T&, const fdds::SampleInfo&)> on_data;
+    std::function<void(int current_matched)> on_matched;
+    std::function<void(std::uint32_t total_misses)> on_deadline_missed;
+    // alive_count after the change, and whether a writer was lost (true) or appeared (false).
+    std::function<void(int alive_count, bool lost)> on_liveliness_changed;
+  };
+
+  const StreamCounters& counters() const { return counters_; }
+  const topics::TopicSpec& spec() const { return *spec_; }
+  // Samples whose sequence_number skipped ahead (lost in transit or never sent), over all writers.
+  std::uint64_t sequence_gaps() const { return gaps_.load(); }
+  bool wait_for_matched(int n, std::chrono::milliseconds timeout) const;
+  ~Reader();
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+ private:
+  friend class Participant;
+  class Listener : public fdds::DataReaderListener {
+   public:
+    explicit Listener(Reader* r) : r_(r) {}
+    void on_data_available(fdds::DataReader* reader) override {
+      fdds::SampleInfo info;
+      while (reader->take_next_sample(&r_->sample_, &info) == ReturnCode_t::RETCODE_OK) {
+        if (!info.valid_data) continue;
+        r_->note_sequence(info, r_->sample_.sequence_number());
+        r_->counters_.samples.fetch_add(1, std::memory_order_relaxed);
+        if (r_->callbacks_.on_data) r_->callbacks_.on_data(r_->sample_, info);
+      }
+    }
+    void on_subscription_matched(fdds::DataReader*,
+                                 const fdds::SubscriptionMatchedStatus& s) override {
+      r_->counters_.matched = s.current_count;
+      if (r_->callbacks_.on_matched) r_->callbacks_.on_matched(s.current_count);
+    }
+    void on_requested_deadline_missed(fdds::DataReader*,
+                                      const fdds::RequestedDeadlineMissedStatus& s) override {
+      r_->counters_.deadline_misses = s.total_count;
+      if (r_->callbacks_.on_deadline_missed) r_->callbacks_.on_deadline_missed(s.total_count);
+    }
+    void on_liveliness_changed(fdds::DataReader*, const fdds::LivelinessChangedStatus& s) override {
+      r_->counters_.alive_writers = s.alive_count;
+      const bool lost = s.not_alive_count_change > 0 || s.alive_count_change < 0;
+      if (lost) r_->counters_.liveliness_losses++;
+      if (r_->callbacks_.on_liveliness_changed) r_->callbacks_.on_liveliness_changed(s.alive_count, lost);
+    }
+    void on_requested_incompatible_qos(fdds::DataReader*,
+                                       const fdds::RequestedIncompatibleQosStatus&) override {
+      r_->counters_.incompatible_qos++;
+    }
+
+   private:
+    Reader* r_;
+  };
+
+  Reader(const topics::TopicSpec& spec, Callbacks cb)
+      : spec_(&spec), callbacks_(std::move(cb)), listener_(this) {}
+
+  void note_sequence(const fdds::SampleInfo& info, std::uint64_t seq) {
+    // Keyed by writer GUID; a restarted writer starts again at 1 and is not a gap.
+    auto& last = last_seq_[info.publication_handle];
+    if (last != 0 && seq > last + 1) gaps_ += seq - last - 1;
+    last = seq;
+  }
+
+  Participant* owner_ = nullptr;
+  const topics::TopicSpec* spec_;
+  Callbacks callbacks_;
+  Listener listener_;
+  fdds::DataReader* reader_ = nullptr;
+  T sample_;
+  std::map<fdds::InstanceHandle_t, std::uint64_t> last_seq_;
+  std::atomic<std::uint64_t> gaps_{0};
+  StreamCounters counters_;
+};
+
+// One DomainParticipant per process. Deleting it deletes all DDS entities before the process exits
+// (required with DDS Security). Writers and readers delete their own DDS entity when destroyed, so
+// declare the Participant before the writers and readers that use it.
+class Participant {
+ public:
+  explicit Participant(const ParticipantOptions& options);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  template <class T>
+  std::unique_ptr<Writer<T>> make_writer(const topics::TopicSpec& spec,
+                                         typename Writer<T>::Callbacks cb = {}) {
+    std::unique_ptr<Writer<T>> w(new Writer<T>(spec, options_.bed_id, std::move(cb)));
+    auto* topic = topic_for<T>(spec);
+    w->writer_ = publisher_->create_datawriter(topic, writer_qos(spec.qos), &w->listener_,
+                                               fdds::StatusMask::all());
+    if (w->writer_ == nullptr) throw DdsError(std::string("cannot create writer on ") + spec.name);
+    w->owner_ = this;
+    writers_.push_back(w->writer_);
+    return w;
+  }
+
+  // Readers see only this participant's bed unless all_beds is set (or the bed id is empty).
+  template <class T>
+  std::unique_ptr<Reader<T>> make_reader(const topics::TopicSpec& spec,
+                                         typename Reader<T>::Callbacks cb, bool all_beds = false) {
+    std::unique_ptr<Reader<T>> r(new Reader<T>(spec, std::move(cb)));
+    auto* topic = topic_for<T>(spec);
+    fdds::TopicDescription* description = topic;
+    if (!all_beds && !options_.bed_id.empty()) description = filtered_topic(spec, topic);
+    r->reader_ = subscriber_->create_datareader(description, reader_qos(spec.qos), &r->listener_,
+                                                fdds::StatusMask::all());
+    if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
+    r->owner_ = this;
+    readers_.push_back(r->reader_);
+    return r;
+  }
+
+  const ParticipantOptions& options() const { return options_; }
+  const std::string& bed_id() const { return options_.bed_id; }
+  fdds::DomainParticipant* native() { return participant_; }
+
+ private:
+  template <class T>
+  fdds::Topic* topic_for(const topics::TopicSpec& spec) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = topics_.find(spec.name);
+    if (it != topics_.end()) return it->second;
+    fdds::TypeSupport type(new typename TypeSupportOf<T>::type());
+    if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK &&
+        participant_->find_type(type.get_type_name()).empty()) {
+      throw DdsError(std::string("cannot register type ") + spec.type_name);
+    }
+    auto* topic = participant_->create_topic(spec.name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    if (topic == nullptr) throw DdsError(std::string("cannot create topic ") + spec.name);
+    topics_[spec.name] = topic;
+    return topic;
+  }
+  fdds::ContentFilteredTopic* filtered_topic(const topics::TopicSpec& spec, fdds::Topic* topic);
+  template <class T>
+  friend class Writer;
+  template <class T>
+  friend class Reader;
+  void remove_writer(fdds::DataWriter* w);
+  void remove_reader(fdds::DataReader* r);
+
+  ParticipantOptions options_;
+  fdds::DomainParticipant* participant_ = nullptr;
+  fdds::Publisher* publisher_ = nullptr;
+  fdds::Subscriber* subscriber_ = nullptr;
+  std::mutex mutex_;
+  std::map<std::string, fdds::Topic*> topics_;
+  std::map<std::string, fdds::ContentFilteredTopic*> filtered_;
+  std::vector<fdds::DataWriter*> writers_;
+  std::vector<fdds::DataReader*> readers_;
+};
+
+template <class T>
+Writer<T>::~Writer() {
+  if (owner_ != nullptr && writer_ != nullptr) owner_->remove_writer(writer_);
+}
+
+template <class T>
+Reader<T>::~Reader() {
+  if (owner_ != nullptr && reader_ != nullptr) owner_->remove_reader(reader_);
+}
+
+template <class T>
+bool Writer<T>::wait_for_matched(int n, std::chrono::milliseconds timeout) const {
+  const auto end = SteadyClock::now() + timeout;
+  while (counters_.matched.load() < n) {
+    if (SteadyClock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+template <class T>
+bool Reader<T>::wait_for_matched(int n, std::chrono::milliseconds timeout) const {
+  const auto end = SteadyClock::now() + timeout;
+  while (counters_.matched.load() < n) {
+    if (SteadyClock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+}  // namespace rehab::dds

@@ -1,0 +1,67 @@
+// What every service process shares: standard options, logger, shutdown flag, a periodic loop
+// with timing counters, and the heartbeat it publishes.
+#pragma once
+
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <string>
+
+#include "rehab/common/cli.hpp"
+#include "rehab/common/dds.hpp"
+
+namespace rehab::node {
+
+// Adds --config, --bed, --domain, --dds-profiles, --dds-profile, --log-level.
+void add_service_options(cli::ArgParser& args, bool config_required);
+dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service);
+
+// One named logger per service, to stdout; the launcher prefixes lines with the service name.
+std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const std::string& level);
+
+// SIGINT/SIGTERM only set a flag; loops poll it.
+void install_signal_handlers();
+bool shutdown_requested();
+void request_shutdown();
+
+// Fixed-rate loop: sleeps to absolute deadlines and counts overruns.
+class PeriodicLoop {
+ public:
+  explicit PeriodicLoop(std::chrono::nanoseconds period);
+  // Sleeps until the next deadline; returns the measured period since the previous wake-up (s).
+  double wait();
+  std::uint64_t count() const { return count_; }
+  std::uint32_t overruns() const { return overruns_; }
+  // Worst period since the last call of this function (ms), then resets it.
+  double take_max_period_ms();
+
+ private:
+  std::chrono::nanoseconds period_;
+  SteadyClock::time_point next_;
+  SteadyClock::time_point last_;
+  std::uint64_t count_ = 0;
+  std::uint32_t overruns_ = 0;
+  double max_period_ms_ = 0;
+};
+
+// Publishes this process's heartbeat (MANUAL_BY_TOPIC liveliness: each write asserts it).
+class HealthReporter {
+ public:
+  HealthReporter(dds::Participant& participant, std::string service);
+  void set_state(msg::HealthState state, const std::string& detail = "");
+  msg::HealthState state() const { return state_; }
+  // Publishes one heartbeat with the given counters; call every topics::kHeartbeatPeriod.
+  void publish(std::uint64_t loop_count, double loop_period_max_ms, std::uint32_t loop_overruns,
+               std::uint32_t deadline_misses, std::uint64_t samples_lost);
+
+ private:
+  std::unique_ptr<dds::Writer<msg::Heartbeat>> writer_;
+  msg::Heartbeat sample_;
+  std::atomic<msg::HealthState> state_{msg::HEALTH_STARTING};
+  std::mutex detail_mutex_;
+  std::string detail_;
+};
+
+}  // namespace rehab::node

@@ -1,0 +1,132 @@
+#include "rehab/common/dds.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <filesystem>
+
+namespace rehab::dds {
+namespace {
+
+eprosima::fastrtps::Duration_t to_duration(std::chrono::milliseconds ms) {
+  if (ms.count() <= 0) return eprosima::fastrtps::c_TimeInfinite;
+  return eprosima::fastrtps::Duration_t(static_cast<std::int32_t>(ms.count() / 1000),
+                                        static_cast<std::uint32_t>((ms.count() % 1000) * 1000000));
+}
+
+template <class Qos>
+void apply_contract(Qos& qos, const topics::QosContract& c) {
+  qos.reliability().kind = c.reliability == topics::Reliability::kReliable
+                               ? fdds::RELIABLE_RELIABILITY_QOS
+                               : fdds::BEST_EFFORT_RELIABILITY_QOS;
+  qos.durability().kind = c.durability == topics::Durability::kTransientLocal
+                              ? fdds::TRANSIENT_LOCAL_DURABILITY_QOS
+                              : fdds::VOLATILE_DURABILITY_QOS;
+  qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = c.history_depth;
+  qos.deadline().period = to_duration(c.deadline);
+  qos.liveliness().kind = c.liveliness == topics::Liveliness::kManualByTopic
+                              ? fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS
+                              : fdds::AUTOMATIC_LIVELINESS_QOS;
+  qos.liveliness().lease_duration = to_duration(c.liveliness_lease);
+  if (c.liveliness_lease.count() > 0) {
+    qos.liveliness().announcement_period = to_duration(c.liveliness_lease / 3);
+  }
+  qos.lifespan().duration = to_duration(c.lifespan);
+}
+
+std::once_flag g_profiles_once;
+std::string g_profiles_loaded;
+
+}  // namespace
+
+std::string default_profiles_file() {
+  if (const char* env = std::getenv("REHAB_DDS_PROFILES"); env != nullptr && *env != '\0') return env;
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const auto candidate = exe.parent_path().parent_path().parent_path() / "deploy/dds/profiles.xml";
+    if (std::filesystem::exists(candidate)) return candidate.string();
+  }
+  return "deploy/dds/profiles.xml";
+}
+
+fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
+  fdds::DataWriterQos qos = fdds::DATAWRITER_QOS_DEFAULT;
+  apply_contract(qos, c);
+  // Keep the writer's history bounded to the contract's depth.
+  qos.resource_limits().max_samples_per_instance = c.history_depth;
+  qos.resource_limits().max_samples = std::max(c.history_depth * 16, 64);
+  qos.resource_limits().max_instances = 16;
+  qos.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
+  qos.data_sharing().off();
+  return qos;
+}
+
+fdds::DataReaderQos reader_qos(const topics::QosContract& c) {
+  fdds::DataReaderQos qos = fdds::DATAREADER_QOS_DEFAULT;
+  apply_contract(qos, c);
+  qos.data_sharing().off();
+  return qos;
+}
+
+Participant::Participant(const ParticipantOptions& options) : options_(options) {
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  const std::string file = options_.profiles_file.empty() ? default_profiles_file() : options_.profiles_file;
+  if (!std::filesystem::exists(file)) {
+    throw DdsError("DDS profiles file not found: " + file +
+                   " (set --dds-profiles or REHAB_DDS_PROFILES)");
+  }
+  bool load_failed = false;
+  std::call_once(g_profiles_once, [&] {
+    if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) load_failed = true;
+    g_profiles_loaded = file;
+  });
+  if (load_failed) throw DdsError("cannot load DDS profiles from " + file + " (malformed XML?)");
+  fdds::DomainParticipantQos pqos;
+  if (factory->get_participant_qos_from_profile(options_.profile, pqos) != ReturnCode_t::RETCODE_OK) {
+    throw DdsError("participant profile '" + options_.profile + "' not found in " + file);
+  }
+  if (!options_.name.empty()) pqos.name(options_.name);
+  participant_ = factory->create_participant(options_.domain_id, pqos);
+  if (participant_ == nullptr) {
+    throw DdsError("cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +
+                   " with profile '" + options_.profile + "'");
+  }
+  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (publisher_ == nullptr || subscriber_ == nullptr) throw DdsError("cannot create publisher/subscriber");
+}
+
+Participant::~Participant() {
+  if (participant_ == nullptr) return;
+  participant_->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+fdds::ContentFilteredTopic* Participant::filtered_topic(const topics::TopicSpec& spec, fdds::Topic* topic) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = filtered_.find(spec.name);
+  if (it != filtered_.end()) return it->second;
+  // One filtered topic per (topic, bed): writers then skip samples of other beds for this reader.
+  const std::string name = std::string(spec.name) + "#bed=" + options_.bed_id;
+  auto* cft = participant_->create_contentfilteredtopic(name, topic, "bed_id = %0",
+                                                        {"'" + options_.bed_id + "'"});
+  if (cft == nullptr) throw DdsError(std::string("cannot create the bed filter on ") + spec.name);
+  filtered_[spec.name] = cft;
+  return cft;
+}
+
+void Participant::remove_writer(fdds::DataWriter* w) {
+  publisher_->delete_datawriter(w);
+  writers_.erase(std::remove(writers_.begin(), writers_.end(), w), writers_.end());
+}
+
+void Participant::remove_reader(fdds::DataReader* r) {
+  subscriber_->delete_datareader(r);
+  readers_.erase(std::remove(readers_.begin(), readers_.end(), r), readers_.end());
+}
+
+}  // namespace rehab::dds

@@ -1,0 +1,123 @@
+#include "rehab/common/node.hpp"
+
+#include <unistd.h>
+
+#include <csignal>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <thread>
+
+namespace rehab::node {
+namespace {
+volatile std::sig_atomic_t g_shutdown = 0;
+extern "C" void on_signal(int) { g_shutdown = 1; }
+}  // namespace
+
+void add_service_options(cli::ArgParser& args, bool config_required) {
+  if (config_required) {
+    args.required("--config", "FILE", "service configuration (JSON)");
+  } else {
+    args.option("--config", "FILE", "service configuration (JSON)");
+  }
+  args.option("--bed", "ID", "bed (session) id; every topic sample carries it", std::string("bed1"));
+  args.option("--domain", "N", "DDS domain id", std::string("0"));
+  args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
+  args.option("--dds-profile", "NAME", "participant profile in the XML file",
+              std::string("rehab_participant"));
+  args.option("--log-level", "LEVEL", "trace, debug, info, warn, error", std::string("info"));
+}
+
+dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service) {
+  dds::ParticipantOptions o;
+  o.domain_id = args.get_int("--domain", 0, 232);
+  o.bed_id = args.get("--bed");
+  if (o.bed_id.empty() || o.bed_id.size() > 64 || o.bed_id.find('\'') != std::string::npos) {
+    throw cli::UsageError("--bed: '" + o.bed_id + "' must be 1-64 characters without quotes");
+  }
+  o.profiles_file = args.get("--dds-profiles");
+  o.profile = args.get("--dds-profile");
+  o.name = service + "@" + o.bed_id;
+  return o;
+}
+
+std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const std::string& level) {
+  auto logger = spdlog::get(service);
+  if (!logger) logger = std::make_shared<spdlog::logger>(service, std::make_shared<spdlog::sinks::stdout_sink_mt>());
+  logger->set_pattern("%H:%M:%S.%e %^%l%$ %v");
+  const auto lvl = spdlog::level::from_str(level);
+  if (lvl == spdlog::level::off && level != "off") {
+    throw cli::UsageError("--log-level: unknown level '" + level + "'");
+  }
+  logger->set_level(lvl);
+  logger->flush_on(spdlog::level::info);
+  spdlog::set_default_logger(logger);
+  return logger;
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+bool shutdown_requested() { return g_shutdown != 0; }
+void request_shutdown() { g_shutdown = 1; }
+
+PeriodicLoop::PeriodicLoop(std::chrono::nanoseconds period)
+    : period_(period), next_(SteadyClock::now() + period), last_(SteadyClock::now()) {}
+
+double PeriodicLoop::wait() {
+  std::this_thread::sleep_until(next_);
+  const auto now = SteadyClock::now();
+  if (now - next_ > period_) {
+    ++overruns_;
+    next_ = now;  // do not try to catch up with a burst of iterations
+  }
+  next_ += period_;
+  const double dt = std::chrono::duration<double>(now - last_).count();
+  last_ = now;
+  ++count_;
+  max_period_ms_ = std::max(max_period_ms_, dt * 1e3);
+  return dt;
+}
+
+double PeriodicLoop::take_max_period_ms() {
+  const double m = max_period_ms_;
+  max_period_ms_ = 0;
+  return m;
+}
+
+HealthReporter::HealthReporter(dds::Participant& participant, std::string service) {
+  writer_ = participant.make_writer<msg::Heartbeat>(topics::kHeartbeat);
+  sample_.service(std::move(service));
+  sample_.pid(static_cast<std::uint32_t>(::getpid()));
+  char host[256] = {0};
+  ::gethostname(host, sizeof(host) - 1);
+  sample_.host(host);
+}
+
+void HealthReporter::set_state(msg::HealthState state, const std::string& detail) {
+  std::lock_guard<std::mutex> lock(detail_mutex_);
+  state_ = state;
+  detail_ = detail;
+}
+
+void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms,
+                             std::uint32_t loop_overruns, std::uint32_t deadline_misses,
+                             std::uint64_t samples_lost) {
+  {
+    std::lock_guard<std::mutex> lock(detail_mutex_);
+    sample_.state(state_.load());
+    sample_.detail(detail_);
+  }
+  sample_.source_timestamp_ns(0);
+  sample_.loop_count(loop_count);
+  sample_.loop_period_max_ms(loop_period_max_ms);
+  sample_.loop_overruns(loop_overruns);
+  sample_.deadline_misses(deadline_misses);
+  sample_.samples_lost(samples_lost);
+  writer_->write(sample_);
+}
+
+}  // namespace rehab::node

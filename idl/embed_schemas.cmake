@@ -1,0 +1,15 @@
+# Writes a C++ source holding each IDL file's text with preprocessor lines stripped.
+# The text of common.idl is prepended to every other file, so each schema stands alone.
+set(body "")
+file(READ ${SRC}/common.idl common_text)
+string(REGEX REPLACE "(^|\n)#[^\n]*" "\\1" common_text "${common_text}")
+foreach(f IN LISTS FILES)
+  get_filename_component(stem ${f} NAME_WE)
+  file(READ ${SRC}/${f} text)
+  string(REGEX REPLACE "(^|\n)#[^\n]*" "\\1" text "${text}")
+  if(NOT stem STREQUAL "common")
+    set(text "${common_text}\n${text}")
+  endif()
+  string(APPEND body "  if (stem == \"${stem}\") return R\"rehabidl(${text})rehabidl\";\n")
+endforeach()
+file(WRITE ${OUT} "#include <string>\nnamespace rehab::idl {\nstd::string schema_text(const std::string& stem) {\n${body}  return {};\n}\n}  // namespace rehab::idl\n")

@@ -1,0 +1,20 @@
+# The `rehab` command-line tool: one binary, one subcommand per area.
+# Each area contributes a library exposing `int cli_main(int argc, char** argv)`; it is linked in
+# when its target exists, so the tool builds with any subset of the project.
+add_executable(rehab main.cpp)
+target_link_libraries(rehab PRIVATE rehab_warnings)
+set(_rehab_cli_areas
+    "rehab_dsp_cli:REHAB_HAVE_DSP_CLI"
+    "rehab_fuzzy_cli:REHAB_HAVE_FUZZY_CLI"
+    "rehab_mcap_cli:REHAB_HAVE_MCAP_CLI"
+    "rehab_session_cli:REHAB_HAVE_SESSION_CLI"
+    "rehab_system_cli:REHAB_HAVE_SYSTEM_CLI")
+foreach(entry IN LISTS _rehab_cli_areas)
+  string(REPLACE ":" ";" parts "${entry}")
+  list(GET parts 0 tgt)
+  list(GET parts 1 def)
+  if(TARGET ${tgt})
+    target_link_libraries(rehab PRIVATE ${tgt})
+    target_compile_definitions(rehab PRIVATE ${def})
+  endif()
+endforeach()
