@@ -1,0 +1,161 @@
+// plant_simulator: the simulated patient and devices as one process. It plays the EMG amplifier,
+// the robot drive and the stimulator output stage for the services' simulated device backends.
+#include <mutex>
+
+#include "rehab/common/node.hpp"
+#include "rehab/plant/plant.hpp"
+
+namespace rehab {
+namespace {
+
+// A real drive and stimulator stop on their own when their host link goes quiet; so does the model.
+constexpr auto kLinkTimeout = std::chrono::milliseconds(100);
+
+plant::DriveMode to_drive_mode(msg::RobotMode m) {
+  switch (m) {
+    case msg::ROBOT_RESIST: return plant::DriveMode::kResist;
+    case msg::ROBOT_ASSIST: return plant::DriveMode::kAssist;
+    case msg::ROBOT_RETURN_TO_START: return plant::DriveMode::kReturnToStart;
+    case msg::ROBOT_SAFE: return plant::DriveMode::kSafe;
+    case msg::ROBOT_HOLD: break;
+  }
+  return plant::DriveMode::kHold;
+}
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("plant_simulator",
+                      "Simulated patient, EMG amplifier, robot drive and stimulator output stage.\n"
+                      "Seeded and repeatable; publishes on the rehab/sim/* device topics.");
+  node::add_service_options(args, true);
+  if (!args.parse(argc, argv)) return 0;
+  const auto config_file = args.get("--config");
+  const auto json = config::load_json_file(config_file);
+  auto cfg = plant::load_plant_config(config::JsonObject(json, config_file));
+  auto log = node::make_logger("plant_simulator", args.get("--log-level"));
+  node::install_signal_handlers();
+
+  plant::Plant plant(cfg);
+  dds::Participant participant(node::participant_options(args, "plant_simulator"));
+  node::HealthReporter health(participant, "plant_simulator");
+
+  std::mutex mutex;
+  plant::DriveCommand drive;
+  auto drive_time = SteadyClock::time_point{};
+  std::vector<plant::StimChannelOutput> stim;
+  auto stim_time = SteadyClock::time_point{};
+
+  auto emg_writer = participant.make_writer<sim::SimEmgChunk>(topics::kSimEmg);
+  auto sensor_writer = participant.make_writer<sim::SimRobotSensors>(topics::kSimRobotSensors);
+  auto truth_writer = participant.make_writer<sim::SimTruth>(topics::kSimTruth);
+  auto drive_reader = participant.make_reader<sim::SimRobotDrive>(
+      topics::kSimRobotDrive, {[&](const sim::SimRobotDrive& d, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        drive.mode = to_drive_mode(d.mode());
+        drive.target = d.target_position();
+        drive.max_speed = d.max_speed();
+        drive.resistance = d.resistance();
+        drive_time = SteadyClock::now();
+      }});
+  auto stim_reader = participant.make_reader<sim::SimStimOutput>(
+      topics::kSimStimOutput, {[&](const sim::SimStimOutput& s, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        stim.resize(s.amplitude().size());
+        for (std::size_t i = 0; i < stim.size(); ++i) {
+          stim[i].amplitude_ma = s.amplitude()[i];
+          stim[i].frequency_hz = i < s.frequency_hz().size() ? s.frequency_hz()[i] : 0.0;
+          stim[i].pulse_width_us = i < s.pulse_width_us().size() ? s.pulse_width_us()[i] : 0.0;
+        }
+        stim_time = SteadyClock::now();
+      }});
+
+  const double period_s = cfg.emg.chunk_samples / cfg.emg.sample_rate_hz;
+  node::PeriodicLoop loop(std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9)));
+  log->info("running: {} joint(s), EMG {} ch at {} Hz in chunks of {}, seed {}", cfg.joints.size(),
+            cfg.emg.channels, cfg.emg.sample_rate_hz, cfg.emg.chunk_samples, cfg.seed);
+  health.set_state(msg::HEALTH_OK);
+
+  sim::SimEmgChunk chunk;
+  chunk.sample_rate_hz(cfg.emg.sample_rate_hz);
+  chunk.channel_count(static_cast<std::uint16_t>(cfg.emg.channels));
+  chunk.adc_limit_uv(static_cast<float>(cfg.emg.adc_limit_uv));
+  sim::SimRobotSensors sensors;
+  sim::SimTruth truth;
+  std::vector<float> emg;
+  auto next_heartbeat = SteadyClock::now();
+  auto next_truth = SteadyClock::now();
+  bool drive_link_lost = true, stim_link_lost = true;
+  int last_repetition = 0;
+  while (!node::shutdown_requested()) {
+    loop.wait();
+    const auto now = SteadyClock::now();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      const bool drive_lost = now - drive_time > kLinkTimeout;
+      if (drive_lost != drive_link_lost) {
+        log->info(drive_lost ? "robot drive link quiet: holding" : "robot drive link up");
+        drive_link_lost = drive_lost;
+      }
+      plant::DriveCommand cmd = drive;
+      if (drive_lost) cmd.mode = plant::DriveMode::kHold;
+      plant.set_drive(cmd);
+      const bool stim_lost = now - stim_time > kLinkTimeout;
+      if (stim_lost != stim_link_lost) {
+        log->info(stim_lost ? "stimulator link quiet: output off" : "stimulator link up");
+        stim_link_lost = stim_lost;
+      }
+      plant.set_stimulation(stim_lost ? std::vector<plant::StimChannelOutput>{} : stim);
+    }
+    const auto first_index = plant.emg_samples();
+    const auto t0 = now_ns();
+    emg.clear();
+    plant.advance(period_s, emg);
+    if (plant.repetition() != last_repetition) {
+      last_repetition = plant.repetition();
+      log->info("repetition {} starts: patient behaviour '{}'", last_repetition,
+                plant::to_string(plant.behaviour()));
+    }
+    chunk.source_timestamp_ns(t0);
+    chunk.first_sample_index(first_index);
+    chunk.samples_per_channel(static_cast<std::uint32_t>(emg.size() / static_cast<std::size_t>(cfg.emg.channels)));
+    chunk.samples_uv(emg);
+    emg_writer->write(chunk);
+
+    const auto readings = plant.joints();
+    sensors.position().resize(readings.size());
+    sensors.velocity().resize(readings.size());
+    sensors.motor_current_a().resize(readings.size());
+    for (std::size_t i = 0; i < readings.size(); ++i) {
+      sensors.position()[i] = readings[i].position;
+      sensors.velocity()[i] = readings[i].velocity;
+      sensors.motor_current_a()[i] = readings[i].motor_current_a;
+    }
+    sensors.source_timestamp_ns(0);
+    sensor_writer->write(sensors);
+
+    if (now >= next_truth) {
+      next_truth = now + std::chrono::milliseconds(50);
+      truth.source_timestamp_ns(0);
+      truth.voluntary_activation(plant.voluntary_activation());
+      truth.fes_activation(plant.fes_activation());
+      truth.true_pain(plant.true_pain());
+      truth.behaviour(plant::to_string(plant.behaviour()));
+      truth.repetition(static_cast<std::uint32_t>(plant.repetition()));
+      truth_writer->write(truth);
+    }
+    if (now >= next_heartbeat) {
+      next_heartbeat = now + topics::kHeartbeatPeriod;
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     drive_reader->counters().deadline_misses + stim_reader->counters().deadline_misses,
+                     drive_reader->sequence_gaps() + stim_reader->sequence_gaps());
+    }
+  }
+  log->info("stopping after {:.1f} s of simulated time", plant.time_s());
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("plant_simulator", [&] { return rehab::run(argc, argv); });
+}

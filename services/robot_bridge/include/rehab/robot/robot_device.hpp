@@ -1,0 +1,38 @@
+// The robot as the bridge sees it. The simulated backend talks to the plant simulator; a real
+// backend (a vendor SDK or fieldbus) implements the same two calls. Nothing above knows which.
+#pragma once
+
+#include <memory>
+#include <mutex>
+
+#include "rehab/common/dds.hpp"
+#include "rehab/robot/robot_bridge.hpp"
+
+namespace rehab::robot {
+
+class RobotDevice {
+ public:
+  virtual ~RobotDevice() = default;
+  virtual void apply(const DriveSetpoint& setpoint) = 0;
+  // Latest reading; false when none has arrived yet.
+  virtual bool read(DeviceReading& out) = 0;
+};
+
+class SimulatedRobotDevice : public RobotDevice {
+ public:
+  explicit SimulatedRobotDevice(dds::Participant& participant);
+  void apply(const DriveSetpoint& setpoint) override;
+  bool read(DeviceReading& out) override;
+
+ private:
+  std::mutex mutex_;
+  DeviceReading latest_;
+  bool have_ = false;
+  sim::SimRobotDrive drive_;
+  std::unique_ptr<dds::Writer<sim::SimRobotDrive>> writer_;
+  std::unique_ptr<dds::Reader<sim::SimRobotSensors>> reader_;
+};
+
+std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend, dds::Participant& participant);
+
+}  // namespace rehab::robot

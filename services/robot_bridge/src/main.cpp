@@ -1,0 +1,168 @@
+// robot_bridge: drives the robot through a RobotDevice backend, publishes joint state and status,
+// and holds on its own when its commands stop, become invalid, or an emergency stop arrives.
+#include <mutex>
+
+#include "rehab/common/node.hpp"
+#include "rehab/robot/robot_device.hpp"
+
+namespace rehab {
+namespace {
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("robot_bridge",
+                      "Robot bridge: device envelope, joint state (T = Kt*I, 50 Hz smoothed\n"
+                      "end-effector velocity) and fail-safe hold on its own.");
+  node::add_service_options(args, true);
+  if (!args.parse(argc, argv)) return 0;
+  const auto file = args.get("--config");
+  const auto json = config::load_json_file(file);
+  config::JsonObject root(json, file);
+  const auto backend = json.value("backend", std::string());
+  auto cfg = robot::load_robot_config(root);
+  auto log = node::make_logger("robot_bridge", args.get("--log-level"));
+  node::install_signal_handlers();
+
+  dds::Participant participant(node::participant_options(args, "robot_bridge"));
+  node::HealthReporter health(participant, "robot_bridge");
+  auto device = robot::make_robot_device(backend, participant);
+  robot::RobotBridgeCore core(cfg);
+  std::mutex mutex;
+  robot::DeviceReading reading;
+  const auto t0 = SteadyClock::now();
+  const auto now_s = [&] { return std::chrono::duration<double>(SteadyClock::now() - t0).count(); };
+
+  auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
+  std::string last_reason = core.safe_reason();
+  // Called with the mutex held whenever the core may have changed its mind: applies at once
+  // (event-driven: a lost stream or an E-stop does not wait for the next loop tick).
+  const auto apply_now = [&] {
+    const auto sp = core.update(now_s(), reading);
+    device->apply(sp);
+    if (core.safe_reason() != last_reason) {
+      last_reason = core.safe_reason();
+      if (!last_reason.empty()) {
+        log->warn("safe state: {} ({})", last_reason, sp.mode == msg::ROBOT_SAFE ? "SAFE" : "HOLD");
+        msg::SafetyEvent ev;
+        ev.kind(msg::SAFETY_DEADLINE_MISSED);
+        if (last_reason.rfind("emergency", 0) == 0) ev.kind(msg::SAFETY_EMERGENCY_STOP);
+        if (last_reason.rfind("device", 0) == 0 || last_reason.find("torque") != std::string::npos) {
+          ev.kind(msg::SAFETY_DEVICE_FAULT);
+        }
+        ev.source("robot_bridge");
+        ev.subject("robot");
+        ev.reason(last_reason);
+        safety_writer->write(ev);
+      }
+    }
+  };
+
+  auto command_reader = participant.make_reader<msg::RobotCommand>(
+      topics::kRobotCommand,
+      {[&](const msg::RobotCommand& c, const auto&) {
+         std::lock_guard<std::mutex> lock(mutex);
+         std::string why;
+         const bool was_armed = core.armed();
+         if (!core.on_command(c, now_s(), why)) {
+           if (core.rejected() <= 5 || core.rejected() % 500 == 0) {
+             log->warn("command {} rejected: {} ({} rejected so far)", c.sequence_number(), why, core.rejected());
+           }
+         } else if (!was_armed) {
+           log->info("armed by command {}", c.sequence_number());
+         }
+         apply_now();
+       },
+       nullptr,
+       [&](std::uint32_t) {
+         std::lock_guard<std::mutex> lock(mutex);
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
+         apply_now();
+       },
+       [&](int, bool lost) {
+         if (!lost) return;
+         std::lock_guard<std::mutex> lock(mutex);
+         core.on_command_stream_lost("command writer liveliness lost");
+         apply_now();
+       }});
+  auto estop_reader = participant.make_reader<msg::EmergencyStop>(
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
+        if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
+        apply_now();
+      }});
+  auto joint_writer = participant.make_writer<msg::JointState>(topics::kJointState);
+  auto status_writer = participant.make_writer<msg::RobotStatus>(topics::kRobotStatus);
+
+  const double period = 1.0 / cfg.joint_state_rate_hz;
+  node::PeriodicLoop loop(std::chrono::nanoseconds(static_cast<std::int64_t>(period * 1e9)));
+  const int ee_every = std::max(1, static_cast<int>(std::lround(cfg.joint_state_rate_hz / 50.0)));
+  robot::EndEffectorVelocity ee_velocity;
+  msg::JointState js;
+  js.joints().resize(cfg.joints.size());
+  for (std::size_t i = 0; i < cfg.joints.size(); ++i) js.joints()[i].name(cfg.joints[i].name);
+  msg::RobotStatus status;
+  auto next_heartbeat = SteadyClock::now();
+  health.set_state(msg::HEALTH_OK);
+  log->info("running: {} ({} joints), backend {}, command timeout {} ms; disarmed", cfg.device,
+            cfg.joints.size(), backend, cfg.command_timeout_s * 1000);
+  while (!node::shutdown_requested()) {
+    loop.wait();
+    bool have_reading = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      have_reading = device->read(reading);
+      apply_now();
+      status.mode(core.mode());
+      status.armed(core.armed());
+      status.at_start(have_reading && core.at_start(reading));
+      status.at_target(have_reading && core.at_target(reading));
+      status.last_command_sequence(core.last_command_sequence());
+      status.safe_reason(core.safe_reason());
+      status.rejected_commands(core.rejected());
+    }
+    if (have_reading && reading.position.size() >= cfg.joints.size()) {
+      js.source_timestamp_ns(0);
+      for (std::size_t i = 0; i < cfg.joints.size(); ++i) {
+        auto& j = js.joints()[i];
+        j.position(reading.position[i]);
+        j.velocity(i < reading.velocity.size() ? reading.velocity[i] : 0.0);
+        j.motor_current_a(i < reading.motor_current_a.size() ? reading.motor_current_a[i] : 0.0);
+        j.torque_nm(core.torque(i, j.motor_current_a()));
+      }
+      const bool ee_sample = loop.count() % static_cast<std::uint64_t>(ee_every) == 0;
+      js.end_effector_sample(ee_sample);
+      if (ee_sample) {
+        const double ee = reading.position[0] * cfg.path_scale;
+        js.end_effector_position_m(ee);
+        js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
+      }
+      joint_writer->write(js);
+    }
+    if (loop.count() % 2 == 0) {
+      status.source_timestamp_ns(0);
+      status_writer->write(status);
+    }
+    if (SteadyClock::now() >= next_heartbeat) {
+      next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     command_reader->counters().deadline_misses, command_reader->sequence_gaps());
+    }
+  }
+  // Leave the robot holding, explicitly — not merely by going quiet.
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    core.on_command_stream_lost("bridge shutting down");
+    robot::DriveSetpoint hold;
+    hold.mode = msg::ROBOT_HOLD;
+    for (int i = 0; i < 3; ++i) device->apply(hold);
+  }
+  log->info("stopped: robot commanded to hold");
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("robot_bridge", [&] { return rehab::run(argc, argv); });
+}

@@ -1,0 +1,41 @@
+#include "rehab/robot/robot_device.hpp"
+
+namespace rehab::robot {
+
+SimulatedRobotDevice::SimulatedRobotDevice(dds::Participant& participant) {
+  writer_ = participant.make_writer<sim::SimRobotDrive>(topics::kSimRobotDrive);
+  reader_ = participant.make_reader<sim::SimRobotSensors>(
+      topics::kSimRobotSensors, {[this](const sim::SimRobotSensors& s, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        latest_.position = s.position();
+        latest_.velocity = s.velocity();
+        latest_.motor_current_a = s.motor_current_a();
+        latest_.fault = s.fault();
+        latest_.fault_reason = s.fault_reason();
+        have_ = true;
+      }});
+}
+
+void SimulatedRobotDevice::apply(const DriveSetpoint& sp) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  drive_.source_timestamp_ns(0);
+  drive_.mode(sp.mode);
+  drive_.target_position(sp.target);
+  drive_.max_speed(sp.max_speed);
+  drive_.resistance(sp.resistance);
+  writer_->write(drive_);
+}
+
+bool SimulatedRobotDevice::read(DeviceReading& out) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!have_) return false;
+  out = latest_;
+  return true;
+}
+
+std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend, dds::Participant& participant) {
+  if (backend == "simulated") return std::make_unique<SimulatedRobotDevice>(participant);
+  throw std::invalid_argument("unknown robot backend '" + backend + "'");
+}
+
+}  // namespace rehab::robot

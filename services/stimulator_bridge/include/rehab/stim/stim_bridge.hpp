@@ -1,0 +1,87 @@
+// Stimulator bridge logic: device profile and per-patient envelope, amplitude ramp, and output off
+// on its own. Pure (time passed in); the node adapts it to DDS and a Stimulator backend.
+//
+// Safety rules:
+//  - starts disarmed with every output at 0; only a valid command with arm=true arms it;
+//  - a command outside the envelope (channel beyond the device, amplitude above the patient's
+//    ceiling, frequency or pulse width outside the profile, NaN) → all outputs 0, disarmed;
+//  - no valid command for command_timeout, the commander's liveliness lost, an emergency stop
+//    (latched until reset) → all outputs 0 at once, disarmed;
+//  - amplitude rises at most ramp_rate per second and falls (or switches off) immediately.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rehab/common/config.hpp"
+#include "stimulation.h"
+
+namespace rehab::stim {
+
+struct DeviceProfile {
+  std::string name;
+  std::string amplitude_unit;      // "V" or "mA"
+  int channels = 4;
+  double max_amplitude = 0;
+  double min_frequency_hz = 1, max_frequency_hz = 100;
+  double min_pulse_width_us = 20, max_pulse_width_us = 300;
+};
+// "upper_limb_voltage": 4 ch, <= 80 V, 1-100 Hz, 20-300 µs (upper-limb paper, table 2).
+// "current_controlled": 8 ch, <= 100 mA, 1-100 Hz, 20-500 µs (a RehaStim-class device).
+DeviceProfile device_profile(const std::string& name);
+
+// Parameters of a therapy mode; amplitude is a fraction of each channel's ceiling.
+struct ModeParameters {
+  double frequency_hz = 0, pulse_width_us = 0, amplitude_fraction = 0;
+};
+
+struct StimBridgeConfig {
+  DeviceProfile profile;
+  std::vector<double> amplitude_ceiling;  // per channel, set at calibration; 0 = channel unused
+  double ramp_rate_per_s = 0;             // amplitude unit per second
+  double command_timeout_s = 0.05;
+  ModeParameters pain_relief, massage, relax;
+};
+StimBridgeConfig load_stim_config(config::JsonObject root);
+
+struct ChannelOutput {
+  double amplitude = 0, frequency_hz = 0, pulse_width_us = 0;
+};
+
+class StimBridgeCore {
+ public:
+  explicit StimBridgeCore(StimBridgeConfig config);
+
+  bool on_command(const msg::StimulationCommand& command, double now_s, std::string& why);
+  void on_emergency_stop(bool engaged, const std::string& reason);
+  void on_command_stream_lost(const std::string& reason);
+  // Advances the ramp to now and returns the output of every channel.
+  const std::vector<ChannelOutput>& update(double now_s);
+
+  bool armed() const { return armed_; }
+  bool estopped() const { return estop_; }
+  msg::StimMode mode() const { return mode_; }
+  const std::string& safe_reason() const { return safe_reason_; }
+  std::uint32_t rejected() const { return rejected_; }
+  std::uint64_t last_command_sequence() const { return last_sequence_; }
+  const std::vector<ChannelOutput>& outputs() const { return output_; }
+  const StimBridgeConfig& config() const { return cfg_; }
+
+ private:
+  void all_off(const std::string& reason);
+
+  StimBridgeConfig cfg_;
+  bool armed_ = false;
+  bool estop_ = false;
+  double last_command_time_ = -1e9;
+  double last_update_time_ = 0;
+  msg::StimMode mode_ = msg::STIM_OFF;
+  std::vector<ChannelOutput> target_, output_;
+  std::string safe_reason_ = "disarmed at start";
+  std::uint32_t rejected_ = 0;
+  std::uint64_t last_sequence_ = 0;
+};
+
+}  // namespace rehab::stim

@@ -1,0 +1,32 @@
+// The stimulator as the bridge sees it; the simulated backend drives the plant simulator's output
+// stage, a real backend (e.g. a serial-protocol stimulator) implements the same call.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rehab/common/dds.hpp"
+#include "rehab/stim/stim_bridge.hpp"
+
+namespace rehab::stim {
+
+class Stimulator {
+ public:
+  virtual ~Stimulator() = default;
+  virtual void apply(const std::vector<ChannelOutput>& outputs) = 0;
+};
+
+class SimulatedStimulator : public Stimulator {
+ public:
+  explicit SimulatedStimulator(dds::Participant& participant);
+  void apply(const std::vector<ChannelOutput>& outputs) override;
+
+ private:
+  std::unique_ptr<dds::Writer<sim::SimStimOutput>> writer_;
+  sim::SimStimOutput sample_;
+};
+
+std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant);
+
+}  // namespace rehab::stim

@@ -1,0 +1,139 @@
+// stimulator_bridge: drives the stimulator through a Stimulator backend within the device and
+// patient envelope, publishes the actual output of every channel, and switches off on its own.
+#include <mutex>
+
+#include "rehab/common/node.hpp"
+#include "rehab/stim/stimulator.hpp"
+
+namespace rehab {
+namespace {
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("stimulator_bridge",
+                      "Stimulator bridge: device profile and per-patient amplitude ceiling, ramped\n"
+                      "amplitude, immediate switch-off on timeout, lost commander or emergency stop.");
+  node::add_service_options(args, true);
+  if (!args.parse(argc, argv)) return 0;
+  const auto file = args.get("--config");
+  const auto json = config::load_json_file(file);
+  auto cfg = stim::load_stim_config(config::JsonObject(json, file));
+  const auto backend = json.value("backend", std::string());
+  auto log = node::make_logger("stimulator_bridge", args.get("--log-level"));
+  node::install_signal_handlers();
+
+  dds::Participant participant(node::participant_options(args, "stimulator_bridge"));
+  node::HealthReporter health(participant, "stimulator_bridge");
+  auto device = stim::make_stimulator(backend, participant);
+  stim::StimBridgeCore core(cfg);
+  std::mutex mutex;
+  const auto t0 = SteadyClock::now();
+  const auto now_s = [&] { return std::chrono::duration<double>(SteadyClock::now() - t0).count(); };
+  auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
+  auto status_writer = participant.make_writer<msg::StimulatorStatus>(topics::kStimStatus);
+  msg::StimulatorStatus status;
+  status.amplitude_unit(cfg.profile.amplitude_unit);
+  std::string last_reason = core.safe_reason();
+
+  // With the mutex held: apply the output now and publish the status, so "off" is visible at once.
+  const auto apply_now = [&] {
+    const auto& out = core.update(now_s());
+    device->apply(out);
+    status.source_timestamp_ns(0);
+    status.mode(core.mode());
+    status.armed(core.armed());
+    status.outputs().resize(out.size());
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      auto& o = status.outputs()[i];
+      o.channel(static_cast<std::uint16_t>(i));
+      o.amplitude(out[i].amplitude);
+      o.frequency_hz(out[i].frequency_hz);
+      o.pulse_width_us(out[i].pulse_width_us);
+    }
+    status.last_command_sequence(core.last_command_sequence());
+    status.safe_reason(core.safe_reason());
+    status.rejected_commands(core.rejected());
+    status_writer->write(status);
+    if (core.safe_reason() != last_reason) {
+      last_reason = core.safe_reason();
+      if (!last_reason.empty()) {
+        log->warn("output off: {}", last_reason);
+        msg::SafetyEvent ev;
+        ev.kind(last_reason.rfind("emergency", 0) == 0 ? msg::SAFETY_EMERGENCY_STOP
+                : last_reason.find("envelope") != std::string::npos ? msg::SAFETY_ENVELOPE_VIOLATION
+                                                                    : msg::SAFETY_DEADLINE_MISSED);
+        ev.source("stimulator_bridge");
+        ev.subject("stimulator");
+        ev.reason(last_reason);
+        safety_writer->write(ev);
+      }
+    }
+  };
+
+  auto command_reader = participant.make_reader<msg::StimulationCommand>(
+      topics::kStimCommand,
+      {[&](const msg::StimulationCommand& c, const auto&) {
+         std::lock_guard<std::mutex> lock(mutex);
+         std::string why;
+         const bool was_armed = core.armed();
+         if (!core.on_command(c, now_s(), why)) {
+           if (core.rejected() <= 5 || core.rejected() % 500 == 0) {
+             log->warn("command {} refused: {}", c.sequence_number(), why);
+           }
+         } else if (!was_armed) {
+           log->info("armed by command {}", c.sequence_number());
+         }
+         apply_now();
+       },
+       nullptr,
+       [&](std::uint32_t) {
+         std::lock_guard<std::mutex> lock(mutex);
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
+         apply_now();
+       },
+       [&](int, bool lost) {
+         if (!lost) return;
+         std::lock_guard<std::mutex> lock(mutex);
+         core.on_command_stream_lost("command writer liveliness lost");
+         apply_now();
+       }});
+  auto estop_reader = participant.make_reader<msg::EmergencyStop>(
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
+        if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
+        apply_now();
+      }});
+
+  node::PeriodicLoop loop(std::chrono::milliseconds(10));
+  auto next_heartbeat = SteadyClock::now();
+  health.set_state(msg::HEALTH_OK);
+  log->info("running: profile {} ({} ch, max {} {}), ramp {} {}/s, timeout {} ms; disarmed",
+            cfg.profile.name, cfg.profile.channels, cfg.profile.max_amplitude, cfg.profile.amplitude_unit,
+            cfg.ramp_rate_per_s, cfg.profile.amplitude_unit, cfg.command_timeout_s * 1000);
+  while (!node::shutdown_requested()) {
+    loop.wait();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      apply_now();
+    }
+    if (SteadyClock::now() >= next_heartbeat) {
+      next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     command_reader->counters().deadline_misses, command_reader->sequence_gaps());
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    core.on_command_stream_lost("bridge shutting down");
+    for (int i = 0; i < 3; ++i) apply_now();
+  }
+  log->info("stopped: every output at 0");
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("stimulator_bridge", [&] { return rehab::run(argc, argv); });
+}

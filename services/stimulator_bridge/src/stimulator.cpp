@@ -1,0 +1,26 @@
+#include "rehab/stim/stimulator.hpp"
+
+namespace rehab::stim {
+
+SimulatedStimulator::SimulatedStimulator(dds::Participant& participant)
+    : writer_(participant.make_writer<sim::SimStimOutput>(topics::kSimStimOutput)) {}
+
+void SimulatedStimulator::apply(const std::vector<ChannelOutput>& outputs) {
+  sample_.amplitude().resize(outputs.size());
+  sample_.frequency_hz().resize(outputs.size());
+  sample_.pulse_width_us().resize(outputs.size());
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    sample_.amplitude()[i] = outputs[i].amplitude;
+    sample_.frequency_hz()[i] = outputs[i].frequency_hz;
+    sample_.pulse_width_us()[i] = outputs[i].pulse_width_us;
+  }
+  sample_.source_timestamp_ns(0);
+  writer_->write(sample_);
+}
+
+std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant) {
+  if (backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
+  throw std::invalid_argument("unknown stimulator backend '" + backend + "'");
+}
+
+}  // namespace rehab::stim
