@@ -1,0 +1,10 @@
+# rehab_session: the session protocols (aan, oscs, hybrid), therapist commands and the audit trail.
+# Pure logic: no DDS, no threads, no wall clock. The coordinator node and the validation harness
+# drive it with session time and inputs.
+add_library(rehab_session STATIC
+  src/names.cpp
+  src/session_config.cpp
+  src/aan_state_machine.cpp
+  src/session.cpp)
+target_include_directories(rehab_session PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(rehab_session PUBLIC rehab_config PRIVATE rehab_warnings)

@@ -1,0 +1,14 @@
+# Unit tests of the session library (protocols aan, oscs, hybrid; commands; configuration).
+if(NOT TARGET rehab_session)
+  return()  # the session library is not part of this build
+endif()
+add_executable(test_session
+  test_session_config.cpp
+  test_aan_state_machine.cpp
+  test_session_aan.cpp
+  test_session_commands.cpp
+  test_session_oscs_hybrid.cpp)
+target_link_libraries(test_session PRIVATE rehab_session GTest::gtest_main rehab_warnings)
+target_compile_definitions(test_session PRIVATE
+  REHAB_SESSION_DEPLOY_DIR="${CMAKE_SOURCE_DIR}/deploy/sessions")
+gtest_discover_tests(test_session TEST_PREFIX "session." DISCOVERY_TIMEOUT 30)
