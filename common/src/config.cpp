@@ -1,6 +1,7 @@
 #include "rehab/common/config.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -47,13 +48,21 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& origi
   }
 }
 
-nlohmann::json load_json_file(const std::string& path) {
+std::string read_text_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path + ": cannot open file (missing or unreadable)");
   std::ostringstream ss;
   ss << in.rdbuf();
-  return parse_json_text(ss.str(), path);
+  return ss.str();
 }
+
+std::string resolve_relative(const std::string& config_file, const std::string& path) {
+  namespace fs = std::filesystem;
+  if (fs::path(path).is_absolute()) return path;
+  return (fs::absolute(fs::path(config_file)).parent_path() / path).lexically_normal().string();
+}
+
+nlohmann::json load_json_file(const std::string& path) { return parse_json_text(read_text_file(path), path); }
 
 JsonObject::JsonObject(const nlohmann::json& value, std::string file, std::string path)
     : value_(&value), file_(std::move(file)), path_(std::move(path)) {

@@ -37,6 +37,9 @@ void apply_contract(Qos& qos, const topics::QosContract& c) {
   qos.lifespan().duration = to_duration(c.lifespan);
 }
 
+// The partition of one bed; a station watching every bed subscribes to "bed:*".
+std::string bed_partition(const std::string& bed) { return "bed:" + bed; }
+
 std::once_flag g_profiles_once;
 std::string g_profiles_loaded;
 
@@ -95,8 +98,13 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
     throw DdsError("cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +
                    " with profile '" + options_.profile + "'");
   }
-  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
-  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (options_.bed_id.empty()) throw DdsError("a participant needs a bed id");
+  fdds::PublisherQos pub_qos = fdds::PUBLISHER_QOS_DEFAULT;
+  pub_qos.partition().push_back(bed_partition(options_.bed_id).c_str());
+  fdds::SubscriberQos sub_qos = fdds::SUBSCRIBER_QOS_DEFAULT;
+  sub_qos.partition().push_back(bed_partition(options_.bed_id).c_str());
+  publisher_ = participant_->create_publisher(pub_qos);
+  subscriber_ = participant_->create_subscriber(sub_qos);
   if (publisher_ == nullptr || subscriber_ == nullptr) throw DdsError("cannot create publisher/subscriber");
 }
 
@@ -106,17 +114,14 @@ Participant::~Participant() {
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
 
-fdds::ContentFilteredTopic* Participant::filtered_topic(const topics::TopicSpec& spec, fdds::Topic* topic) {
+fdds::Subscriber* Participant::all_beds_subscriber() {
   std::lock_guard<std::mutex> lock(mutex_);
-  auto it = filtered_.find(spec.name);
-  if (it != filtered_.end()) return it->second;
-  // One filtered topic per (topic, bed): writers then skip samples of other beds for this reader.
-  const std::string name = std::string(spec.name) + "#bed=" + options_.bed_id;
-  auto* cft = participant_->create_contentfilteredtopic(name, topic, "bed_id = %0",
-                                                        {"'" + options_.bed_id + "'"});
-  if (cft == nullptr) throw DdsError(std::string("cannot create the bed filter on ") + spec.name);
-  filtered_[spec.name] = cft;
-  return cft;
+  if (all_subscriber_ != nullptr) return all_subscriber_;
+  fdds::SubscriberQos qos = fdds::SUBSCRIBER_QOS_DEFAULT;
+  qos.partition().push_back("bed:*");
+  all_subscriber_ = participant_->create_subscriber(qos);
+  if (all_subscriber_ == nullptr) throw DdsError("cannot create the all-beds subscriber");
+  return all_subscriber_;
 }
 
 void Participant::remove_writer(fdds::DataWriter* w) {

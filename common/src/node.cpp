@@ -1,8 +1,14 @@
 #include "rehab/common/node.hpp"
 
+#include <sched.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
+
 #include <csignal>
+#include <cstdio>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <thread>
 
@@ -24,6 +30,15 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.option("--dds-profile", "NAME", "participant profile in the XML file",
               std::string("rehab_participant"));
   args.option("--log-level", "LEVEL", "trace, debug, info, warn, error", std::string("info"));
+  args.flag("--check-config", "validate the configuration, print the result and exit (no DDS)");
+  args.option("--rt-priority", "N", "SCHED_FIFO priority for time-critical processes (0: off)",
+              std::string("0"));
+}
+
+bool check_only(const cli::ArgParser& args, const std::string& file) {
+  if (!args.get_flag("--check-config")) return false;
+  std::printf("%s: ok\n", file.c_str());
+  return true;
 }
 
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service) {
@@ -51,6 +66,17 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const st
   logger->flush_on(spdlog::level::info);
   spdlog::set_default_logger(logger);
   return logger;
+}
+
+std::string setup_realtime(int priority) {
+  std::string why;
+  if (::mlockall(MCL_CURRENT | MCL_FUTURE) != 0) why = std::string("mlockall: ") + std::strerror(errno);
+  sched_param sp{};
+  sp.sched_priority = priority;
+  if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+    why += (why.empty() ? "" : "; ") + std::string("SCHED_FIFO: ") + std::strerror(errno);
+  }
+  return why;
 }
 
 void install_signal_handlers() {

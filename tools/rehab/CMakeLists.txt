@@ -1,6 +1,12 @@
 # The `rehab` command-line tool: one binary, one subcommand per area.
 # Each area contributes a library exposing `int cli_main(int argc, char** argv)`; it is linked in
 # when its target exists, so the tool builds with any subset of the project.
+if(TARGET rehab_common)
+  add_library(rehab_system_cli STATIC system/system_cli.cpp system/deployment.cpp
+                                      system/supervisor.cpp system/watcher.cpp)
+  target_link_libraries(rehab_system_cli PUBLIC rehab_common PRIVATE rehab_warnings)
+endif()
+
 add_executable(rehab main.cpp)
 target_link_libraries(rehab PRIVATE rehab_warnings)
 set(_rehab_cli_areas

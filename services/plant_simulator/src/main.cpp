@@ -31,8 +31,13 @@ int run(int argc, char** argv) {
   const auto config_file = args.get("--config");
   const auto json = config::load_json_file(config_file);
   auto cfg = plant::load_plant_config(config::JsonObject(json, config_file));
+  if (node::check_only(args, config_file)) return 0;
   auto log = node::make_logger("plant_simulator", args.get("--log-level"));
   node::install_signal_handlers();
+  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
+    // Before the participant, so the DDS threads inherit the policy.
+    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
+  }
 
   plant::Plant plant(cfg);
   dds::Participant participant(node::participant_options(args, "plant_simulator"));

@@ -19,8 +19,13 @@ int run(int argc, char** argv) {
   config::JsonObject root(json, file);
   const auto backend = json.value("backend", std::string());
   auto cfg = robot::load_robot_config(root);
+  if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("robot_bridge", args.get("--log-level"));
   node::install_signal_handlers();
+  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
+    // Before the participant, so the DDS threads inherit the policy.
+    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
+  }
 
   dds::Participant participant(node::participant_options(args, "robot_bridge"));
   node::HealthReporter health(participant, "robot_bridge");

@@ -18,8 +18,13 @@ int run(int argc, char** argv) {
   const auto json = config::load_json_file(file);
   auto cfg = stim::load_stim_config(config::JsonObject(json, file));
   const auto backend = json.value("backend", std::string());
+  if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("stimulator_bridge", args.get("--log-level"));
   node::install_signal_handlers();
+  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
+    // Before the participant, so the DDS threads inherit the policy.
+    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
+  }
 
   dds::Participant participant(node::participant_options(args, "stimulator_bridge"));
   node::HealthReporter health(participant, "stimulator_bridge");

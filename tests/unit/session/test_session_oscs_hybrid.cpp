@@ -105,6 +105,9 @@ TEST(SessionOscs, ManualModeRunsTheTherapistsChoice) {
 
 SessionConfig hybrid_config(PainRobotAction action) {
   SessionConfig c = test::load_example("main_hybrid.json");
+  // The expectations below are for a 0.30 m path and a 60 s relax phase, whatever the demo uses.
+  c.path.length_m = 0.30;
+  c.pain.relax_at_end_s = 60.0;
   c.pain.robot_action = action;
   c.robot.rest_s = 0.0;
   return c;

@@ -22,6 +22,10 @@ class ConfigError : public std::runtime_error {
 
 // Reads and parses a JSON file; a parse error names the file, line and column.
 nlohmann::json load_json_file(const std::string& path);
+// The whole content of a file; ConfigError naming it when it cannot be read.
+std::string read_text_file(const std::string& path);
+// A path written in a config file, resolved against that file's folder when relative.
+std::string resolve_relative(const std::string& config_file, const std::string& path);
 // Parses JSON text; `origin` names the text in errors (a file name or "<stdin>").
 nlohmann::json parse_json_text(const std::string& text, const std::string& origin);
 

@@ -12,7 +12,6 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
-#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <functional>
@@ -39,7 +38,7 @@ class DdsError : public std::runtime_error {
 
 struct ParticipantOptions {
   int domain_id = 0;
-  std::string bed_id;          // "" = all beds (monitoring); otherwise readers see only this bed
+  std::string bed_id;          // the bed this process belongs to (its DDS partition "bed:<id>")
   std::string profiles_file;   // "" = default search (see default_profiles_file())
   std::string profile = "rehab_participant";
   std::string name;            // participant name shown in discovery tools
@@ -67,8 +66,8 @@ template <class T>
 class Writer {
  public:
   struct Callbacks {
-    std::function<void(int current_matched)> on_matched;
-    std::function<void()> on_deadline_missed;
+    std::function<void(int current_matched)> on_matched{};
+    std::function<void()> on_deadline_missed{};
   };
 
   // Fills bed_id, sequence_number and (when 0) source_timestamp_ns, then writes.
@@ -88,6 +87,12 @@ class Writer {
     return writer_->write(&sample);
   }
   void assert_liveliness() { writer_->assert_liveliness(); }
+  // Blocks until every matched reliable reader acknowledged what was written, or the timeout.
+  bool wait_for_acks(std::chrono::milliseconds timeout) {
+    return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+               static_cast<std::int32_t>(timeout.count() / 1000),
+               static_cast<std::uint32_t>((timeout.count() % 1000) * 1000000))) == ReturnCode_t::RETCODE_OK;
+  }
   const StreamCounters& counters() const { return counters_; }
   std::uint64_t last_sequence() const { return sequence_; }
   const topics::TopicSpec& spec() const { return *spec_; }
@@ -140,11 +145,11 @@ template <class T>
 class Reader {
  public:
   struct Callbacks {
-    std::function<void(const T&, const fdds::SampleInfo&)> on_data;
-    std::function<void(int current_matched)> on_matched;
-    std::function<void(std::uint32_t total_misses)> on_deadline_missed;
+    std::function<void(const T&, const fdds::SampleInfo&)> on_data{};
+    std::function<void(int current_matched)> on_matched{};
+    std::function<void(std::uint32_t total_misses)> on_deadline_missed{};
     // alive_count after the change, and whether a writer was lost (true) or appeared (false).
-    std::function<void(int alive_count, bool lost)> on_liveliness_changed;
+    std::function<void(int alive_count, bool lost)> on_liveliness_changed{};
   };
 
   const StreamCounters& counters() const { return counters_; }
@@ -239,16 +244,16 @@ class Participant {
     return w;
   }
 
-  // Readers see only this participant's bed unless all_beds is set (or the bed id is empty).
+  // Readers see only this participant's bed unless all_beds is set: each bed is a DDS partition
+  // ("bed:<id>"), so another bed's samples never reach this process at all.
   template <class T>
   std::unique_ptr<Reader<T>> make_reader(const topics::TopicSpec& spec,
                                          typename Reader<T>::Callbacks cb, bool all_beds = false) {
     std::unique_ptr<Reader<T>> r(new Reader<T>(spec, std::move(cb)));
     auto* topic = topic_for<T>(spec);
-    fdds::TopicDescription* description = topic;
-    if (!all_beds && !options_.bed_id.empty()) description = filtered_topic(spec, topic);
-    r->reader_ = subscriber_->create_datareader(description, reader_qos(spec.qos), &r->listener_,
-                                                fdds::StatusMask::all());
+    auto* subscriber = all_beds ? all_beds_subscriber() : subscriber_;
+    r->reader_ = subscriber->create_datareader(topic, reader_qos(spec.qos), &r->listener_,
+                                               fdds::StatusMask::all());
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
     r->owner_ = this;
     readers_.push_back(r->reader_);
@@ -275,7 +280,7 @@ class Participant {
     topics_[spec.name] = topic;
     return topic;
   }
-  fdds::ContentFilteredTopic* filtered_topic(const topics::TopicSpec& spec, fdds::Topic* topic);
+  fdds::Subscriber* all_beds_subscriber();
   template <class T>
   friend class Writer;
   template <class T>
@@ -287,9 +292,9 @@ class Participant {
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
+  fdds::Subscriber* all_subscriber_ = nullptr;
   std::mutex mutex_;
   std::map<std::string, fdds::Topic*> topics_;
-  std::map<std::string, fdds::ContentFilteredTopic*> filtered_;
   std::vector<fdds::DataWriter*> writers_;
   std::vector<fdds::DataReader*> readers_;
 };

@@ -16,10 +16,16 @@ namespace rehab::node {
 
 // Adds --config, --bed, --domain, --dds-profiles, --dds-profile, --log-level.
 void add_service_options(cli::ArgParser& args, bool config_required);
+// True when --check-config was given: the caller has loaded and validated its config and exits 0.
+bool check_only(const cli::ArgParser& args, const std::string& config_file);
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service);
 
 // One named logger per service, to stdout; the launcher prefixes lines with the service name.
 std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const std::string& level);
+
+// Best effort: lock memory and run the whole process (threads created later inherit it) at
+// SCHED_FIFO `priority`. Returns "" or why it could not (the caller logs a warning and goes on).
+std::string setup_realtime(int priority);
 
 // SIGINT/SIGTERM only set a flag; loops poll it.
 void install_signal_handlers();

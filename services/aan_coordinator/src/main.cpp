@@ -1,0 +1,403 @@
+// aan_coordinator: runs the session protocol (rehab_session) over DDS. Commands the robot and
+// stimulator bridges at 50 Hz, publishes session state, the audit trail and per-repetition
+// outcomes, takes therapist commands, and keeps the system watchdog: a required service that
+// stops reporting (or reports a fault) is a safety stop.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <set>
+
+#include "rehab/common/config.hpp"
+#include "rehab/common/node.hpp"
+#include "rehab/session/session.hpp"
+
+namespace rehab {
+namespace {
+
+struct CoordinatorConfig {
+  std::string session_file;
+  double robot_max_speed = 0;          // m/s at speed_fraction 1 (the robot bridge's joint 0 max_speed)
+  std::vector<std::string> required_services;
+  double service_timeout_s = 0;        // heartbeat silence that counts as a lost service
+  double arm_window_s = 0;             // how long commands carry arm=true after start/resume/reset
+};
+
+CoordinatorConfig load_coordinator_config(const std::string& file) {
+  const auto json = config::load_json_file(file);
+  config::JsonObject root(json, file);
+  CoordinatorConfig c;
+  c.session_file = config::resolve_relative(file, root.string("session"));
+  c.robot_max_speed = root.number("robot_max_speed", 1e-6, 10);
+  c.required_services = root.strings("required_services", 0, 16);
+  c.service_timeout_s = root.number("service_timeout_ms", 100, 10000) / 1000.0;
+  c.arm_window_s = root.number("arm_window_ms", 20, 2000) / 1000.0;
+  root.finish();
+  return c;
+}
+
+msg::RobotMode to_msg(session::RobotMode m) {
+  switch (m) {
+    case session::RobotMode::kHold: return msg::ROBOT_HOLD;
+    case session::RobotMode::kResist: return msg::ROBOT_RESIST;
+    case session::RobotMode::kAssist: return msg::ROBOT_ASSIST;
+    case session::RobotMode::kReturnToStart: return msg::ROBOT_RETURN_TO_START;
+    case session::RobotMode::kSafe: return msg::ROBOT_SAFE;
+  }
+  return msg::ROBOT_HOLD;
+}
+
+msg::StimMode to_msg(session::StimMode m) {
+  switch (m) {
+    case session::StimMode::kOff: return msg::STIM_OFF;
+    case session::StimMode::kFes: return msg::STIM_FES;
+    case session::StimMode::kPainRelief: return msg::STIM_PAIN_RELIEF;
+    case session::StimMode::kMassage: return msg::STIM_MASSAGE;
+    case session::StimMode::kRelax: return msg::STIM_RELAX;
+  }
+  return msg::STIM_OFF;
+}
+
+session::StimMode from_msg(msg::StimMode m) {
+  switch (m) {
+    case msg::STIM_FES: return session::StimMode::kFes;
+    case msg::STIM_PAIN_RELIEF: return session::StimMode::kPainRelief;
+    case msg::STIM_MASSAGE: return session::StimMode::kMassage;
+    case msg::STIM_RELAX: return session::StimMode::kRelax;
+    case msg::STIM_OFF: break;
+  }
+  return session::StimMode::kOff;
+}
+
+msg::AanState to_msg(session::AanState s) {
+  switch (s) {
+    case session::AanState::kVol: return msg::AAN_VOL;
+    case session::AanState::kFesTrig: return msg::AAN_FES_TRIG;
+    case session::AanState::kFesAuto: return msg::AAN_FES_AUTO;
+    case session::AanState::kFesMech: return msg::AAN_FES_MECH;
+  }
+  return msg::AAN_NONE;
+}
+
+msg::SessionPhase to_msg(session::Phase p) {
+  switch (p) {
+    case session::Phase::kIdle: return msg::PHASE_IDLE;
+    case session::Phase::kRunning: return msg::PHASE_RUNNING;
+    case session::Phase::kReturning: return msg::PHASE_RETURNING;
+    case session::Phase::kPaused: return msg::PHASE_PAUSED;
+    case session::Phase::kFinished: return msg::PHASE_FINISHED;
+    case session::Phase::kStopped: return msg::PHASE_STOPPED;
+    case session::Phase::kEstopped: return msg::PHASE_ESTOPPED;
+    case session::Phase::kFaulted: return msg::PHASE_FAULTED;
+  }
+  return msg::PHASE_IDLE;
+}
+
+msg::SessionEventKind to_msg(session::EventKind k) {
+  using K = session::EventKind;
+  switch (k) {
+    case K::kSessionStarted: return msg::EVENT_SESSION_STARTED;
+    case K::kRepetitionStarted: return msg::EVENT_REPETITION_STARTED;
+    case K::kStateTransition: return msg::EVENT_STATE_CHANGED;
+    case K::kRepetitionCompleted:
+    case K::kRepetitionInterrupted: return msg::EVENT_REPETITION_ENDED;
+    case K::kCommand:
+    case K::kCommandRejected:
+    case K::kParameterChanged: return msg::EVENT_COMMAND;
+    case K::kSessionFinished: return msg::EVENT_SESSION_ENDED;
+    case K::kEmergencyStop:
+    case K::kFault: return msg::EVENT_SAFETY_STOP;
+    default: break;
+  }
+  return msg::EVENT_INFO;
+}
+
+std::optional<session::Command> to_command(const msg::SessionControl& c) {
+  using session::Command;
+  switch (c.command()) {
+    case msg::CMD_START: return Command::start();
+    case msg::CMD_PAUSE: return Command::pause();
+    case msg::CMD_RESUME: return Command::resume();
+    case msg::CMD_STOP: return Command::stop();
+    case msg::CMD_ESTOP: return Command::emergency_stop();
+    case msg::CMD_RESET_ESTOP: return Command::reset_emergency_stop();
+    case msg::CMD_SET_VELOCITY_THRESHOLD_MM_S: return Command::set_velocity_threshold_mm_s(c.value());
+    case msg::CMD_SET_WAIT_LIMIT_S: return Command::set_wait_limit_s(c.value());
+    case msg::CMD_SET_EMG_THRESHOLD_SCALE: return Command::set_emg_threshold_scale(c.value());
+    case msg::CMD_SET_PAIN_THRESHOLD: return Command::set_pain_threshold(c.value());
+    case msg::CMD_SET_MANUAL_STIM_MODE: return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
+  }
+  return std::nullopt;
+}
+
+double or_minus_one(double v) { return std::isfinite(v) ? v : -1.0; }
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("aan_coordinator",
+                      "Session coordinator: assist-as-needed / OSCS / hybrid protocols, therapist\n"
+                      "commands, system watchdog; commands the robot and stimulator bridges.");
+  node::add_service_options(args, true);
+  if (!args.parse(argc, argv)) return 0;
+  const auto file = args.get("--config");
+  const auto cfg = load_coordinator_config(file);
+  auto scfg = session::load_session_config(cfg.session_file);
+  if (node::check_only(args, file)) return 0;
+  auto log = node::make_logger("aan_coordinator", args.get("--log-level"));
+  node::install_signal_handlers();
+  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
+    // Before the participant, so the DDS threads inherit the policy.
+    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
+  }
+
+  session::Session sess(scfg);
+  dds::Participant participant(node::participant_options(args, "aan_coordinator"));
+  node::HealthReporter health(participant, "aan_coordinator");
+  const std::int64_t epoch_ns = now_ns();
+  const auto session_time = [&](std::int64_t ns) { return static_cast<double>(ns - epoch_ns) * 1e-9; };
+
+  std::mutex mutex;
+  session::SessionInputs inputs;
+  bool robot_armed = false;
+  bool was_armed_once = false;
+  double arm_until = -1;
+  std::map<std::string, std::pair<SteadyClock::time_point, msg::HealthState>> services;
+  std::string watchdog_reason;
+
+  auto robot_writer = participant.make_writer<msg::RobotCommand>(topics::kRobotCommand);
+  auto stim_writer = participant.make_writer<msg::StimulationCommand>(topics::kStimCommand);
+  auto state_writer = participant.make_writer<msg::SessionState>(topics::kSessionState);
+  auto event_writer = participant.make_writer<msg::SessionEvent>(topics::kSessionEvents);
+  auto outcome_writer = participant.make_writer<msg::RepetitionOutcome>(topics::kRepetitionOutcome);
+  auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
+
+  auto joint_reader = participant.make_reader<msg::JointState>(
+      topics::kJointState, {[&](const msg::JointState& js, const auto&) {
+        if (!js.end_effector_sample()) return;
+        std::lock_guard<std::mutex> lock(mutex);
+        inputs.position_m = js.end_effector_position_m();
+        inputs.velocity_m_s = js.end_effector_velocity_m_s();
+        for (std::size_t i = 0; i < js.joints().size() && i < session::kJointCount; ++i) {
+          inputs.joint_angle_rad[i] = js.joints()[i].position();
+        }
+      }});
+  auto status_reader = participant.make_reader<msg::RobotStatus>(
+      topics::kRobotStatus, {[&](const msg::RobotStatus& s, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        inputs.robot_at_start = s.at_start();
+        inputs.robot_holding = s.mode() == msg::ROBOT_HOLD || s.mode() == msg::ROBOT_SAFE;
+        robot_armed = s.armed();
+      }});
+  auto pain_reader = participant.make_reader<msg::PainEstimate>(
+      topics::kPainEstimate, {[&](const msg::PainEstimate& p, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!std::isfinite(p.pain())) return;
+        inputs.pain.present = true;
+        inputs.pain.level = p.pain();
+        inputs.pain.t_s = session_time(p.source_timestamp_ns());
+      }});
+  auto trigger_reader = participant.make_reader<msg::EmgTrigger>(
+      topics::kEmgTriggers, {[&](const msg::EmgTrigger& t, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        const auto verdict = sess.emg_trigger(session_time(t.source_timestamp_ns()));
+        log->info("EMG trigger at {:.2f} s: {}", session_time(t.source_timestamp_ns()),
+                  session::to_string(verdict));
+      }});
+  auto estop_reader = participant.make_reader<msg::EmergencyStop>(
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        inputs.external_estop = e.engaged();
+        log->warn("emergency stop {} by {}: {}", e.engaged() ? "ENGAGED" : "reset", e.issuer(), e.reason());
+      }});
+  auto heartbeat_reader = participant.make_reader<msg::Heartbeat>(
+      topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        services[h.service()] = {SteadyClock::now(), h.state()};
+      }});
+  auto control_reader = participant.make_reader<msg::SessionControl>(
+      topics::kSessionControl, {[&](const msg::SessionControl& c, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        const auto cmd = to_command(c);
+        if (!cmd) {
+          log->warn("unknown control command {} from {}", static_cast<int>(c.command()), c.issuer());
+          return;
+        }
+        const double t = session_time(now_ns());
+        const auto result = sess.command(t, *cmd);
+        log->info("command {} from {}: {}{}", session::to_string(cmd->kind), c.issuer(),
+                  result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
+        if (result.accepted && (cmd->kind == session::CommandKind::kStart ||
+                                cmd->kind == session::CommandKind::kResume)) {
+          arm_until = t + cfg.arm_window_s;  // an explicit therapist action arms the bridges
+        }
+      }});
+
+  msg::RobotCommand rc;
+  msg::StimulationCommand sc;
+  msg::SessionState st;
+  st.protocol(session::to_string(scfg.protocol));
+  std::size_t outcomes_published = 0;
+  node::PeriodicLoop loop(topics::kCommandRefreshPeriod);
+  auto next_state = SteadyClock::now();
+  auto next_heartbeat = SteadyClock::now();
+  health.set_state(msg::HEALTH_OK);
+  log->info("running: protocol {}, {} repetitions, session file {}", session::to_string(scfg.protocol),
+            scfg.repetitions, cfg.session_file);
+  while (!node::shutdown_requested()) {
+    loop.wait();
+    // Our own heartbeat is delivered in-process on this thread, and its reader takes the mutex:
+    // publish it after the locked part.
+    const bool heartbeat_due = SteadyClock::now() >= next_heartbeat;
+    if (heartbeat_due) {
+      next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     robot_writer->counters().deadline_misses + stim_writer->counters().deadline_misses,
+                     joint_reader->sequence_gaps() + trigger_reader->sequence_gaps());
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    const double t = session_time(now_ns());
+    // System watchdog: every required service must keep reporting, healthy, while a session runs.
+    const auto phase_before = sess.outputs().phase;
+    const bool session_active = phase_before == session::Phase::kRunning ||
+                                phase_before == session::Phase::kReturning ||
+                                phase_before == session::Phase::kPaused;
+    std::string lost;
+    if (session_active) {
+      for (const auto& name : cfg.required_services) {
+        auto it = services.find(name);
+        if (it == services.end() ||
+            SteadyClock::now() - it->second.first > std::chrono::duration<double>(cfg.service_timeout_s)) {
+          lost = name + " lost (no heartbeat for " + std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)";
+          break;
+        }
+        if (it->second.second == msg::HEALTH_FAULT) {
+          lost = name + " reports a fault";
+          break;
+        }
+      }
+      // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
+      if (lost.empty() && was_armed_once && !robot_armed && t > arm_until + 0.2) {
+        lost = "robot bridge disarmed itself";
+      }
+    }
+    if (robot_armed) was_armed_once = true;
+    if (!session_active) was_armed_once = false;
+    inputs.watchdog_fault = !lost.empty();
+    if (!lost.empty() && lost != watchdog_reason) {
+      log->error("watchdog: {} — safety stop", lost);
+      msg::SafetyEvent ev;
+      ev.kind(lost.find("fault") != std::string::npos ? msg::SAFETY_SERVICE_FAULT : msg::SAFETY_SERVICE_LOST);
+      ev.source("aan_coordinator");
+      ev.subject(lost.substr(0, lost.find(' ')));
+      ev.reason(lost);
+      safety_writer->write(ev);
+    }
+    watchdog_reason = lost;
+    inputs.t_s = t;
+    sess.update(inputs);
+    const auto& out = sess.outputs();
+
+    // Commands, refreshed every period so the bridges' deadlines hold while we are alive.
+    const bool arm = t <= arm_until;
+    rc.source_timestamp_ns(0);
+    rc.mode(to_msg(out.robot.mode));
+    rc.target_position({scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
+    if (scfg.uses_joints) rc.target_position({out.robot.target_angle_rad[0], out.robot.target_angle_rad[1]});
+    const double speed = scfg.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
+    rc.speed_fraction(std::clamp(speed / cfg.robot_max_speed, 0.0, 1.0));
+    rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
+    rc.arm(arm);
+    rc.repetition(static_cast<std::uint32_t>(out.repetition));
+    robot_writer->write(rc);
+    sc.source_timestamp_ns(0);
+    sc.mode(to_msg(out.stimulation.mode));
+    sc.channels().clear();
+    for (std::size_t i = 0; i < out.stimulation.channels.size(); ++i) {
+      const auto& ch = out.stimulation.channels[i];
+      if (!ch.enabled) continue;
+      msg::StimChannel m;
+      m.channel(static_cast<std::uint16_t>(i));
+      m.amplitude(ch.amplitude_ma);
+      m.frequency_hz(ch.frequency_hz);
+      m.pulse_width_us(ch.pulse_width_us);
+      sc.channels().push_back(m);
+    }
+    sc.arm(arm);
+    sc.repetition(static_cast<std::uint32_t>(out.repetition));
+    stim_writer->write(sc);
+
+    for (const auto& e : sess.events()) {
+      msg::SessionEvent ev;
+      ev.kind(to_msg(e.kind));
+      ev.session_time_s(e.t_s);
+      ev.repetition(static_cast<std::uint32_t>(e.repetition));
+      ev.from_state(msg::AAN_NONE);
+      ev.to_state(msg::AAN_NONE);
+      if (e.kind == session::EventKind::kStateTransition) {
+        if (auto f = session::parse_aan_state(e.from)) ev.from_state(to_msg(*f));
+        if (auto to = session::parse_aan_state(e.to)) ev.to_state(to_msg(*to));
+      }
+      ev.text(std::string(session::to_string(e.kind)) + ": " + e.reason);
+      event_writer->write(ev);
+      log->info("t={:.2f} rep {} {}: {}", e.t_s, e.repetition, session::to_string(e.kind), e.reason);
+    }
+    const std::string last_reason = sess.events().empty() ? st.reason() : sess.events().back().reason;
+    sess.clear_events();
+    const auto& outcomes = sess.outcomes();
+    for (; outcomes_published < outcomes.size(); ++outcomes_published) {
+      const auto& o = outcomes[outcomes_published];
+      msg::RepetitionOutcome m;
+      m.repetition(static_cast<std::uint32_t>(o.repetition));
+      m.target_state(o.target_state ? session::to_string(*o.target_state) : "");
+      m.final_state(to_msg(o.final_state));
+      const auto rel = [&](double abs_t) { return std::isfinite(abs_t) ? abs_t - o.start_t_s : -1.0; };
+      m.trigger_time_s(o.trigger_count > 0 ? rel(o.trigger_t_s[0]) : -1.0);
+      m.fes_onset_s(rel(o.fes_onset_t_s));
+      m.mech_onset_s(rel(o.mech_onset_t_s));
+      m.completion_time_s(or_minus_one(o.completion_s));
+      m.range_of_motion_m(o.rom_m);
+      m.peak_pain(or_minus_one(o.peak_pain));
+      outcome_writer->write(m);
+    }
+    if (SteadyClock::now() >= next_state || out.phase != phase_before) {
+      next_state = SteadyClock::now() + topics::kSessionStatePeriod;
+      st.source_timestamp_ns(0);
+      st.phase(to_msg(out.phase));
+      st.aan_state(out.repetition > 0 ? to_msg(out.aan_state) : msg::AAN_NONE);
+      st.repetition(static_cast<std::uint32_t>(out.repetition));
+      st.repetitions_total(static_cast<std::uint32_t>(out.repetitions_total));
+      st.repetitions_remaining(static_cast<std::uint32_t>(out.repetitions_remaining));
+      st.session_time_s(t);
+      st.pain(or_minus_one(out.pain_level));
+      st.stim_mode(to_msg(out.stimulation.mode));
+      st.robot_mode(to_msg(out.robot.mode));
+      st.end_effector_position_m(inputs.position_m);
+      st.end_effector_velocity_m_s(inputs.velocity_m_s);
+      st.reason(last_reason);
+      st.emg_threshold_scale(out.emg_threshold_scale);
+      st.velocity_threshold_mm_s(out.velocity_threshold_m_s * 1000.0);
+      st.wait_limit_s(out.wait_limit_s);
+      state_writer->write(st);
+    }
+  }
+  // Explicit safe commands before leaving (the bridges would also stop on their own).
+  rc.mode(msg::ROBOT_HOLD);
+  rc.arm(false);
+  sc.mode(msg::STIM_OFF);
+  sc.channels().clear();
+  sc.arm(false);
+  for (int i = 0; i < 3; ++i) {
+    rc.source_timestamp_ns(0);
+    sc.source_timestamp_ns(0);
+    robot_writer->write(rc);
+    stim_writer->write(sc);
+  }
+  log->info("stopped: robot hold and stimulation off commanded");
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("aan_coordinator", [&] { return rehab::run(argc, argv); });
+}

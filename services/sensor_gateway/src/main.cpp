@@ -1,0 +1,112 @@
+// sensor_gateway: acquires EMG from a source and publishes checked, timestamped, sequenced frames.
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+
+#include "rehab/common/node.hpp"
+#include "rehab/gateway/gateway.hpp"
+
+namespace rehab {
+namespace {
+
+// The simulated amplifier: blocks arrive on the plant simulator's device topic.
+class SimulatedEmgSource : public gateway::EmgSource {
+ public:
+  explicit SimulatedEmgSource(dds::Participant& p) {
+    reader_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto&) {
+      gateway::SourceBlock b;
+      b.timestamp_ns = c.source_timestamp_ns();
+      b.first_index = c.first_sample_index();
+      b.sample_rate_hz = c.sample_rate_hz();
+      b.channels = c.channel_count();
+      b.samples = c.samples_uv();
+      b.adc_limit = c.adc_limit_uv();
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (queue_.size() < 256) queue_.push_back(std::move(b));
+        else ++overflow_;
+      }
+      cv_.notify_one();
+    }});
+  }
+  bool next(gateway::SourceBlock& out, std::chrono::milliseconds timeout) override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (!cv_.wait_for(lock, timeout, [&] { return !queue_.empty(); })) return false;
+    out = std::move(queue_.front());
+    queue_.pop_front();
+    return true;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<gateway::SourceBlock> queue_;
+  std::uint64_t overflow_ = 0;
+  std::unique_ptr<dds::Reader<sim::SimEmgChunk>> reader_;
+};
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("sensor_gateway", "EMG acquisition: checks samples and publishes EMG frames.");
+  node::add_service_options(args, true);
+  if (!args.parse(argc, argv)) return 0;
+  const auto file = args.get("--config");
+  const auto json = config::load_json_file(file);
+  auto cfg = gateway::load_gateway_config(config::JsonObject(json, file));
+  if (node::check_only(args, file)) return 0;
+  auto log = node::make_logger("sensor_gateway", args.get("--log-level"));
+  node::install_signal_handlers();
+
+  dds::Participant participant(node::participant_options(args, "sensor_gateway"));
+  node::HealthReporter health(participant, "sensor_gateway");
+  auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
+  std::unique_ptr<gateway::EmgSource> source = std::make_unique<SimulatedEmgSource>(participant);
+  gateway::Gateway gw(cfg);
+  msg::EmgFrame frame;
+  frame.sample_rate_hz(cfg.sample_rate_hz);
+  frame.channel_count(static_cast<std::uint16_t>(cfg.channels));
+  health.set_state(msg::HEALTH_OK);
+  log->info("running: source {}, {} ch at {} Hz, {} samples per frame", cfg.source, cfg.channels,
+            cfg.sample_rate_hz, cfg.frame_samples);
+  auto next_heartbeat = SteadyClock::now();
+  gateway::SourceBlock block;
+  std::uint64_t rejected_logged = 0;
+  while (!node::shutdown_requested()) {
+    if (source->next(block, std::chrono::milliseconds(50))) {
+      const auto why = gw.push(block, [&](const gateway::Frame& f) {
+        frame.source_timestamp_ns(f.timestamp_ns);
+        frame.first_sample_index(f.first_index);
+        frame.samples_per_channel(static_cast<std::uint32_t>(f.samples.size() / static_cast<std::size_t>(cfg.channels)));
+        frame.samples_uv(f.samples);
+        frame.clipped_samples(f.clipped);
+        writer->write(frame);
+      });
+      if (!why.empty() && rejected_logged++ < 10) log->warn("block dropped: {}", why);
+    }
+    if (SteadyClock::now() >= next_heartbeat) {
+      next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
+      const auto& c = gw.counters();
+      std::string flat;
+      for (std::size_t i = 0; i < c.flat.size(); ++i) {
+        if (c.flat[i]) flat += (flat.empty() ? "" : ",") + std::to_string(i);
+      }
+      if (!flat.empty()) {
+        health.set_state(msg::HEALTH_DEGRADED, "flat channel(s) " + flat + " (electrode off?)");
+      } else if (c.rejected_blocks > 0) {
+        health.set_state(msg::HEALTH_DEGRADED, std::to_string(c.rejected_blocks) + " blocks rejected");
+      } else {
+        health.set_state(msg::HEALTH_OK);
+      }
+      health.publish(c.frames, 0, 0, 0, c.missing_samples);
+    }
+  }
+  log->info("stopped after {} frames ({} gaps, {} rejected blocks, {} clipped samples)", gw.counters().frames,
+            gw.counters().gaps, gw.counters().rejected_blocks, gw.counters().clipped);
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("sensor_gateway", [&] { return rehab::run(argc, argv); });
+}

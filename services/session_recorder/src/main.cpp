@@ -1,0 +1,230 @@
+// session_recorder: records every topic of a bed into a crash-safe MCAP file (chunked, zstd,
+// CRCs) with each channel's OMG IDL schema, so Foxglove and other MCAP readers decode it. A
+// writer thread with a bounded queue keeps DDS callbacks from ever waiting on the disk; every
+// lost message is counted and reported in the heartbeat.
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+#include <mutex>
+
+#include "rehab/common/config.hpp"
+#include "rehab/common/node.hpp"
+#include "rehab/idl/schemas.hpp"
+#include "rehab/mcap/recording_queue.hpp"
+
+namespace rehab {
+namespace {
+namespace fs = std::filesystem;
+
+struct RecorderConfig {
+  std::string output_dir;
+  std::vector<std::string> topics;        // empty = every topic of the system
+  std::string compression;
+  double flush_interval_ms = 0;
+  double queue_mb = 0;
+  std::string patient_id;                 // pseudonymous
+  std::vector<std::string> metadata_files;  // recorded with their content and hash
+};
+
+RecorderConfig load_config(const std::string& file) {
+  const auto json = config::load_json_file(file);
+  config::JsonObject root(json, file);
+  RecorderConfig c;
+  const auto resolve = [&](const std::string& p) { return config::resolve_relative(file, p); };
+  c.output_dir = resolve(root.string("output_dir"));
+  const auto topics = root.strings("topics", 0, 64);
+  for (const auto& t : topics) {
+    if (topics::find_topic(t) == nullptr) root.fail("topics", "unknown topic '" + t + "'");
+  }
+  c.topics = topics;
+  c.compression = root.choice("compression", {"zstd", "lz4", "none"});
+  c.flush_interval_ms = root.number("flush_interval_ms", 10, 1000);
+  c.queue_mb = root.number("queue_mb", 1, 4096);
+  c.patient_id = root.string("patient_id");
+  for (const auto& m : root.strings("metadata_files", 0, 32)) {
+    const auto p = resolve(m);
+    if (!fs::exists(p)) root.fail("metadata_files", "file not found: " + p);
+    c.metadata_files.push_back(p);
+  }
+  root.finish();
+  return c;
+}
+
+std::string fnv1a_hex(const std::string& bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+// One recorded topic: a typed reader that re-serialises each sample to its CDR bytes.
+class TopicRecorderBase {
+ public:
+  virtual ~TopicRecorderBase() = default;
+  virtual std::uint64_t received() const = 0;
+};
+
+template <class T>
+class TopicRecorder : public TopicRecorderBase {
+ public:
+  TopicRecorder(dds::Participant& p, const topics::TopicSpec& spec, mcap::RecordingQueue& queue,
+                std::uint16_t channel, bool all_beds)
+      : queue_(queue), channel_(channel) {
+    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto&) { record(s); }}, all_beds);
+  }
+  std::uint64_t received() const override { return reader_->counters().samples.load(); }
+
+ private:
+  void record(const T& sample) {
+    // The reader's callback runs on one DDS thread per reader; the payload buffer is ours alone.
+    const auto size = type_.getSerializedSizeProvider(const_cast<T*>(&sample))();
+    if (payload_.max_size < size) payload_.reserve(size);
+    payload_.length = 0;
+    payload_.pos = 0;
+    if (!type_.serialize(const_cast<T*>(&sample), &payload_)) return;
+    queue_.try_push(channel_, static_cast<std::uint32_t>(sample.sequence_number()),
+                    static_cast<std::uint64_t>(now_ns()), static_cast<std::uint64_t>(sample.source_timestamp_ns()),
+                    payload_.data, payload_.length);
+  }
+
+  mcap::RecordingQueue& queue_;
+  std::uint16_t channel_;
+  typename TypeSupportOf<T>::type type_;
+  eprosima::fastrtps::rtps::SerializedPayload_t payload_{1024};
+  std::unique_ptr<dds::Reader<T>> reader_;
+};
+
+template <class T>
+std::unique_ptr<TopicRecorderBase> make_recorder(dds::Participant& p, const topics::TopicSpec& spec,
+                                                 mcap::RecordingQueue& q, std::uint16_t ch) {
+  return std::make_unique<TopicRecorder<T>>(p, spec, q, ch, false);
+}
+
+using Factory = std::unique_ptr<TopicRecorderBase> (*)(dds::Participant&, const topics::TopicSpec&,
+                                                       mcap::RecordingQueue&, std::uint16_t);
+Factory factory_for(const topics::TopicSpec& spec) {
+  const std::string n = spec.type_name;
+  if (n == "rehab::msg::EmgFrame") return make_recorder<msg::EmgFrame>;
+  if (n == "rehab::msg::EmgFeatures") return make_recorder<msg::EmgFeatures>;
+  if (n == "rehab::msg::EmgTrigger") return make_recorder<msg::EmgTrigger>;
+  if (n == "rehab::msg::JointState") return make_recorder<msg::JointState>;
+  if (n == "rehab::msg::RobotCommand") return make_recorder<msg::RobotCommand>;
+  if (n == "rehab::msg::RobotStatus") return make_recorder<msg::RobotStatus>;
+  if (n == "rehab::msg::StimulationCommand") return make_recorder<msg::StimulationCommand>;
+  if (n == "rehab::msg::StimulatorStatus") return make_recorder<msg::StimulatorStatus>;
+  if (n == "rehab::msg::PainEstimate") return make_recorder<msg::PainEstimate>;
+  if (n == "rehab::msg::SessionState") return make_recorder<msg::SessionState>;
+  if (n == "rehab::msg::SessionEvent") return make_recorder<msg::SessionEvent>;
+  if (n == "rehab::msg::RepetitionOutcome") return make_recorder<msg::RepetitionOutcome>;
+  if (n == "rehab::msg::SessionControl") return make_recorder<msg::SessionControl>;
+  if (n == "rehab::msg::Heartbeat") return make_recorder<msg::Heartbeat>;
+  if (n == "rehab::msg::SafetyEvent") return make_recorder<msg::SafetyEvent>;
+  if (n == "rehab::msg::EmergencyStop") return make_recorder<msg::EmergencyStop>;
+  if (n == "rehab::sim::SimEmgChunk") return make_recorder<sim::SimEmgChunk>;
+  if (n == "rehab::sim::SimRobotDrive") return make_recorder<sim::SimRobotDrive>;
+  if (n == "rehab::sim::SimRobotSensors") return make_recorder<sim::SimRobotSensors>;
+  if (n == "rehab::sim::SimStimOutput") return make_recorder<sim::SimStimOutput>;
+  if (n == "rehab::sim::SimTruth") return make_recorder<sim::SimTruth>;
+  return nullptr;
+}
+
+std::string timestamp_for_file() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y%m%dT%H%M%SZ", &tm);
+  return buf;
+}
+
+int run(int argc, char** argv) {
+  cli::ArgParser args("session_recorder",
+                      "Records every topic of a bed into a crash-safe MCAP file (omgidl schemas, CDR).");
+  node::add_service_options(args, true);
+  args.option("--out", "FILE", "recording file (default: <output_dir>/<bed>_<UTC time>.mcap)");
+  if (!args.parse(argc, argv)) return 0;
+  const auto file = args.get("--config");
+  const auto cfg = load_config(file);
+  if (node::check_only(args, file)) return 0;
+  auto log = node::make_logger("session_recorder", args.get("--log-level"));
+  node::install_signal_handlers();
+
+  const auto bed = args.get("--bed");
+  std::string path = args.get("--out");
+  if (path.empty()) {
+    fs::create_directories(cfg.output_dir);
+    path = (fs::path(cfg.output_dir) / (bed + "_" + timestamp_for_file() + ".mcap")).string();
+  }
+  mcap::WriterOptions wopt;
+  wopt.compression = cfg.compression == "zstd" ? mcap::Compression::kZstd
+                     : cfg.compression == "lz4" ? mcap::Compression::kLz4 : mcap::Compression::kNone;
+  wopt.flush_interval = std::chrono::milliseconds(static_cast<int>(cfg.flush_interval_ms));
+  mcap::RecordingQueueOptions qopt;
+  qopt.capacity_bytes = static_cast<std::size_t>(cfg.queue_mb * 1024 * 1024);
+  std::mutex event_mutex;
+  std::string loss_detail;
+  mcap::RecordingQueue queue(path, wopt, qopt, [&](const mcap::RecordingEvent& e) {
+    std::lock_guard<std::mutex> lock(event_mutex);
+    loss_detail = std::to_string(e.total_lost) + " messages lost (last: " + std::to_string(e.count) + " " +
+                  mcap::drop_reason_name(e.reason) + (e.detail.empty() ? "" : ", " + e.detail) + ")";
+  });
+
+  std::map<std::string, std::string> meta{{"software", "hybrid-rehab 0.1.0"},
+                                          {"bed", bed},
+                                          {"domain", args.get("--domain")},
+                                          {"patient_id", cfg.patient_id},
+                                          {"started_utc", timestamp_for_file()}};
+  queue.write_metadata("session", meta);
+  for (const auto& m : cfg.metadata_files) {
+    const auto text = config::read_text_file(m);
+    queue.write_metadata("file:" + fs::path(m).filename().string(),
+                         {{"path", m}, {"fnv1a64", fnv1a_hex(text)}, {"content", text}});
+  }
+
+  dds::Participant participant(node::participant_options(args, "session_recorder"));
+  node::HealthReporter health(participant, "session_recorder");
+  std::vector<std::unique_ptr<TopicRecorderBase>> recorders;
+  std::map<std::string, std::uint16_t> schema_ids;
+  for (const auto* spec : topics::all_topics()) {
+    if (!cfg.topics.empty() && std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) == cfg.topics.end()) {
+      continue;
+    }
+    auto it = schema_ids.find(spec->type_name);
+    if (it == schema_ids.end()) {
+      const auto text = idl::schema_text(spec->idl_file);
+      it = schema_ids.emplace(spec->type_name, queue.add_schema(spec->type_name, "omgidl", text)).first;
+    }
+    const auto ch = queue.add_channel(spec->name, "cdr", it->second, {{"bed", bed}});
+    recorders.push_back(factory_for(*spec)(participant, *spec, queue, ch));
+  }
+  log->info("recording {} topics of bed {} to {}", recorders.size(), bed, path);
+  health.set_state(msg::HEALTH_OK, "recording to " + path);
+  while (!node::shutdown_requested()) {
+    std::this_thread::sleep_for(topics::kHeartbeatPeriod);
+    const auto st = queue.stats();
+    {
+      std::lock_guard<std::mutex> lock(event_mutex);
+      if (!loss_detail.empty()) health.set_state(msg::HEALTH_DEGRADED, loss_detail);
+    }
+    health.publish(st.messages_durable, 0, 0, 0, st.total_lost());
+  }
+  // Delete the readers first so nothing is pushed while the queue drains.
+  recorders.clear();
+  const auto status = queue.stop();
+  const auto st = queue.stats();
+  log->info("stopped: {} messages recorded ({} bytes), {} lost; file {}{}", st.messages_durable,
+            st.bytes_written, st.total_lost(), path, status == mcap::WriteStatus::kOk ? "" : " (write error)");
+  std::printf("recording: %s\n", path.c_str());
+  return status == mcap::WriteStatus::kOk ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("session_recorder", [&] { return rehab::run(argc, argv); });
+}

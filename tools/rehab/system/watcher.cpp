@@ -1,0 +1,212 @@
+#include "watcher.hpp"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <thread>
+
+#include "supervisor.hpp"
+
+namespace rehab::launch {
+
+const char* aan_name(msg::AanState s) {
+  switch (s) {
+    case msg::AAN_NONE: return "-";
+    case msg::AAN_VOL: return "Vol";
+    case msg::AAN_FES_TRIG: return "FES Trig";
+    case msg::AAN_FES_AUTO: return "FES Auto";
+    case msg::AAN_FES_MECH: return "FES & Mech";
+  }
+  return "?";
+}
+
+const char* phase_name(msg::SessionPhase p) {
+  switch (p) {
+    case msg::PHASE_IDLE: return "idle";
+    case msg::PHASE_RUNNING: return "running";
+    case msg::PHASE_RETURNING: return "returning";
+    case msg::PHASE_PAUSED: return "paused";
+    case msg::PHASE_FAULTED: return "faulted";
+    case msg::PHASE_ESTOPPED: return "emergency stop";
+    case msg::PHASE_FINISHED: return "finished";
+    case msg::PHASE_STOPPED: return "stopped";
+  }
+  return "?";
+}
+
+SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_beds, bool print_events)
+    : participant_(options), print_events_(print_events), all_beds_(all_beds) {
+  heartbeat_reader_ = participant_.make_reader<msg::Heartbeat>(
+      topics::kHeartbeat, {[this](const msg::Heartbeat& h, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        auto& e = health_[h.bed_id() + "/" + h.service()];
+        if (print_events_ && e.state != h.state() && h.state() != msg::HEALTH_OK &&
+            h.state() != msg::HEALTH_STARTING) {
+          print_line("health", h.service() + ": " + (h.state() == msg::HEALTH_FAULT ? "FAULT " : "degraded ") + h.detail());
+        }
+        e.state = h.state();
+        e.detail = h.detail();
+        e.host = h.host();
+        e.deadline_misses = h.deadline_misses();
+        e.last_seen = SteadyClock::now();
+        if (h.service() == "session_recorder" && h.detail().rfind("recording to ", 0) == 0) {
+          recording_path_ = h.detail().substr(13);
+        }
+      }}, all_beds);
+  state_reader_ = participant_.make_reader<msg::SessionState>(
+      topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }}, all_beds);
+  event_reader_ = participant_.make_reader<msg::SessionEvent>(
+      topics::kSessionEvents, {[this](const msg::SessionEvent& e, const auto&) {
+        if (!print_events_) return;
+        char line[64];
+        std::snprintf(line, sizeof(line), "t=%7.2f s rep %u  ", e.session_time_s(), e.repetition());
+        print_line(all_beds_ ? "event " + e.bed_id() : "event", line + e.text());
+      }}, all_beds);
+  outcome_reader_ = participant_.make_reader<msg::RepetitionOutcome>(
+      topics::kRepetitionOutcome, {[this](const msg::RepetitionOutcome& o, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& existing : outcomes_) {
+          if (existing.repetition() == o.repetition() && existing.sequence_number() == o.sequence_number() &&
+              existing.bed_id() == o.bed_id()) {
+            return;  // a transient-local replay of one we have
+          }
+        }
+        outcomes_.push_back(o);
+      }}, all_beds);
+  safety_reader_ = participant_.make_reader<msg::SafetyEvent>(
+      topics::kSafetyEvents, {[this](const msg::SafetyEvent& e, const auto&) {
+        if (print_events_) print_line("safety", e.source() + ": " + e.reason());
+      }}, all_beds);
+  // The simulator's ground truth says what the patient was scripted to do in each repetition.
+  truth_reader_ = participant_.make_reader<sim::SimTruth>(
+      topics::kSimTruth, {[this](const sim::SimTruth& t, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (t.repetition() > 0) script_[t.repetition()] = t.behaviour();
+      }}, all_beds);
+  control_writer_ = participant_.make_writer<msg::SessionControl>(topics::kSessionControl);
+  estop_writer_ = participant_.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+}
+
+void SessionWatcher::on_state(const msg::SessionState& s) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const bool changed = !have_state_ || s.repetition() != last_repetition_ || s.aan_state() != last_aan_ ||
+                       s.phase() != state_.phase();
+  have_state_ = true;
+  state_ = s;
+  if (changed && print_events_) {
+    char line[200];
+    std::snprintf(line, sizeof(line), "%-10s rep %2u/%-2u  %-10s  pos %5.1f mm  v %6.1f mm/s  pain %s",
+                  phase_name(s.phase()), s.repetition(), s.repetitions_total(), aan_name(s.aan_state()),
+                  s.end_effector_position_m() * 1e3, s.end_effector_velocity_m_s() * 1e3,
+                  s.pain() < 0 ? "-" : std::to_string(std::lround(s.pain() * 10) / 10.0).substr(0, 4).c_str());
+    print_line(all_beds_ ? "session " + s.bed_id() : "session", line);
+  }
+  last_repetition_ = s.repetition();
+  last_aan_ = s.aan_state();
+}
+
+bool SessionWatcher::wait_for_services(const std::set<std::string>& services,
+                                       std::chrono::milliseconds timeout, std::string& missing) {
+  const auto end = SteadyClock::now() + timeout;
+  for (;;) {
+    missing.clear();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const auto& s : services) {
+        auto it = health_.find(participant_.bed_id() + "/" + s);
+        if (it == health_.end() || (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED)) {
+          missing += (missing.empty() ? "" : ", ") + s;
+        }
+      }
+    }
+    if (missing.empty()) return true;
+    if (SteadyClock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
+bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
+  control_writer_->wait_for_matched(1, std::chrono::seconds(3));
+  msg::SessionControl c;
+  c.command(command);
+  c.value(value);
+  c.stim_mode(mode);
+  char host[128] = {0};
+  gethostname(host, sizeof(host) - 1);
+  c.issuer(std::string("rehab-cli@") + host);
+  const bool ok = control_writer_->write(c);
+  control_writer_->wait_for_acks(std::chrono::seconds(2));
+  return ok && control_writer_->counters().matched.load() > 0;
+}
+
+bool SessionWatcher::send_estop(bool engaged, const std::string& reason) {
+  estop_writer_->wait_for_matched(1, std::chrono::seconds(3));
+  msg::EmergencyStop e;
+  e.engaged(engaged);
+  char host[128] = {0};
+  gethostname(host, sizeof(host) - 1);
+  e.issuer(std::string("rehab-cli@") + host);
+  e.reason(reason);
+  const bool ok = estop_writer_->write(e);
+  estop_writer_->wait_for_acks(std::chrono::seconds(2));
+  return ok && estop_writer_->counters().matched.load() > 0;
+}
+
+msg::SessionPhase SessionWatcher::phase() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return have_state_ ? state_.phase() : msg::PHASE_IDLE;
+}
+bool SessionWatcher::have_state() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return have_state_;
+}
+msg::SessionState SessionWatcher::state() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return state_;
+}
+std::vector<msg::RepetitionOutcome> SessionWatcher::outcomes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return outcomes_;
+}
+std::map<std::string, ServiceHealth> SessionWatcher::health() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return health_;
+}
+std::string SessionWatcher::recording_path() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return recording_path_;
+}
+
+std::string SessionWatcher::script_of(const msg::RepetitionOutcome& o) const {
+  if (!o.target_state().empty()) return o.target_state();
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = script_.find(o.repetition());
+  return it == script_.end() ? "-" : it->second;
+}
+
+void SessionWatcher::print_summary() const {
+  const auto outs = outcomes();
+  const auto fmt = [](double v) {
+    char b[16];
+    if (v < 0) return std::string("     -");
+    std::snprintf(b, sizeof(b), "%6.2f", v);
+    return std::string(b);
+  };
+  std::printf("\nPer-repetition summary (times in s from the repetition start)\n");
+  std::printf(" rep  script              final state  trigger  FES on  Mech on  complete  RoM mm  peak pain\n");
+  for (const auto& o : outs) {
+    std::printf(" %3u  %-18s  %-11s  %s  %s  %s    %s  %6.1f  %s\n", o.repetition(),
+                script_of(o).c_str(), aan_name(o.final_state()),
+                fmt(o.trigger_time_s()).c_str(), fmt(o.fes_onset_s()).c_str(), fmt(o.mech_onset_s()).c_str(),
+                fmt(o.completion_time_s()).c_str(), o.range_of_motion_m() * 1e3, fmt(o.peak_pain()).c_str());
+  }
+  std::map<std::string, int> counts;
+  for (const auto& o : outs) counts[aan_name(o.final_state())]++;
+  std::printf(" final states:");
+  for (const auto& [k, v] : counts) std::printf("  %s %d", k.c_str(), v);
+  std::printf("\n");
+  std::fflush(stdout);
+}
+
+}  // namespace rehab::launch

@@ -1,0 +1,72 @@
+// A session seen from outside: heartbeats, session state, events, outcomes and safety events of
+// one bed (or all beds), and the therapist's command channel. Used by `rehab launch` to drive
+// the main job and by `rehab monitor` / `rehab session` / `rehab estop`.
+#pragma once
+
+#include <map>
+#include <mutex>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "rehab/common/dds.hpp"
+
+namespace rehab::launch {
+
+struct ServiceHealth {
+  msg::HealthState state = msg::HEALTH_STARTING;
+  std::string detail;
+  SteadyClock::time_point last_seen{};
+  std::string host;
+  std::uint32_t deadline_misses = 0;
+};
+
+class SessionWatcher {
+ public:
+  // all_beds: monitor every bed of the domain (a monitoring station).
+  SessionWatcher(const dds::ParticipantOptions& options, bool all_beds, bool print_events);
+
+  bool wait_for_services(const std::set<std::string>& services, std::chrono::milliseconds timeout,
+                         std::string& missing);
+  bool send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF);
+  bool send_estop(bool engaged, const std::string& reason);
+
+  msg::SessionPhase phase() const;
+  bool have_state() const;
+  msg::SessionState state() const;
+  std::vector<msg::RepetitionOutcome> outcomes() const;
+  std::map<std::string, ServiceHealth> health() const;  // key "bed/service"
+  std::string recording_path() const;
+  void print_summary() const;
+  dds::Participant& participant() { return participant_; }
+
+ private:
+  void on_state(const msg::SessionState& s);
+  std::string script_of(const msg::RepetitionOutcome& o) const;
+
+  dds::Participant participant_;
+  bool print_events_;
+  mutable std::mutex mutex_;
+  bool have_state_ = false;
+  msg::SessionState state_;
+  std::uint32_t last_repetition_ = 0;
+  msg::AanState last_aan_ = msg::AAN_NONE;
+  std::map<std::string, ServiceHealth> health_;
+  std::vector<msg::RepetitionOutcome> outcomes_;
+  std::string recording_path_;
+  std::map<std::uint32_t, std::string> script_;  // repetition → simulated patient's behaviour
+  std::unique_ptr<dds::Reader<msg::Heartbeat>> heartbeat_reader_;
+  std::unique_ptr<dds::Reader<msg::SessionState>> state_reader_;
+  std::unique_ptr<dds::Reader<msg::SessionEvent>> event_reader_;
+  std::unique_ptr<dds::Reader<msg::RepetitionOutcome>> outcome_reader_;
+  std::unique_ptr<dds::Reader<msg::SafetyEvent>> safety_reader_;
+  std::unique_ptr<dds::Reader<sim::SimTruth>> truth_reader_;
+  std::unique_ptr<dds::Writer<msg::SessionControl>> control_writer_;
+  std::unique_ptr<dds::Writer<msg::EmergencyStop>> estop_writer_;
+  bool all_beds_;
+};
+
+const char* aan_name(msg::AanState s);
+const char* phase_name(msg::SessionPhase p);
+
+}  // namespace rehab::launch
