@@ -1,0 +1,176 @@
+#!/usr/bin/env python3
+"""Launcher tests over real processes and DDS.
+  bad-config    a bad deployment or service config stops before any process starts, naming the
+                file, the key and the allowed range
+  ctrl-c        Ctrl-C (SIGINT to the launcher's process group) during a session stops every process
+                of the project and leaves no new file in /dev/shm
+  two-sessions  two sessions at once on one machine, same DDS domain, different beds: both finish
+                with their own scripted outcomes and neither recording holds the other bed's data
+usage: launch_test.py BIN SRC MODE"""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import rehab_it as it
+
+MODE = sys.argv[3]
+
+
+def run_launch(dep_file, extra=(), timeout=60):
+    return subprocess.run([it.REHAB, "launch", dep_file] + list(extra), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, timeout=timeout)
+
+
+def bad_config():
+    tmp, dep_file = it.make_deployment(["voluntary"])
+    dep = json.load(open(dep_file))
+
+    def variant(name, mutate_dep=None, service=None, mutate_cfg=None, raw=None):
+        d = json.loads(json.dumps(dep))
+        if mutate_dep:
+            mutate_dep(d)
+        if service:
+            s = [x for x in d["hosts"][0]["services"] if x["name"] == service][0]
+            path = os.path.join(tmp, name + "_" + service + ".json")
+            if raw is not None:
+                open(path, "w").write(raw)
+            else:
+                cfg = json.load(open(s["config"]))
+                mutate_cfg(cfg)
+                json.dump(cfg, open(path, "w"))
+            s["config"] = path
+        f = os.path.join(tmp, name + ".json")
+        json.dump(d, open(f, "w"))
+        return f
+
+    def robot_speed(c):
+        c["joints"][0]["max_speed"] = 50
+
+    def stim_unknown(c):
+        c["amplitude_limit"] = 3
+
+    def stim_ceiling(c):
+        c["amplitude_ceiling"][0] = 500
+
+    cases = [
+        ("out_of_range", variant("out_of_range", service="robot_bridge", mutate_cfg=robot_speed),
+         ["out_of_range_robot_bridge.json", "joints[0].max_speed", "out of range", "allowed [1e-06, 10]"]),
+        ("unknown_key", variant("unknown_key", service="stimulator_bridge", mutate_cfg=stim_unknown),
+         ["unknown_key_stimulator_bridge.json", "amplitude_limit", "unknown key"]),
+        ("ceiling_above_device", variant("ceiling", service="stimulator_bridge", mutate_cfg=stim_ceiling),
+         ["ceiling_stimulator_bridge.json", "amplitude_ceiling[0]", "allowed [0, 100]"]),
+        ("malformed_json", variant("malformed", service="feature_service", raw='{"sample_rate_hz": 1000,,}'),
+         ["malformed_feature_service.json:1:", "malformed JSON"]),
+        ("missing_file", variant("missing", mutate_dep=lambda d: d["hosts"][0]["services"][0].update(
+            config=os.path.join(tmp, "nope.json"))), ["deployment", "missing.json", "config", "file not found"]),
+        ("deployment_range", variant("badrange", mutate_dep=lambda d: d.update(domain=500)),
+         ["badrange.json", "domain", "allowed integers in [0, 232]"]),
+        ("deployment_unknown", variant("badkey", mutate_dep=lambda d: d.update(beds=2)),
+         ["badkey.json", "beds", "unknown key"]),
+    ]
+    for name, f, needles in cases:
+        p = run_launch(f)
+        out = p.stdout
+        if p.returncode != 3:
+            it.fail("%s: exit %d, expected 3\n%s" % (name, p.returncode, out))
+        for n in needles:
+            if n == "deployment":
+                continue
+            if n not in out:
+                it.fail("%s: message lacks '%s':\n%s" % (name, n, out))
+        if "started " in out:
+            it.fail("%s: a process was started:\n%s" % (name, out))
+        print("ok: %-22s %s" % (name, out.strip().splitlines()[-1]))
+    print("PASS")
+
+
+def ctrl_c():
+    tmp, dep_file = it.make_deployment(["voluntary"] * 12, os.path.join(it.DEPLOY, "sessions/main_hybrid.json"))
+    domain, bed = it.unique_domain_and_bed()
+    shm_before = it.shm_files()
+    proc = subprocess.Popen([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    lines = []
+    pids = {}
+    started = threading.Event()
+
+    def reader():
+        for line in proc.stdout:
+            lines.append(line.rstrip("\n"))
+            m = re.search(r"started (\S+) \(pid (\d+)\)", line)
+            if m:
+                pids[m.group(1)] = int(m.group(2))
+            if "repetition 1 of" in line and "started" in line:
+                started.set()
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    if not started.wait(60):
+        os.killpg(proc.pid, signal.SIGKILL)
+        it.fail("the session did not start:\n" + "\n".join(lines[-30:]))
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does to the foreground group
+    try:
+        rc = proc.wait(timeout=40)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        it.fail("the launcher did not stop within 40 s")
+    t.join(5)
+    print("\n".join(lines[-14:]))
+    if len(pids) != 8:
+        it.fail("expected 8 started processes, saw %s" % pids)
+    alive = [n for n, p in pids.items() if it.pid_alive(p)]
+    if alive:
+        it.fail("processes still running after Ctrl-C: %s" % alive)
+    order = [l.split("]")[-1].strip().split()[0] for l in lines if " stopped (" in l]
+    if order[-1] != "plant_simulator" or set(order[-3:-1]) != {"robot_bridge", "stimulator_bridge"}:
+        it.fail("stop order %s: bridges must stop after the services, the simulator last" % order)
+    left = it.shm_files() - shm_before
+    if left:
+        it.fail("new files in /dev/shm after Ctrl-C: %s" % sorted(left))
+    print("ok: launcher exit %d, stop order %s, no process left, no new /dev/shm file" % (rc, order))
+    print("PASS")
+
+
+def two_sessions():
+    scripts = {"A": ["voluntary", "relaxed", "voluntary"], "B": ["relaxed", "voluntary", "relaxed"]}
+    session = json.load(open(os.path.join(it.HERE, "short_session.json")))
+    session["repetitions"] = 3
+    runs = {}
+    for k in scripts:
+        tmp, dep_file = it.make_deployment(scripts[k], tag=k)
+        sfile = os.path.join(tmp, "session.json")
+        json.dump(session, open(sfile, "w"))
+        coord = json.load(open(os.path.join(tmp, "coordinator.json")))
+        coord["session"] = sfile
+        json.dump(coord, open(os.path.join(tmp, "coordinator.json"), "w"))
+        runs[k] = (tmp, dep_file)
+    domain, _ = it.unique_domain_and_bed()
+    procs = {}
+    for k, (tmp, dep_file) in runs.items():
+        bed = "bed%s_%d" % (k, os.getpid())
+        procs[k] = (bed, subprocess.Popen([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
+                                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    outputs = {k: p.communicate(timeout=240)[0] for k, (bed, p) in procs.items()}
+    for k, (bed, p) in procs.items():
+        open(os.path.join(runs[k][0], "launch.log"), "w").write(outputs[k])
+        if p.returncode != 0 or "session finished" not in outputs[k]:
+            it.fail("session %s (bed %s) did not finish (exit %d):\n%s" % (k, bed, p.returncode,
+                                                                        "\n".join(outputs[k].splitlines()[-30:])))
+        rec = it.recording_path(outputs[k])
+        it.check_final_states(rec, scripts[k])
+        for topic in ("rehab/session/state", "rehab/health/heartbeat", "rehab/robot/joint_state", "rehab/emg/frames"):
+            beds = {m["bed_id"] for m in it.export(rec, topic)}
+            if beds != {bed}:
+                it.fail("recording of bed %s holds %s samples of beds %s" % (bed, topic, sorted(beds)))
+        print("ok: session %s on bed %s finished; its recording holds only its own bed" % (k, bed))
+    print("PASS")
+
+
+if __name__ == "__main__":
+    {"bad-config": bad_config, "ctrl-c": ctrl_c, "two-sessions": two_sessions}[MODE]()

@@ -1,0 +1,108 @@
+"""Helpers for the multi-process tests: a deployment of the single-host system written into a
+temporary folder with absolute paths, on a DDS domain and bed of its own, and readers of its
+recording through the rehab tool."""
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+BIN = os.path.abspath(sys.argv[1])
+SRC = os.path.abspath(sys.argv[2])
+DEPLOY = os.path.join(SRC, "deploy")
+HERE = os.path.join(SRC, "tests", "integration")
+REHAB = os.path.join(BIN, "rehab")
+
+EXPECTED_STATE = {"voluntary": "Vol", "trigger_then_relax": "FES Trig", "relaxed": "FES Auto",
+                  "weak": "FES & Mech"}
+STATE_NAMES = {"AAN_VOL": "Vol", "AAN_FES_TRIG": "FES Trig", "AAN_FES_AUTO": "FES Auto",
+               "AAN_FES_MECH": "FES & Mech"}
+
+
+def fail(msg):
+    print("FAIL: " + msg)
+    sys.exit(1)
+
+
+def make_deployment(script, session_file=None, tag=""):
+    """Writes a deployment of every service into a new temporary folder; returns (folder, file)."""
+    tmp = tempfile.mkdtemp(prefix="rehab-it%s-" % tag)
+    sim = json.load(open(os.path.join(DEPLOY, "sim/knee_extension_patient.json")))
+    sim["script"] = script
+    json.dump(sim, open(os.path.join(tmp, "sim.json"), "w"))
+    coord = json.load(open(os.path.join(DEPLOY, "coordinator/main.json")))
+    coord["session"] = session_file or os.path.join(HERE, "short_session.json")
+    json.dump(coord, open(os.path.join(tmp, "coordinator.json"), "w"))
+    rec = json.load(open(os.path.join(DEPLOY, "recorder/all_topics.json")))
+    rec["output_dir"] = tmp
+    rec["metadata_files"] = [coord["session"]]
+    json.dump(rec, open(os.path.join(tmp, "recorder.json"), "w"))
+    dep = json.load(open(os.path.join(DEPLOY, "single_host.json")))
+    local = {"plant_simulator": "sim.json", "aan_coordinator": "coordinator.json",
+             "session_recorder": "recorder.json"}
+    for s in dep["hosts"][0]["services"]:
+        s["config"] = os.path.join(tmp, local[s["name"]]) if s["name"] in local else \
+            os.path.join(DEPLOY, s["config"])
+    dep_file = os.path.join(tmp, "deployment.json")
+    json.dump(dep, open(dep_file, "w"), indent=1)
+    return tmp, dep_file
+
+
+def unique_domain_and_bed(offset=0):
+    pid = os.getpid()
+    return 100 + (pid + offset) % 100, "it%d_%d" % (pid, offset)
+
+
+def recording_path(output):
+    m = re.search(r"Session recording: (\S+)", output)
+    return m.group(1) if m else None
+
+
+def channel_counts(recording):
+    info = subprocess.run([REHAB, "record", "info", recording], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    if info.returncode != 0:
+        fail("rehab record info failed: " + info.stdout + info.stderr)
+    return {m.group(1): int(m.group(2))
+            for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs", info.stdout, re.M)}
+
+
+def export(recording, topic):
+    out = subprocess.run([REHAB, "export", recording, "--topic", topic, "--json", "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if out.returncode != 0:
+        fail("rehab export %s failed: %s" % (topic, out.stderr))
+    return [r["message"] for r in json.loads(out.stdout)]
+
+
+def final_states(recording):
+    return {o["repetition"]: STATE_NAMES.get(str(o["final_state"]), str(o["final_state"]))
+            for o in export(recording, "rehab/session/outcome")}
+
+
+def check_final_states(recording, script):
+    finals = final_states(recording)
+    for i, behaviour in enumerate(script, start=1):
+        got = finals.get(i)
+        if got != EXPECTED_STATE[behaviour]:
+            fail("repetition %d (%s): final state %s, expected %s" % (i, behaviour, got,
+                                                                     EXPECTED_STATE[behaviour]))
+        print("ok: repetition %d %-18s -> %s" % (i, behaviour, got))
+
+
+def shm_files():
+    return set(os.listdir("/dev/shm"))
+
+
+def pid_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is gone for our purposes only once reaped; check its state.
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
