@@ -10,3 +10,12 @@ foreach(mode bad-config ctrl-c two-sessions)
 endforeach()
 set_tests_properties(integration.single_host_session integration.launch_ctrl-c
                      integration.launch_two-sessions PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
+# Every executable answers --help (exit 0, a usage line) and refuses an unknown flag (exit 2).
+foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference aan_coordinator
+            robot_bridge stimulator_bridge session_recorder)
+  add_test(NAME integration.help_${exe} COMMAND ${CMAKE_BINARY_DIR}/bin/${exe} --help)
+  set_tests_properties(integration.help_${exe} PROPERTIES PASS_REGULAR_EXPRESSION "usage: ")
+  add_test(NAME integration.unknown_flag_${exe}
+           COMMAND sh -c "\"$0\" --no-such-flag; test $? -eq 2" ${CMAKE_BINARY_DIR}/bin/${exe})
+endforeach()

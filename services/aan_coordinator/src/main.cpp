@@ -350,7 +350,15 @@ int run(int argc, char** argv) {
       m.target_state(o.target_state ? session::to_string(*o.target_state) : "");
       m.final_state(to_msg(o.final_state));
       const auto rel = [&](double abs_t) { return std::isfinite(abs_t) ? abs_t - o.start_t_s : -1.0; };
-      m.trigger_time_s(o.trigger_count > 0 ? rel(o.trigger_t_s[0]) : -1.0);
+      // The EMG trigger that counts: the decisive one, else the first before FES began (later
+      // ones are stimulation artefacts or effort while already supported).
+      double trigger_t = o.decisive_trigger_t_s;
+      for (int i = 0; !std::isfinite(trigger_t) && i < std::min<int>(o.trigger_count, 8); ++i) {
+        if (!std::isfinite(o.fes_onset_t_s) || o.trigger_t_s[static_cast<std::size_t>(i)] < o.fes_onset_t_s) {
+          trigger_t = o.trigger_t_s[static_cast<std::size_t>(i)];
+        }
+      }
+      m.trigger_time_s(rel(trigger_t));
       m.fes_onset_s(rel(o.fes_onset_t_s));
       m.mech_onset_s(rel(o.mech_onset_t_s));
       m.completion_time_s(or_minus_one(o.completion_s));

@@ -62,8 +62,14 @@ CrashRun run_and_kill_recorder(const std::string& path, int run_ms) {
   }
   ::close(fds[1]);
   CrashRun run;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(run_ms);
-  while (std::chrono::steady_clock::now() < until) {
+  // Run at least run_ms and until the child has reported a few flushes: on a loaded machine the
+  // child may be scheduled late, and killing it before it flushed would test nothing. Bounded.
+  const auto start = std::chrono::steady_clock::now();
+  const auto until = start + std::chrono::milliseconds(run_ms);
+  const auto give_up = start + std::chrono::milliseconds(run_ms) + std::chrono::seconds(30);
+  constexpr std::uint64_t kMinReports = 4;
+  while ((std::chrono::steady_clock::now() < until || run.reports < kMinReports) &&
+         std::chrono::steady_clock::now() < give_up) {
     pollfd p{fds[0], POLLIN, 0};
     if (::poll(&p, 1, 10) > 0) {
       int64_t v = 0;
