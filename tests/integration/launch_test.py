@@ -130,7 +130,7 @@ def ctrl_c():
     order = [l.split("]")[-1].strip().split()[0] for l in lines if " stopped (" in l]
     if order[-1] != "plant_simulator" or set(order[-3:-1]) != {"robot_bridge", "stimulator_bridge"}:
         it.fail("stop order %s: bridges must stop after the services, the simulator last" % order)
-    left = it.shm_files() - shm_before
+    left = it.shm_left_behind(shm_before)
     if left:
         it.fail("new files in /dev/shm after Ctrl-C: %s" % sorted(left))
     print("ok: launcher exit %d, stop order %s, no process left, no new /dev/shm file" % (rc, order))

@@ -59,6 +59,32 @@ def recording_path(output):
     return m.group(1) if m else None
 
 
+def channel_schemas(recording):
+    """topic -> (message count, schema name) from `rehab record info`."""
+    info = subprocess.run([REHAB, "record", "info", recording], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    if info.returncode != 0:
+        fail("rehab record info failed: " + info.stdout + info.stderr)
+    return {m.group(1): (int(m.group(2)), m.group(3))
+            for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs\s+\S+ / (\S+)", info.stdout, re.M)}
+
+
+def independent_reader(recording, bed, folder):
+    """Decodes every message of every channel with @mcap/core + @foxglove/omgidl-serialization
+    (tests/unit/mcap/js/verify.mjs) and checks counts, schema names and the session metadata."""
+    channels = {t: {"count": n, "schema": s, "samples": []}
+                for t, (n, s) in channel_schemas(recording).items() if n > 0}
+    spec = {"files": [{"path": recording, "complete": True, "channels": channels,
+                       "metadata": {"session": {"bed": bed}}}]}
+    expected = os.path.join(folder, "expected.json")
+    json.dump(spec, open(expected, "w"))
+    out = subprocess.run(["node", os.path.join(SRC, "tests/unit/mcap/js/verify.mjs"), expected],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if out.returncode != 0:
+        fail("independent MCAP reader: " + out.stdout[-2000:])
+    return out.stdout.strip().splitlines()[-1]
+
+
 def channel_counts(recording):
     info = subprocess.run([REHAB, "record", "info", recording], stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True)
@@ -93,6 +119,34 @@ def check_final_states(recording, script):
 
 def shm_files():
     return set(os.listdir("/dev/shm"))
+
+
+def shm_in_use():
+    """/dev/shm names some live process has open or mapped (other DDS users of this machine)."""
+    used = set()
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/maps" % pid) as f:
+                for line in f:
+                    if "/dev/shm/" in line:
+                        used.add(line.split("/dev/shm/")[1].split()[0])
+            for fd in os.listdir("/proc/%s/fd" % pid):
+                target = os.readlink("/proc/%s/fd/%s" % (pid, fd))
+                if target.startswith("/dev/shm/"):
+                    used.add(target[len("/dev/shm/"):])
+        except (FileNotFoundError, PermissionError, ProcessLookupError):
+            continue
+    return used
+
+
+def shm_left_behind(before):
+    """New /dev/shm files that no live process uses: left by our processes."""
+    new = shm_files() - before
+    if not new:
+        return set()
+    used = shm_in_use()
+    # Fast DDS names a port's semaphore "sem.<port>_mutex"; it belongs to the port's segment.
+    return {n for n in new if n not in used and n.replace("sem.", "").replace("_mutex", "") not in used}
 
 
 def pid_alive(pid):

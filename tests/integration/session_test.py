@@ -44,7 +44,8 @@ def main():
         if s not in services:
             it.fail("no heartbeat from %s in the recording" % s)
     it.check_final_states(recording, SCRIPT)
-    left = it.shm_files() - shm_before
+    print("ok: " + it.independent_reader(recording, bed, tmp))
+    left = it.shm_left_behind(shm_before)
     if left:
         it.fail("shared-memory files left behind: %s" % sorted(left))
     print("PASS")

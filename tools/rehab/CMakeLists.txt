@@ -5,6 +5,11 @@ if(TARGET rehab_common)
   add_library(rehab_system_cli STATIC system/system_cli.cpp system/deployment.cpp
                                       system/supervisor.cpp system/watcher.cpp)
   target_link_libraries(rehab_system_cli PUBLIC rehab_common PRIVATE rehab_warnings)
+  if(TARGET rehab_mcap)
+    target_sources(rehab_system_cli PRIVATE system/replay.cpp)
+    target_link_libraries(rehab_system_cli PRIVATE rehab_mcap)
+    target_compile_definitions(rehab_system_cli PUBLIC REHAB_HAVE_REPLAY)
+  endif()
 endif()
 
 add_executable(rehab main.cpp)

@@ -39,6 +39,9 @@ const Subcommand kSubcommands[] = {
     {"estop", "engage (or --reset) the emergency stop of a bed", rehab::system_cli::cli_main},
     {"monitor", "watch the session state, pain and health of one bed or all beds",
      rehab::system_cli::cli_main},
+#ifdef REHAB_HAVE_REPLAY
+    {"replay", "republish a recorded session to DDS", rehab::system_cli::cli_main},
+#endif
 #endif
 #ifdef REHAB_HAVE_DSP_CLI
     {"dsp", "filter EMG, compute features, detect triggers on offline data", rehab::dsp::cli_main},

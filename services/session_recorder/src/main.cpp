@@ -98,40 +98,6 @@ class TopicRecorder : public TopicRecorderBase {
   std::unique_ptr<dds::Reader<T>> reader_;
 };
 
-template <class T>
-std::unique_ptr<TopicRecorderBase> make_recorder(dds::Participant& p, const topics::TopicSpec& spec,
-                                                 mcap::RecordingQueue& q, std::uint16_t ch) {
-  return std::make_unique<TopicRecorder<T>>(p, spec, q, ch, false);
-}
-
-using Factory = std::unique_ptr<TopicRecorderBase> (*)(dds::Participant&, const topics::TopicSpec&,
-                                                       mcap::RecordingQueue&, std::uint16_t);
-Factory factory_for(const topics::TopicSpec& spec) {
-  const std::string n = spec.type_name;
-  if (n == "rehab::msg::EmgFrame") return make_recorder<msg::EmgFrame>;
-  if (n == "rehab::msg::EmgFeatures") return make_recorder<msg::EmgFeatures>;
-  if (n == "rehab::msg::EmgTrigger") return make_recorder<msg::EmgTrigger>;
-  if (n == "rehab::msg::JointState") return make_recorder<msg::JointState>;
-  if (n == "rehab::msg::RobotCommand") return make_recorder<msg::RobotCommand>;
-  if (n == "rehab::msg::RobotStatus") return make_recorder<msg::RobotStatus>;
-  if (n == "rehab::msg::StimulationCommand") return make_recorder<msg::StimulationCommand>;
-  if (n == "rehab::msg::StimulatorStatus") return make_recorder<msg::StimulatorStatus>;
-  if (n == "rehab::msg::PainEstimate") return make_recorder<msg::PainEstimate>;
-  if (n == "rehab::msg::SessionState") return make_recorder<msg::SessionState>;
-  if (n == "rehab::msg::SessionEvent") return make_recorder<msg::SessionEvent>;
-  if (n == "rehab::msg::RepetitionOutcome") return make_recorder<msg::RepetitionOutcome>;
-  if (n == "rehab::msg::SessionControl") return make_recorder<msg::SessionControl>;
-  if (n == "rehab::msg::Heartbeat") return make_recorder<msg::Heartbeat>;
-  if (n == "rehab::msg::SafetyEvent") return make_recorder<msg::SafetyEvent>;
-  if (n == "rehab::msg::EmergencyStop") return make_recorder<msg::EmergencyStop>;
-  if (n == "rehab::sim::SimEmgChunk") return make_recorder<sim::SimEmgChunk>;
-  if (n == "rehab::sim::SimRobotDrive") return make_recorder<sim::SimRobotDrive>;
-  if (n == "rehab::sim::SimRobotSensors") return make_recorder<sim::SimRobotSensors>;
-  if (n == "rehab::sim::SimStimOutput") return make_recorder<sim::SimStimOutput>;
-  if (n == "rehab::sim::SimTruth") return make_recorder<sim::SimTruth>;
-  return nullptr;
-}
-
 std::string timestamp_for_file() {
   const std::time_t t = std::time(nullptr);
   std::tm tm{};
@@ -199,7 +165,10 @@ int run(int argc, char** argv) {
       it = schema_ids.emplace(spec->type_name, queue.add_schema(spec->type_name, "omgidl", text)).first;
     }
     const auto ch = queue.add_channel(spec->name, "cdr", it->second, {{"bed", bed}});
-    recorders.push_back(factory_for(*spec)(participant, *spec, queue, ch));
+    visit_topic_type(spec->type_name, [&](auto tag) {
+      using T = typename decltype(tag)::type;
+      recorders.push_back(std::make_unique<TopicRecorder<T>>(participant, *spec, queue, ch, false));
+    });
   }
   log->info("recording {} topics of bed {} to {}", recorders.size(), bed, path);
   health.set_state(msg::HEALTH_OK, "recording to " + path);

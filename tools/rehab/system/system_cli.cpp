@@ -291,6 +291,10 @@ int cmd_monitor(int argc, char** argv) {
 
 }  // namespace
 
+#ifdef REHAB_HAVE_REPLAY
+int cmd_replay(int argc, char** argv);
+#endif
+
 int cli_main(int argc, char** argv) {
   const std::string name = argc > 0 ? argv[0] : "";
   const std::string program = "rehab " + name;
@@ -299,6 +303,9 @@ int cli_main(int argc, char** argv) {
     if (name == "session") return cmd_session(argc, argv);
     if (name == "estop") return cmd_estop(argc, argv);
     if (name == "monitor") return cmd_monitor(argc, argv);
+#ifdef REHAB_HAVE_REPLAY
+    if (name == "replay") return cmd_replay(argc, argv);
+#endif
     throw cli::UsageError("unknown command");
   });
 }
