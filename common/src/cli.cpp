@@ -88,7 +88,13 @@ bool ArgParser::parse(int argc, char** argv) {
         continue;
       }
       if (!inline_value) {
-        if (i + 1 >= argc) throw UsageError("option '" + arg + "' needs a value (" + it->second.value_name + ")");
+        // "--config --verbose" is a forgotten value, not a file named "--verbose"; a value that
+        // really starts with "--" is written "--config=--odd".
+        const bool next_is_option = i + 1 < argc && (std::string(argv[i + 1]).rfind("--", 0) == 0 ||
+                                                     std::string(argv[i + 1]) == "-h");
+        if (i + 1 >= argc || next_is_option) {
+          throw UsageError("option '" + arg + "' needs a value (" + it->second.value_name + ")");
+        }
         value = argv[++i];
       }
       values_[arg] = value;

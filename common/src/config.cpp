@@ -103,19 +103,26 @@ std::int64_t JsonObject::integer(const std::string& key, std::int64_t min, std::
   const auto& v = get(key, "an integer");
   const std::string allowed = "allowed integers in " + range_text(static_cast<double>(min),
                                                                   static_cast<double>(max));
-  if (!v.is_number_integer()) {
-    if (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>() &&
-        std::fabs(v.get<double>()) < 9e15) {
-      // 3.0 is accepted as 3: JSON writers disagree on how to print whole numbers.
-    } else {
-      fail(key, "expected an integer, found " + describe(v) + "; " + allowed);
+  // Checked as integers, not through double: beyond 2^53 a double cannot tell neighbouring
+  // values apart, so a bound such as 2^53 would let 2^53 + 1 through.
+  const auto checked = [&](std::int64_t i) {
+    if (i < min || i > max) fail(key, "value " + v.dump() + " is out of range; " + allowed);
+    return i;
+  };
+  if (v.is_number_unsigned()) {
+    const auto u = v.get<std::uint64_t>();
+    if (u > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) {
+      fail(key, "value " + v.dump() + " is out of range; " + allowed);
     }
+    return checked(static_cast<std::int64_t>(u));
   }
-  const double as_double = v.get<double>();
-  if (as_double < static_cast<double>(min) || as_double > static_cast<double>(max)) {
-    fail(key, "value " + v.dump() + " is out of range; " + allowed);
+  if (v.is_number_integer()) return checked(v.get<std::int64_t>());
+  if (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>() &&
+      std::fabs(v.get<double>()) < 9e15) {
+    // 3.0 is accepted as 3: JSON writers disagree on how to print whole numbers.
+    return checked(static_cast<std::int64_t>(v.get<double>()));
   }
-  return v.is_number_integer() ? v.get<std::int64_t>() : static_cast<std::int64_t>(as_double);
+  fail(key, "expected an integer, found " + describe(v) + "; " + allowed);
 }
 
 bool JsonObject::boolean(const std::string& key) {

@@ -75,8 +75,15 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
     return reject("target_position has " + std::to_string(c.target_position().size()) +
                   " values for " + std::to_string(cfg_.joints.size()) + " joints");
   }
-  for (std::size_t i = 0; i < c.target_position().size() && i < cfg_.joints.size(); ++i) {
+  for (std::size_t i = 0; i < c.target_position().size(); ++i) {
     const double t = c.target_position()[i];
+    if (i >= cfg_.joints.size()) {
+      // Not used by this robot, but a NaN anywhere means the commander is broken.
+      if (!std::isfinite(t)) {
+        return reject("target_position[" + std::to_string(i) + "] is not finite");
+      }
+      continue;
+    }
     const auto& j = cfg_.joints[i];
     if (!std::isfinite(t) || t < j.min_position || t > j.max_position) {
       return reject("target of " + j.name + " outside [" + std::to_string(j.min_position) + ", " +
@@ -137,6 +144,19 @@ bool RobotBridgeCore::at_target(const DeviceReading& r) const {
 
 DriveSetpoint RobotBridgeCore::update(double now_s, const DeviceReading& r) {
   if (r.fault) fail_safe(msg::ROBOT_SAFE, "device fault: " + r.fault_reason);
+  // A non-finite reading is a broken sensor, and a NaN current would slip past the torque limit.
+  const auto check_finite = [&](const std::vector<double>& values, const char* what) {
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      if (!std::isfinite(values[i])) {
+        const std::string joint = i < cfg_.joints.size() ? cfg_.joints[i].name : std::to_string(i);
+        fail_safe(msg::ROBOT_SAFE,
+                  std::string("device fault: ") + what + " of " + joint + " is not finite");
+      }
+    }
+  };
+  check_finite(r.position, "position");
+  check_finite(r.velocity, "velocity");
+  check_finite(r.motor_current_a, "motor current");
   for (std::size_t i = 0; i < r.motor_current_a.size() && i < cfg_.joints.size(); ++i) {
     const double t = torque(i, r.motor_current_a[i]);
     if (std::abs(t) > cfg_.joints[i].safe_torque) {

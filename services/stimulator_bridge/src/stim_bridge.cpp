@@ -73,6 +73,12 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
       return reject("channel " + std::to_string(ch.channel()) + " does not exist (device has " +
                     std::to_string(p.channels) + ")");
     }
+    if (c.mode() != msg::STIM_FES &&
+        (!std::isfinite(ch.amplitude()) || !std::isfinite(ch.frequency_hz()) ||
+         !std::isfinite(ch.pulse_width_us()))) {
+      // The values are not used outside FES, but a NaN anywhere means the commander is broken.
+      return reject("channel " + std::to_string(ch.channel()) + " carries a non-finite value");
+    }
     auto& out = next[ch.channel()];
     const double ceiling = cfg_.amplitude_ceiling[ch.channel()];
     if (therapy != nullptr) {

@@ -28,7 +28,9 @@ class ArgParser {
   // Positional arguments, in order.
   ArgParser& positional(const std::string& name, const std::string& help, bool required = true);
 
-  // Returns false when --help was printed (exit 0). Throws UsageError on bad arguments.
+  // Returns false when --help was printed (exit 0). Throws UsageError on bad arguments. An option's
+  // value is the next argument unless that one starts with "--" (then the value is missing); a
+  // value starting with "--" is given as --name=value.
   bool parse(int argc, char** argv);
 
   bool has(const std::string& name) const;

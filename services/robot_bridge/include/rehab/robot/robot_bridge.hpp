@@ -7,7 +7,8 @@
 //    unknown mode) is rejected and counted, and the robot holds and disarms;
 //  - no valid command for command_timeout → hold, disarm (a later command must re-arm);
 //  - coordinator liveliness lost, emergency stop → hold (estop: SAFE, latched until reset);
-//  - estimated joint torque above safe_torque or a device fault → SAFE mode, disarm.
+//  - estimated joint torque above safe_torque, a device fault or a non-finite reading → SAFE mode,
+//    disarm.
 #pragma once
 
 #include <cstdint>

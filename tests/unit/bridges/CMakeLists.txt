@@ -1,0 +1,21 @@
+# Unit tests of the robot and stimulator bridge cores (rehab_robot, rehab_stim): envelopes and
+# their boundaries, arming, timeouts, emergency stop, ramping, the end-effector velocity.
+set(_bridge_tests "")
+if(TARGET rehab_robot)
+  list(APPEND _bridge_tests test_robot_bridge.cpp)
+endif()
+if(TARGET rehab_stim)
+  list(APPEND _bridge_tests test_stim_bridge.cpp)
+endif()
+if(NOT _bridge_tests)
+  return()  # neither bridge is part of this build
+endif()
+add_executable(test_bridges ${_bridge_tests})
+target_link_libraries(test_bridges PRIVATE GTest::gtest_main rehab_warnings)
+if(TARGET rehab_robot)
+  target_link_libraries(test_bridges PRIVATE rehab_robot)
+endif()
+if(TARGET rehab_stim)
+  target_link_libraries(test_bridges PRIVATE rehab_stim)
+endif()
+gtest_discover_tests(test_bridges TEST_PREFIX "bridges." DISCOVERY_TIMEOUT 30)

@@ -1,0 +1,9 @@
+# Unit tests of rehab_config: strict JSON configuration loading and command-line parsing.
+if(NOT TARGET rehab_config)
+  return()  # the common library is not part of this build
+endif()
+add_executable(test_common test_config.cpp test_cli.cpp)
+target_link_libraries(test_common PRIVATE rehab_config GTest::gtest_main rehab_warnings)
+target_compile_definitions(test_common PRIVATE
+  COMMON_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+gtest_discover_tests(test_common TEST_PREFIX "common." DISCOVERY_TIMEOUT 30)
