@@ -110,6 +110,8 @@ PlantConfig load_plant_config(config::JsonObject root) {
   pp.comfortable_limit = p.number("comfortable_limit", -10, 10);
   pp.pain_span = p.number("pain_span", 1e-6, 10);
   pp.drop_reflex_gain = p.number("drop_reflex_gain", 0, 1000);
+  // Optional: absent means no trial-to-trial variability (the model before the key existed).
+  pp.drop_reflex_variability = p.optional_number("drop_reflex_variability", 0, 3).value_or(0.0);
   pp.fes_artefact_uv_per_ma = p.number("fes_artefact_uv_per_ma", 0, 1e4);
   pp.mains_uv = p.number("mains_uv", 0, 1e4);
   p.finish();
@@ -154,6 +156,9 @@ void Plant::set_drive(const DriveCommand& command) {
     behaviour_ = cfg_.script[static_cast<std::size_t>(repetition_ - 1) % cfg_.script.size()];
     goal_reached_ = false;
     resist_since_ = was_position_mode ? t_ : -1;
+    // Drawn only when asked for, so configs without variability keep their random sequence.
+    const double sigma = cfg_.patient.drop_reflex_variability;
+    reflex_scale_ = sigma > 0 ? std::exp(sigma * gauss_(rng_) - 0.5 * sigma * sigma) : 1.0;
   }
   if (command.mode != drive_.mode &&
       (command.mode == DriveMode::kHold || command.mode == DriveMode::kSafe)) {
@@ -202,7 +207,7 @@ void Plant::physics_step(double h) {
 
   // Muscle activations: voluntary (scripted), stretch reflex when the limb falls, FES.
   const double falling = std::max(0.0, -vel_[0] - 0.01);
-  const double reflex_target = clamp01(p.drop_reflex_gain * falling);
+  const double reflex_target = clamp01(p.drop_reflex_gain * reflex_scale_ * falling);
   act_reflex_ += (reflex_target - act_reflex_) * h / 0.02;
   act_vol_ += (behaviour_drive(t_in_rep) - act_vol_) * h / kActivationTau;
   double fes_drive = 0;
@@ -286,7 +291,11 @@ void Plant::emg_sample() {
     const auto& s = stim_[c];
     if (s.amplitude_ma <= 0 || s.frequency_hz <= 0) continue;
     if (ts >= next_pulse_[c]) {
-      next_pulse_[c] = ts + 1.0 / s.frequency_hz;
+      // Keep the pulse train's own phase: restarting the period from the sample time would round
+      // every period up to whole samples (30 Hz at 1 kHz would pulse every 34 ms, 29.4 Hz).
+      const double period = 1.0 / s.frequency_hz;
+      next_pulse_[c] += period;
+      if (next_pulse_[c] <= ts) next_pulse_[c] = ts + period;  // switched on or fell behind
       for (int k = 0; k < nch; ++k) {
         const double coupling = (static_cast<int>(c % 2) == k) ? 1.0 : 0.3;
         artefact_[static_cast<std::size_t>(k)] += coupling * p.fes_artefact_uv_per_ma * s.amplitude_ma;

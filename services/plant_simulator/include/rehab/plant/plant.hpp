@@ -56,6 +56,9 @@ struct PatientProfile {
   double comfortable_limit = 0.18;    // beyond this position pain rises
   double pain_span = 0.05;            // position past the limit at which pain reaches 10
   double drop_reflex_gain = 0.0;      // stretch-reflex activation per m/s of falling speed
+  // Trial-to-trial variability of reflex excitability: at each repetition start the gain is scaled
+  // by a log-normal factor of mean 1 and this log-SD (0: the same reflex every repetition).
+  double drop_reflex_variability = 0.0;
   double fes_artefact_uv_per_ma = 40.0;
   double mains_uv = 3.0;              // mains interference amplitude
 };
@@ -106,6 +109,9 @@ class Plant {
   void set_drive(const DriveCommand& command);
   // Channel c stimulates the agonist of joint 0 when c is even, the antagonist when odd.
   void set_stimulation(const std::vector<StimChannelOutput>& channels);
+  // Replaces the patient profile from the next step on: a capability that changes during a
+  // session (fatigue, recovery). The limb's state and the random sequence are kept.
+  void set_patient(const PatientProfile& patient) { cfg_.patient = patient; }
   // Advances the model by dt (any length; integrated in 1 ms steps) and appends the EMG samples
   // of that time (interleaved, µV) to `emg_out`.
   void advance(double dt_s, std::vector<float>& emg_out);
@@ -138,6 +144,7 @@ class Plant {
   std::uint64_t emg_index_ = 0;
   std::uint32_t clipped_ = 0;
   double act_vol_ = 0, act_fes_ = 0, act_reflex_ = 0, act_antagonist_ = 0;
+  double reflex_scale_ = 1.0;         // this repetition's reflex excitability (drop_reflex_variability)
   double pain_ = 0;
   double resist_since_ = -1;          // time RESIST began (gravity compensation ramp)
   double rep_start_ = 0;
