@@ -4,13 +4,57 @@
 
 namespace rehab::gateway {
 
+namespace {
+
+FileSourceConfig load_file_source(config::JsonObject o, const GatewayConfig& gw) {
+  FileSourceConfig f;
+  const auto path = o.string("path");
+  if (path.empty()) o.fail("path", "must name the recording");
+  f.path = config::resolve_relative(o.file(), path);
+  if (o.has("columns")) {
+    const auto cols = o.numbers("columns", 1, 8, 1, 1000);
+    for (std::size_t i = 0; i < cols.size(); ++i) {
+      if (cols[i] != std::floor(cols[i]))
+        o.fail("columns", "entry " + std::to_string(i) + " is not a whole column number");
+      f.columns.push_back(static_cast<int>(cols[i]));
+    }
+    if (static_cast<int>(f.columns.size()) != gw.channels) {
+      o.fail("columns", std::to_string(f.columns.size()) + " column(s) chosen for " +
+                            std::to_string(gw.channels) +
+                            " channel(s); choose one column per channel");
+    }
+  }
+  f.sample_rate_hz = o.number("sample_rate_hz", 200, 10000);
+  if (std::abs(f.sample_rate_hz - gw.sample_rate_hz) > 1e-9 * gw.sample_rate_hz) {
+    o.fail("sample_rate_hz", "the recording's rate " + std::to_string(f.sample_rate_hz) +
+                                 " Hz differs from the gateway's sample_rate_hz " +
+                                 std::to_string(gw.sample_rate_hz) + " Hz (no resampling)");
+  }
+  f.scale_uv = o.number("scale_uv", -1e9, 1e9);
+  if (f.scale_uv == 0) o.fail("scale_uv", "must not be 0");
+  f.offset = o.optional_number("offset", -1e12, 1e12).value_or(0.0);
+  f.adc_limit_uv = o.optional_number("adc_limit_uv", 0, 1e12).value_or(0.0);
+  f.block_samples =
+      static_cast<int>(o.optional_integer("block_samples", 1, 10000).value_or(gw.frame_samples));
+  f.at_end = o.choice("at_end", {"loop", "stop"}) == "loop" ? AtEnd::kLoop : AtEnd::kStop;
+  o.finish();
+  return f;
+}
+
+}  // namespace
+
 GatewayConfig load_gateway_config(config::JsonObject root) {
   GatewayConfig c;
-  c.source = root.choice("source", {"simulated"});
+  c.source = root.choice("source", {"simulated", "file"});
   c.channels = static_cast<int>(root.integer("channels", 1, 8));
   c.sample_rate_hz = root.number("sample_rate_hz", 200, 10000);
   c.frame_samples = static_cast<int>(root.integer("frame_samples", 1, 10000));
   c.flat_channel_uv = root.number("flat_channel_uv", 0, 1000);
+  if (c.source == "file") {
+    c.file = load_file_source(root.object("file"), c);
+  } else if (root.has("file")) {
+    root.fail("file", "only allowed with \"source\": \"file\"");
+  }
   root.finish();
   return c;
 }
@@ -39,7 +83,8 @@ std::string Gateway::push(const SourceBlock& b, const std::function<void(const F
   }
   for (std::size_t i = 0; i < b.samples.size(); ++i) {
     if (!std::isfinite(b.samples[i])) {
-      return reject("non-finite sample at index " + std::to_string(b.first_index + i / static_cast<std::size_t>(cfg_.channels)) +
+      return reject("non-finite sample at index " +
+                    std::to_string(b.first_index + i / static_cast<std::size_t>(cfg_.channels)) +
                     " channel " + std::to_string(i % static_cast<std::size_t>(cfg_.channels)));
     }
   }
@@ -64,10 +109,12 @@ std::string Gateway::push(const SourceBlock& b, const std::function<void(const F
   for (std::size_t s = 0; s < n; ++s) {
     if (pending_.samples.empty()) {
       pending_.first_index = b.first_index + s;
-      pending_.timestamp_ns = b.timestamp_ns + static_cast<std::int64_t>(static_cast<double>(s) * dt_ns);
+      pending_.timestamp_ns =
+          b.timestamp_ns + static_cast<std::int64_t>(static_cast<double>(s) * dt_ns);
     }
     for (int c = 0; c < cfg_.channels; ++c) {
-      const float v = b.samples[s * static_cast<std::size_t>(cfg_.channels) + static_cast<std::size_t>(c)];
+      const float v =
+          b.samples[s * static_cast<std::size_t>(cfg_.channels) + static_cast<std::size_t>(c)];
       if (b.adc_limit > 0 && std::abs(v) >= b.adc_limit) {
         ++pending_.clipped;
         ++counters_.clipped;
@@ -78,7 +125,8 @@ std::string Gateway::push(const SourceBlock& b, const std::function<void(const F
     ++counters_.samples;
     if (++flat_count_ >= static_cast<std::uint64_t>(cfg_.sample_rate_hz)) {
       for (std::size_t c = 0; c < flat_sum_sq_.size(); ++c) {
-        counters_.flat[c] = std::sqrt(flat_sum_sq_[c] / static_cast<double>(flat_count_)) < cfg_.flat_channel_uv;
+        counters_.flat[c] =
+            std::sqrt(flat_sum_sq_[c] / static_cast<double>(flat_count_)) < cfg_.flat_channel_uv;
         flat_sum_sq_[c] = 0;
       }
       flat_count_ = 0;

@@ -2,9 +2,12 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
+#include <thread>
 
 #include "rehab/common/node.hpp"
+#include "rehab/gateway/file_source.hpp"
 #include "rehab/gateway/gateway.hpp"
+#include "rehab/gateway/health.hpp"
 
 namespace rehab {
 namespace {
@@ -13,21 +16,24 @@ namespace {
 class SimulatedEmgSource : public gateway::EmgSource {
  public:
   explicit SimulatedEmgSource(dds::Participant& p) {
-    reader_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto&) {
-      gateway::SourceBlock b;
-      b.timestamp_ns = c.source_timestamp_ns();
-      b.first_index = c.first_sample_index();
-      b.sample_rate_hz = c.sample_rate_hz();
-      b.channels = c.channel_count();
-      b.samples = c.samples_uv();
-      b.adc_limit = c.adc_limit_uv();
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (queue_.size() < 256) queue_.push_back(std::move(b));
-        else ++overflow_;
-      }
-      cv_.notify_one();
-    }});
+    reader_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg,
+                                              {[this](const sim::SimEmgChunk& c, const auto&) {
+                                                gateway::SourceBlock b;
+                                                b.timestamp_ns = c.source_timestamp_ns();
+                                                b.first_index = c.first_sample_index();
+                                                b.sample_rate_hz = c.sample_rate_hz();
+                                                b.channels = c.channel_count();
+                                                b.samples = c.samples_uv();
+                                                b.adc_limit = c.adc_limit_uv();
+                                                {
+                                                  std::lock_guard<std::mutex> lock(mutex_);
+                                                  if (queue_.size() < 256)
+                                                    queue_.push_back(std::move(b));
+                                                  else
+                                                    ++overflow_;
+                                                }
+                                                cv_.notify_one();
+                                              }});
   }
   bool next(gateway::SourceBlock& out, std::chrono::milliseconds timeout) override {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -45,13 +51,36 @@ class SimulatedEmgSource : public gateway::EmgSource {
   std::unique_ptr<dds::Reader<sim::SimEmgChunk>> reader_;
 };
 
+// The real time base of a recorded-file replay.
+class SystemSourceClock : public gateway::SourceClock {
+ public:
+  std::int64_t steady_ns() override {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(
+               SteadyClock::now().time_since_epoch())
+        .count();
+  }
+  std::int64_t wall_ns() override { return now_ns(); }
+  void sleep_until(std::int64_t steady_t_ns) override {
+    std::this_thread::sleep_until(SteadyClock::time_point(std::chrono::nanoseconds(steady_t_ns)));
+  }
+};
+
+// A problem stays in the heartbeat for 1 s (10 heartbeats) after it was last seen.
+constexpr int kHealthHoldReports = 10;
+
 int run(int argc, char** argv) {
-  cli::ArgParser args("sensor_gateway", "EMG acquisition: checks samples and publishes EMG frames.");
+  cli::ArgParser args("sensor_gateway",
+                      "EMG acquisition: checks samples and publishes EMG frames.");
   node::add_service_options(args, true);
   if (!args.parse(argc, argv)) return 0;
   const auto file = args.get("--config");
   const auto json = config::load_json_file(file);
   auto cfg = gateway::load_gateway_config(config::JsonObject(json, file));
+  SystemSourceClock clock;
+  std::unique_ptr<gateway::EmgSource> source;
+  // Opened before --check-config returns: a missing or unreadable recording is a config error.
+  if (cfg.source == "file")
+    source = std::make_unique<gateway::FileEmgSource>(cfg.file, clock, cfg.channels);
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("sensor_gateway", args.get("--log-level"));
   node::install_signal_handlers();
@@ -59,14 +88,20 @@ int run(int argc, char** argv) {
   dds::Participant participant(node::participant_options(args, "sensor_gateway"));
   node::HealthReporter health(participant, "sensor_gateway");
   auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
-  std::unique_ptr<gateway::EmgSource> source = std::make_unique<SimulatedEmgSource>(participant);
+  if (!source) source = std::make_unique<SimulatedEmgSource>(participant);
   gateway::Gateway gw(cfg);
+  gateway::HealthMonitor monitor(kHealthHoldReports);
+  std::string last_rejection;
   msg::EmgFrame frame;
   frame.sample_rate_hz(cfg.sample_rate_hz);
   frame.channel_count(static_cast<std::uint16_t>(cfg.channels));
   health.set_state(msg::HEALTH_OK);
-  log->info("running: source {}, {} ch at {} Hz, {} samples per frame", cfg.source, cfg.channels,
+  log->info("running: source {}{}, {} ch at {} Hz, {} samples per frame", cfg.source,
+            cfg.source == "file" ? " " + cfg.file.path : std::string(), cfg.channels,
             cfg.sample_rate_hz, cfg.frame_samples);
+  auto* file_source = dynamic_cast<gateway::FileEmgSource*>(source.get());
+  std::uint64_t skipped_logged = 0;
+  bool end_logged = false;
   auto next_heartbeat = SteadyClock::now();
   gateway::SourceBlock block;
   std::uint64_t rejected_logged = 0;
@@ -75,32 +110,40 @@ int run(int argc, char** argv) {
       const auto why = gw.push(block, [&](const gateway::Frame& f) {
         frame.source_timestamp_ns(f.timestamp_ns);
         frame.first_sample_index(f.first_index);
-        frame.samples_per_channel(static_cast<std::uint32_t>(f.samples.size() / static_cast<std::size_t>(cfg.channels)));
+        frame.samples_per_channel(
+            static_cast<std::uint32_t>(f.samples.size() / static_cast<std::size_t>(cfg.channels)));
         frame.samples_uv(f.samples);
         frame.clipped_samples(f.clipped);
         writer->write(frame);
       });
-      if (!why.empty() && rejected_logged++ < 10) log->warn("block dropped: {}", why);
+      if (!why.empty()) {
+        last_rejection = why;
+        if (rejected_logged++ < 10) log->warn("block dropped: {}", why);
+      }
+    } else if (source->finished()) {
+      if (!end_logged) {
+        end_logged = true;
+        log->warn("source ended after {} frames; no more EMG will be published",
+                  gw.counters().frames);
+      }
+      std::this_thread::sleep_until(next_heartbeat);
+    }
+    if (file_source != nullptr && file_source->counters().skipped() > skipped_logged) {
+      // Log the first few, then only the count in the heartbeat.
+      if (skipped_logged < 10) log->warn("line skipped: {}", file_source->last_skip());
+      skipped_logged = file_source->counters().skipped();
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      const auto& c = gw.counters();
-      std::string flat;
-      for (std::size_t i = 0; i < c.flat.size(); ++i) {
-        if (c.flat[i]) flat += (flat.empty() ? "" : ",") + std::to_string(i);
-      }
-      if (!flat.empty()) {
-        health.set_state(msg::HEALTH_DEGRADED, "flat channel(s) " + flat + " (electrode off?)");
-      } else if (c.rejected_blocks > 0) {
-        health.set_state(msg::HEALTH_DEGRADED, std::to_string(c.rejected_blocks) + " blocks rejected");
-      } else {
-        health.set_state(msg::HEALTH_OK);
-      }
-      health.publish(c.frames, 0, 0, 0, c.missing_samples);
+      const auto h = monitor.assess(gw.counters(), *source, last_rejection);
+      health.set_state(h.degraded ? msg::HEALTH_DEGRADED : msg::HEALTH_OK, h.detail);
+      health.publish(gw.counters().frames, 0, 0, 0, gw.counters().missing_samples);
     }
   }
-  log->info("stopped after {} frames ({} gaps, {} rejected blocks, {} clipped samples)", gw.counters().frames,
-            gw.counters().gaps, gw.counters().rejected_blocks, gw.counters().clipped);
+  log->info("stopped after {} frames ({} gaps, {} rejected blocks, {} clipped samples){}{}",
+            gw.counters().frames, gw.counters().gaps, gw.counters().rejected_blocks,
+            gw.counters().clipped, file_source != nullptr ? "; " : "",
+            file_source != nullptr ? file_source->health_detail() : "");
   return 0;
 }
 
