@@ -40,6 +40,7 @@ set(REHAB_SUBDIRS
     services/feature_service/dsp
     services/fuzzy_inference/engine
     services/aan_coordinator/session
+    services/aan_coordinator/validation
     services/session_recorder/mcap
     services/sensor_gateway
     services/feature_service
