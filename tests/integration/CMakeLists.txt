@@ -19,3 +19,8 @@ foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference
   add_test(NAME integration.unknown_flag_${exe}
            COMMAND sh -c "\"$0\" --no-such-flag; test $? -eq 2" ${CMAKE_BINARY_DIR}/bin/${exe})
 endforeach()
+
+add_test(NAME integration.recorder_kill_recover
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_kill_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+set_tests_properties(integration.recorder_kill_recover PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

@@ -301,7 +301,14 @@ int run(int argc, char** argv) {
     rc.source_timestamp_ns(0);
     rc.mode(to_msg(out.robot.mode));
     rc.target_position({scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
-    if (scfg.uses_joints) rc.target_position({out.robot.target_angle_rad[0], out.robot.target_angle_rad[1]});
+    if (scfg.uses_joints) {
+      // A joint the exercise does not use stays where it is.
+      std::vector<double> targets(session::kJointCount);
+      for (std::size_t j = 0; j < session::kJointCount; ++j) {
+        targets[j] = out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
+      }
+      rc.target_position(targets);
+    }
     const double speed = scfg.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
     rc.speed_fraction(std::clamp(speed / cfg.robot_max_speed, 0.0, 1.0));
     rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
