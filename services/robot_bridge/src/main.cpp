@@ -61,6 +61,8 @@ int run(int argc, char** argv) {
     }
   };
 
+  std::string last_refusal;
+  int refusals_since_log = 0;
   auto command_reader = participant.make_reader<msg::RobotCommand>(
       topics::kRobotCommand,
       {[&](const msg::RobotCommand& c, const auto&) {
@@ -68,11 +70,16 @@ int run(int argc, char** argv) {
          std::string why;
          const bool was_armed = core.armed();
          if (!core.on_command(c, now_s(), why)) {
-           if (core.rejected() <= 5 || core.rejected() % 500 == 0) {
-             log->warn("command {} rejected: {} ({} rejected so far)", c.sequence_number(), why, core.rejected());
+           // Log when the reason changes (and every 500th), never every cycle.
+           if (why != last_refusal || ++refusals_since_log >= 500) {
+             log->warn("command {} rejected: {} ({} out of envelope so far)", c.sequence_number(), why,
+                       core.rejected());
+             last_refusal = why;
+             refusals_since_log = 0;
            }
-         } else if (!was_armed) {
-           log->info("armed by command {}", c.sequence_number());
+         } else {
+           last_refusal.clear();
+           if (!was_armed) log->info("armed by command {}", c.sequence_number());
          }
          apply_now();
        },

@@ -74,6 +74,8 @@ int run(int argc, char** argv) {
     }
   };
 
+  std::string last_refusal;
+  int refusals_since_log = 0;
   auto command_reader = participant.make_reader<msg::StimulationCommand>(
       topics::kStimCommand,
       {[&](const msg::StimulationCommand& c, const auto&) {
@@ -81,11 +83,15 @@ int run(int argc, char** argv) {
          std::string why;
          const bool was_armed = core.armed();
          if (!core.on_command(c, now_s(), why)) {
-           if (core.rejected() <= 5 || core.rejected() % 500 == 0) {
+           // Log when the reason changes (and every 500th), never every cycle.
+           if (why != last_refusal || ++refusals_since_log >= 500) {
              log->warn("command {} refused: {}", c.sequence_number(), why);
+             last_refusal = why;
+             refusals_since_log = 0;
            }
-         } else if (!was_armed) {
-           log->info("armed by command {}", c.sequence_number());
+         } else {
+           last_refusal.clear();
+           if (!was_armed) log->info("armed by command {}", c.sequence_number());
          }
          apply_now();
        },

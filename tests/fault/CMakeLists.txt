@@ -1,0 +1,15 @@
+# Fault tests: processes killed or frozen on purpose during a session, with the time to the
+# actuators' safe state measured from a DDS observer's log.
+add_executable(fault_observer fault_observer.cpp)
+target_link_libraries(fault_observer PRIVATE rehab_common rehab_warnings)
+
+find_program(REHAB_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+set(_fault_driver ${CMAKE_CURRENT_SOURCE_DIR}/bridge_failsafe_test.py)
+# Three runs each here; the full matrix (--runs 20) is one command in README.md.
+add_test(NAME fault.coordinator_kill
+         COMMAND ${REHAB_PYTHON3} ${_fault_driver} --bin ${CMAKE_BINARY_DIR}/bin --src ${CMAKE_SOURCE_DIR}
+                 --fault kill --runs 3)
+add_test(NAME fault.coordinator_sigstop
+         COMMAND ${REHAB_PYTHON3} ${_fault_driver} --bin ${CMAKE_BINARY_DIR}/bin --src ${CMAKE_SOURCE_DIR}
+                 --fault sigstop --runs 3)
+set_tests_properties(fault.coordinator_kill fault.coordinator_sigstop PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

@@ -1,0 +1,273 @@
+// fault_observer: a read-only participant of one bed that logs every actuator command and status
+// sample as one JSON line, stamped with its receive time (CLOCK_REALTIME ns, the clock of every
+// source timestamp). The fault tests measure the time to the safe state from this log.
+//
+// One line per sample or DDS event; `rx_ns` is the receive time, `src_ns` the sample's own
+// source timestamp:
+//   {"topic":"stim_status","rx_ns":…,"src_ns":…,"seq":…,"mode":"STIM_FES","armed":true,
+//    "outputs":[30,0,0,0],"last_cmd":…,"reason":"…"}
+//   {"topic":"robot_status","rx_ns":…,"src_ns":…,"seq":…,"mode":"ROBOT_HOLD","armed":false,
+//    "last_cmd":…,"reason":"…"}
+//   {"topic":"stim_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"STIM_FES","arm":false,"amplitudes":[0,30],"repetition":1}
+//   {"topic":"robot_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"ROBOT_RESIST","arm":false,"repetition":1}
+//   {"topic":"event","rx_ns":…,"stream":"robot_cmd","kind":"matched"|"liveliness"|"deadline","count":…}
+#include <time.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <mutex>
+#include <thread>
+
+#include "rehab/common/cli.hpp"
+#include "rehab/common/dds.hpp"
+#include "rehab/common/node.hpp"
+
+namespace rehab {
+namespace {
+
+std::int64_t realtime_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+const char* stim_mode_name(msg::StimMode m) {
+  switch (m) {
+    case msg::STIM_OFF:
+      return "STIM_OFF";
+    case msg::STIM_PAIN_RELIEF:
+      return "STIM_PAIN_RELIEF";
+    case msg::STIM_MASSAGE:
+      return "STIM_MASSAGE";
+    case msg::STIM_RELAX:
+      return "STIM_RELAX";
+    case msg::STIM_FES:
+      return "STIM_FES";
+  }
+  return "STIM_UNKNOWN";
+}
+
+const char* robot_mode_name(msg::RobotMode m) {
+  switch (m) {
+    case msg::ROBOT_HOLD:
+      return "ROBOT_HOLD";
+    case msg::ROBOT_RESIST:
+      return "ROBOT_RESIST";
+    case msg::ROBOT_ASSIST:
+      return "ROBOT_ASSIST";
+    case msg::ROBOT_RETURN_TO_START:
+      return "ROBOT_RETURN_TO_START";
+    case msg::ROBOT_SAFE:
+      return "ROBOT_SAFE";
+  }
+  return "ROBOT_UNKNOWN";
+}
+
+// Builds one JSON line in a fixed buffer (no allocation per sample) and writes it whole, so
+// lines from the listener threads of different readers never interleave.
+class LineLog {
+ public:
+  explicit LineLog(std::FILE* out) : out_(out) {}
+
+  class Line {
+   public:
+    explicit Line(LineLog& log) : log_(log), lock_(log.mutex_) {}
+    ~Line() {
+      // The content stops short of kCapacity, so the closing brace always fits.
+      std::memcpy(log_.buffer_ + used_, "}\n", 2);
+      std::fwrite(log_.buffer_, 1, used_ + 2, log_.out_);
+      // Flushed per line: the test driver reads the log while the deployment runs.
+      std::fflush(log_.out_);
+    }
+    Line& append(const char* text) {
+      const std::size_t n = std::strlen(text);
+      if (used_ + n <= kContent) {
+        std::memcpy(log_.buffer_ + used_, text, n);
+        used_ += n;
+      }
+      return *this;
+    }
+    template <class... A>
+    Line& format(const char* fmt, A... a) {
+      const int n = std::snprintf(log_.buffer_ + used_, kContent + 1 - used_, fmt, a...);
+      if (n > 0) used_ = std::min(kContent, used_ + static_cast<std::size_t>(n));
+      return *this;
+    }
+    // A JSON string with quotes, backslashes and control characters escaped; long values are cut
+    // so the line stays valid JSON.
+    Line& string(const char* key, const std::string& value) {
+      format(",\"%s\":\"", key);
+      const std::size_t n = std::min(value.size(), kMaxString);
+      for (std::size_t i = 0; i < n; ++i) {
+        const char c = value[i];
+        if (c == '"' || c == '\\') {
+          const char esc[3] = {'\\', c, 0};
+          append(esc);
+        } else if (static_cast<unsigned char>(c) < 0x20) {
+          format("\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
+        } else {
+          const char one[2] = {c, 0};
+          append(one);
+        }
+      }
+      return append("\"");
+    }
+
+   private:
+    LineLog& log_;
+    std::lock_guard<std::mutex> lock_;
+    std::size_t used_ = 0;
+  };
+
+  static constexpr std::size_t kCapacity = 4096;
+  static constexpr std::size_t kContent = kCapacity - 2;  // room for "}\n"
+  static constexpr std::size_t kMaxString = 512;          // characters of a string field
+
+ private:
+  std::FILE* out_;
+  std::mutex mutex_;
+  char buffer_[kCapacity];
+};
+
+// The start of every line: topic and the two times.
+LineLog::Line& head(LineLog::Line& l, const char* topic, std::int64_t rx_ns, std::int64_t src_ns,
+                    unsigned long long seq) {
+  return l.format("{\"topic\":\"%s\",\"rx_ns\":%lld,\"src_ns\":%lld,\"seq\":%llu", topic,
+                  static_cast<long long>(rx_ns), static_cast<long long>(src_ns), seq);
+}
+
+void event(LineLog& log, const char* stream, const char* kind, long long count) {
+  LineLog::Line l(log);
+  l.format("{\"topic\":\"event\",\"rx_ns\":%lld,\"stream\":\"%s\",\"kind\":\"%s\",\"count\":%lld",
+           static_cast<long long>(realtime_ns()), stream, kind, count);
+}
+
+template <class T>
+typename dds::Reader<T>::Callbacks callbacks(
+    LineLog& log, const char* stream, std::function<void(const T&, std::int64_t)> on_sample) {
+  typename dds::Reader<T>::Callbacks cb;
+  cb.on_data = [on_sample](const T& s, const auto&) { on_sample(s, realtime_ns()); };
+  cb.on_matched = [&log, stream](int n) { event(log, stream, "matched", n); };
+  cb.on_deadline_missed = [&log, stream](std::uint32_t total) {
+    event(log, stream, "deadline", total);
+  };
+  cb.on_liveliness_changed = [&log, stream](int alive, bool lost) {
+    event(log, stream, lost ? "liveliness_lost" : "liveliness_alive", alive);
+  };
+  return cb;
+}
+
+int run(int argc, char** argv) {
+  cli::ArgParser args(
+      "fault_observer",
+      "Log every robot/stimulator command and status sample of one bed as JSON lines\n"
+      "with its receive time (CLOCK_REALTIME ns). Stops on SIGTERM/SIGINT or after\n"
+      "--duration.");
+  args.required("--domain", "N", "DDS domain id");
+  args.required("--bed", "ID", "bed (session) id");
+  args.option("--out", "FILE", "where to write the JSON lines ('-' = stdout)", std::string("-"));
+  args.option("--duration", "S", "stop after S seconds (0 = until SIGTERM)", std::string("0"));
+  args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
+  args.option("--dds-profile", "NAME", "participant profile", std::string("rehab_participant"));
+  if (!args.parse(argc, argv)) return 0;
+  dds::ParticipantOptions po;
+  po.domain_id = args.get_int("--domain", 0, 232);
+  po.bed_id = args.get("--bed");
+  if (po.bed_id.empty() || po.bed_id.size() > 64)
+    throw cli::UsageError("--bed: '" + po.bed_id + "' must be 1-64 characters");
+  po.profiles_file = args.get("--dds-profiles");
+  po.profile = args.get("--dds-profile");
+  po.name = "fault_observer@" + po.bed_id;
+  const double duration_s = args.get_double("--duration", 0, 1e6);
+  const auto out_name = args.get("--out");
+  std::FILE* out = stdout;
+  if (out_name != "-") {
+    out = std::fopen(out_name.c_str(), "w");
+    if (out == nullptr)
+      throw std::runtime_error("--out: cannot open '" + out_name + "': " + std::strerror(errno));
+  }
+  node::install_signal_handlers();
+  LineLog log(out);
+
+  dds::Participant participant(po);
+  auto stim_status = participant.make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus,
+      callbacks<msg::StimulatorStatus>(
+          log, "stim_status", [&](const msg::StimulatorStatus& s, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "stim_status", rx, s.source_timestamp_ns(), s.sequence_number());
+            l.format(",\"mode\":\"%s\",\"armed\":%s,\"outputs\":[", stim_mode_name(s.mode()),
+                     s.armed() ? "true" : "false");
+            for (std::size_t i = 0; i < s.outputs().size(); ++i) {
+              l.format(i == 0 ? "%.17g" : ",%.17g", s.outputs()[i].amplitude());
+            }
+            l.format("],\"last_cmd\":%llu",
+                     static_cast<unsigned long long>(s.last_command_sequence()));
+            l.string("reason", s.safe_reason());
+          }));
+  auto robot_status = participant.make_reader<msg::RobotStatus>(
+      topics::kRobotStatus,
+      callbacks<msg::RobotStatus>(
+          log, "robot_status", [&](const msg::RobotStatus& s, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "robot_status", rx, s.source_timestamp_ns(), s.sequence_number());
+            l.format(",\"mode\":\"%s\",\"armed\":%s,\"last_cmd\":%llu", robot_mode_name(s.mode()),
+                     s.armed() ? "true" : "false",
+                     static_cast<unsigned long long>(s.last_command_sequence()));
+            l.string("reason", s.safe_reason());
+          }));
+  auto stim_cmd = participant.make_reader<msg::StimulationCommand>(
+      topics::kStimCommand,
+      callbacks<msg::StimulationCommand>(
+          log, "stim_cmd", [&](const msg::StimulationCommand& c, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "stim_cmd", rx, c.source_timestamp_ns(), c.sequence_number());
+            l.format(",\"mode\":\"%s\",\"arm\":%s,\"amplitudes\":[", stim_mode_name(c.mode()),
+                     c.arm() ? "true" : "false");
+            // Indexed by channel so the driver compares command and output channel by channel.
+            std::uint16_t max_channel = 0;
+            for (const auto& ch : c.channels()) max_channel = std::max(max_channel, ch.channel());
+            for (std::uint16_t i = 0; !c.channels().empty() && i <= max_channel; ++i) {
+              double a = 0;
+              for (const auto& ch : c.channels()) {
+                if (ch.channel() == i) a = ch.amplitude();
+              }
+              l.format(i == 0 ? "%.17g" : ",%.17g", a);
+            }
+            l.format("],\"repetition\":%u", static_cast<unsigned>(c.repetition()));
+          }));
+  auto robot_cmd = participant.make_reader<msg::RobotCommand>(
+      topics::kRobotCommand,
+      callbacks<msg::RobotCommand>(
+          log, "robot_cmd", [&](const msg::RobotCommand& c, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "robot_cmd", rx, c.source_timestamp_ns(), c.sequence_number());
+            l.format(",\"mode\":\"%s\",\"arm\":%s,\"repetition\":%u", robot_mode_name(c.mode()),
+                     c.arm() ? "true" : "false", static_cast<unsigned>(c.repetition()));
+          }));
+  event(log, "observer", "started", 0);
+
+  const auto end = duration_s > 0 ? SteadyClock::now() + std::chrono::duration<double>(duration_s)
+                                  : SteadyClock::time_point::max();
+  while (!node::shutdown_requested() && SteadyClock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  event(log, "observer", "stopping", 0);
+  // The readers go before the participant and the file (their callbacks write to it).
+  robot_cmd.reset();
+  stim_cmd.reset();
+  robot_status.reset();
+  stim_status.reset();
+  if (out != stdout) std::fclose(out);
+  return 0;
+}
+
+}  // namespace
+}  // namespace rehab
+
+int main(int argc, char** argv) {
+  return rehab::cli::guarded_main("fault_observer", [&] { return rehab::run(argc, argv); });
+}
