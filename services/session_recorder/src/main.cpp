@@ -9,6 +9,7 @@
 
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/fuzzy/pain_model.hpp"
 #include "rehab/idl/schemas.hpp"
 #include "rehab/mcap/recording_queue.hpp"
 
@@ -48,17 +49,6 @@ RecorderConfig load_config(const std::string& file) {
   }
   root.finish();
   return c;
-}
-
-std::string fnv1a_hex(const std::string& bytes) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 0x100000001b3ULL;
-  }
-  char buf[17];
-  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
-  return buf;
 }
 
 // One recorded topic: a typed reader that re-serialises each sample to its CDR bytes.
@@ -148,7 +138,7 @@ int run(int argc, char** argv) {
   for (const auto& m : cfg.metadata_files) {
     const auto text = config::read_text_file(m);
     queue.write_metadata("file:" + fs::path(m).filename().string(),
-                         {{"path", m}, {"fnv1a64", fnv1a_hex(text)}, {"content", text}});
+                         {{"path", m}, {"fnv1a64", fuzzy::to_hex(fuzzy::fnv1a64(text))}, {"content", text}});
   }
 
   dds::Participant participant(node::participant_options(args, "session_recorder"));
