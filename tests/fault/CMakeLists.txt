@@ -13,3 +13,8 @@ add_test(NAME fault.coordinator_sigstop
          COMMAND ${REHAB_PYTHON3} ${_fault_driver} --bin ${CMAKE_BINARY_DIR}/bin --src ${CMAKE_SOURCE_DIR}
                  --fault sigstop --runs 3)
 set_tests_properties(fault.coordinator_kill fault.coordinator_sigstop PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+# rehab estop from a separate process → every actuator safe (issue 7's bound: 50 ms), latched.
+add_test(NAME fault.estop_latched
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/estop_test.py --bin ${CMAKE_BINARY_DIR}/bin
+                 --src ${CMAKE_SOURCE_DIR} --runs 2)
+set_tests_properties(fault.estop_latched PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

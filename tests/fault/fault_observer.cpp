@@ -10,6 +10,7 @@
 //    "last_cmd":…,"reason":"…"}
 //   {"topic":"stim_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"STIM_FES","arm":false,"amplitudes":[0,30],"repetition":1}
 //   {"topic":"robot_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"ROBOT_RESIST","arm":false,"repetition":1}
+//   {"topic":"estop","rx_ns":…,"src_ns":…,"seq":…,"engaged":true,"issuer":"…"}
 //   {"topic":"event","rx_ns":…,"stream":"robot_cmd","kind":"matched"|"liveliness"|"deadline","count":…}
 #include <time.h>
 
@@ -248,6 +249,14 @@ int run(int argc, char** argv) {
             l.format(",\"mode\":\"%s\",\"arm\":%s,\"repetition\":%u", robot_mode_name(c.mode()),
                      c.arm() ? "true" : "false", static_cast<unsigned>(c.repetition()));
           }));
+  auto estop = participant.make_reader<msg::EmergencyStop>(
+      topics::kEmergencyStop,
+      callbacks<msg::EmergencyStop>(log, "estop", [&](const msg::EmergencyStop& e, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "estop", rx, e.source_timestamp_ns(), e.sequence_number());
+        l.format(",\"engaged\":%s", e.engaged() ? "true" : "false");
+        l.string("issuer", e.issuer());
+      }));
   event(log, "observer", "started", 0);
 
   const auto end = duration_s > 0 ? SteadyClock::now() + std::chrono::duration<double>(duration_s)
@@ -257,6 +266,7 @@ int run(int argc, char** argv) {
   }
   event(log, "observer", "stopping", 0);
   // The readers go before the participant and the file (their callbacks write to it).
+  estop.reset();
   robot_cmd.reset();
   stim_cmd.reset();
   robot_status.reset();

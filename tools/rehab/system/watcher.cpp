@@ -126,8 +126,28 @@ bool SessionWatcher::wait_for_services(const std::set<std::string>& services,
   }
 }
 
+namespace {
+// A command from a fresh process must reach every reader, not only the first one discovered:
+// wait for a first match, then until no new reader has matched for 300 ms (at most 3 s).
+template <class W>
+void wait_for_discovery(const W& writer) {
+  writer.wait_for_matched(1, std::chrono::seconds(3));
+  const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
+  int seen = writer.counters().matched.load();
+  auto stable_since = SteadyClock::now();
+  while (SteadyClock::now() < give_up && SteadyClock::now() - stable_since < std::chrono::milliseconds(300)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    const int now = writer.counters().matched.load();
+    if (now != seen) {
+      seen = now;
+      stable_since = SteadyClock::now();
+    }
+  }
+}
+}  // namespace
+
 bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
-  control_writer_->wait_for_matched(1, std::chrono::seconds(3));
+  wait_for_discovery(*control_writer_);
   msg::SessionControl c;
   c.command(command);
   c.value(value);
@@ -141,7 +161,7 @@ bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMo
 }
 
 bool SessionWatcher::send_estop(bool engaged, const std::string& reason) {
-  estop_writer_->wait_for_matched(1, std::chrono::seconds(3));
+  wait_for_discovery(*estop_writer_);
   msg::EmergencyStop e;
   e.engaged(engaged);
   char host[128] = {0};
