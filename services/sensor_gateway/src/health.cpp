@@ -32,7 +32,7 @@ GatewayHealth HealthMonitor::assess(const GatewayCounters& c, const EmgSource& s
   }
   if (grew(gaps_, c.gaps)) add("samples missing");
   if (grew(clipped_, c.clipped)) add("clipping");
-  if (grew(source_problems_, source.input_problems())) add("input lines skipped");
+  if (grew(source_problems_, source.input_problems())) add("the source reported input problems");
   if (source.finished()) add("source ended");
 
   GatewayHealth h;

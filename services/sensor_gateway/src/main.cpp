@@ -42,9 +42,18 @@ class SimulatedEmgSource : public gateway::EmgSource {
     queue_.pop_front();
     return true;
   }
+  // Blocks dropped because the gateway fell 256 blocks behind: counted and reported, never silent.
+  std::uint64_t input_problems() const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return overflow_;
+  }
+  std::string health_detail() const override {
+    const auto n = input_problems();
+    return n == 0 ? std::string() : std::to_string(n) + " amplifier blocks dropped (gateway behind)";
+  }
 
  private:
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<gateway::SourceBlock> queue_;
   std::uint64_t overflow_ = 0;

@@ -169,7 +169,7 @@ TEST(SourceChecks, NanInARecordingNeverReachesTheGateway) {
   EXPECT_EQ(source.counters().non_finite, 2u);
   const auto h = monitor.assess(gw.counters(), source);
   EXPECT_TRUE(h.degraded);
-  EXPECT_NE(h.detail.find("input lines skipped"), std::string::npos) << h.detail;
+  EXPECT_NE(h.detail.find("the source reported input problems"), std::string::npos) << h.detail;
   EXPECT_NE(h.detail.find("2 lines skipped (0 corrupted, 0 ragged, 2 NaN/Inf"), std::string::npos)
       << h.detail;
 }

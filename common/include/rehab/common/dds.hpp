@@ -79,13 +79,6 @@ class Writer {
     if (ok) counters_.samples.fetch_add(1, std::memory_order_relaxed);
     return ok;
   }
-  // Writes with the bed id already in the sample (monitoring stations / tools addressing a bed).
-  bool write_for_bed(T& sample, const std::string& bed) {
-    sample.bed_id(bed);
-    sample.sequence_number(++sequence_);
-    if (sample.source_timestamp_ns() == 0) sample.source_timestamp_ns(now_ns());
-    return writer_->write(&sample);
-  }
   void assert_liveliness() { writer_->assert_liveliness(); }
   // Blocks until every matched reliable reader acknowledged what was written, or the timeout.
   bool wait_for_acks(std::chrono::milliseconds timeout) {

@@ -62,7 +62,6 @@ const TopicSpec* find_topic(const std::string& name);
 // Refresh periods of the streams whose rate the protocol defines.
 constexpr std::chrono::milliseconds kCommandRefreshPeriod{20};   // robot and stimulation commands
 constexpr std::chrono::milliseconds kHeartbeatPeriod{100};
-constexpr std::chrono::milliseconds kStatusPeriod{20};           // actuator status
 constexpr std::chrono::milliseconds kSessionStatePeriod{100};
 
 }  // namespace rehab::topics
