@@ -253,19 +253,22 @@ int cmd_session(int argc, char** argv) {
 int cmd_estop(int argc, char** argv) {
   cli::ArgParser args("rehab estop",
                       "Engage the emergency stop of a bed: every actuator goes to its safe state\n"
-                      "(stimulator off, robot safe) and stays there, latched, until --reset.");
+                      "(stimulator off, robot safe) and stays there, latched, until --reset. Exits 0\n"
+                      "only when both actuators reported their safe state (within 3 s).");
   args.flag("--reset", "release the latched emergency stop (actuators stay disarmed until armed)");
   args.option("--reason", "TEXT", "why (recorded)", std::string("operator request"));
   add_target_options(args);
   if (!args.parse(argc, argv)) return 0;
   launch::SessionWatcher w(target_options(args, "rehab-estop"), false, false);
   const bool engage = !args.get_flag("--reset");
-  if (!w.send_estop(engage, args.get("--reason"))) {
-    std::fprintf(stderr, "rehab estop: no reader of bed %s's emergency stop matched on domain %s\n",
-                 args.get("--bed").c_str(), args.get("--domain").c_str());
+  std::string report;
+  if (!w.send_estop(engage, args.get("--reason"), report)) {
+    std::fprintf(stderr, "rehab estop: bed %s, domain %s: %s %s\n", args.get("--bed").c_str(),
+                 args.get("--domain").c_str(), engage ? "emergency stop sent but" : "reset sent;", report.c_str());
     return 1;
   }
-  std::printf("emergency stop %s for bed %s\n", engage ? "ENGAGED" : "reset", args.get("--bed").c_str());
+  std::printf("emergency stop %s for bed %s: %s\n", engage ? "ENGAGED" : "reset", args.get("--bed").c_str(),
+              report.c_str());
   return 0;
 }
 

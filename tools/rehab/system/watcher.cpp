@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <atomic>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <thread>
@@ -160,17 +162,72 @@ bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMo
   return ok && control_writer_->counters().matched.load() > 0;
 }
 
-bool SessionWatcher::send_estop(bool engaged, const std::string& reason) {
-  wait_for_discovery(*estop_writer_);
+bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::string& report) {
+  // Write only once the estop readers of both actuator bridges have matched (the participants
+  // that publish their status): a fresh process discovers its peers one by one, and a stop
+  // written before a bridge matched would reach it only with discovery's delay. At most 3 s.
+  using Prefix = eprosima::fastrtps::rtps::GuidPrefix_t;
+  std::mutex prefix_mutex;
+  std::optional<Prefix> stim_participant, robot_participant;
+  const auto prefix_of = [](const dds::fdds::SampleInfo& info) {
+    return eprosima::fastrtps::rtps::iHandle2GUID(info.publication_handle).guidPrefix;
+  };
+  // An engaged stop counts only once both actuators report their safe state in a status stamped
+  // after the stop.
+  std::atomic<std::int64_t> t_write{0};
+  std::atomic<bool> stim_safe{false}, robot_safe{false};
+  auto stim_reader = participant_.make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const dds::fdds::SampleInfo& info) {
+        {
+          std::lock_guard<std::mutex> lock(prefix_mutex);
+          stim_participant = prefix_of(info);
+        }
+        if (t_write.load() == 0 || s.source_timestamp_ns() < t_write.load() || s.armed()) return;
+        bool zero = true;
+        for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0;
+        if (zero) stim_safe = true;
+      }});
+  auto robot_reader = participant_.make_reader<msg::RobotStatus>(
+      topics::kRobotStatus, {[&](const msg::RobotStatus& s, const dds::fdds::SampleInfo& info) {
+        {
+          std::lock_guard<std::mutex> lock(prefix_mutex);
+          robot_participant = prefix_of(info);
+        }
+        if (t_write.load() == 0 || s.source_timestamp_ns() < t_write.load()) return;
+        if (s.mode() == msg::ROBOT_SAFE && !s.armed()) robot_safe = true;
+      }});
+  const auto bridges_matched = [&] {
+    std::lock_guard<std::mutex> lock(prefix_mutex);
+    return stim_participant && robot_participant && estop_writer_->matched_participant(*stim_participant) &&
+           estop_writer_->matched_participant(*robot_participant);
+  };
+  const auto match_deadline = SteadyClock::now() + std::chrono::seconds(3);
+  while (engaged && !bridges_matched() && SteadyClock::now() < match_deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  if (!engaged) wait_for_discovery(*estop_writer_);
   msg::EmergencyStop e;
   e.engaged(engaged);
   char host[128] = {0};
   gethostname(host, sizeof(host) - 1);
   e.issuer(std::string("rehab-cli@") + host);
   e.reason(reason);
+  t_write = now_ns();
+  e.source_timestamp_ns(t_write.load());
   const bool ok = estop_writer_->write(e);
-  estop_writer_->wait_for_acks(std::chrono::seconds(2));
-  return ok && estop_writer_->counters().matched.load() > 0;
+  if (!engaged) {
+    estop_writer_->wait_for_acks(std::chrono::seconds(2));
+    report = std::to_string(estop_writer_->counters().matched.load()) + " readers acknowledged the reset";
+    return ok && estop_writer_->counters().matched.load() > 0;
+  }
+  const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
+  while (SteadyClock::now() < give_up && !(stim_safe && robot_safe)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  estop_writer_->wait_for_acks(std::chrono::seconds(1));
+  report = std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
+           (robot_safe ? "SAFE (confirmed)" : "NOT confirmed");
+  return ok && stim_safe && robot_safe;
 }
 
 msg::SessionPhase SessionWatcher::phase() const {

@@ -29,7 +29,10 @@ class SessionWatcher {
   bool wait_for_services(const std::set<std::string>& services, std::chrono::milliseconds timeout,
                          std::string& missing);
   bool send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF);
-  bool send_estop(bool engaged, const std::string& reason);
+  // Engaged: true once both actuators report their safe state (stimulator at 0, robot SAFE) in a
+  // status stamped after the stop, within 3 s. Reset: true once a reader acknowledged it.
+  // `report` says what was confirmed.
+  bool send_estop(bool engaged, const std::string& reason, std::string& report);
 
   msg::SessionPhase phase() const;
   bool have_state() const;

@@ -88,6 +88,11 @@ class Writer {
   }
   const StreamCounters& counters() const { return counters_; }
   std::uint64_t last_sequence() const { return sequence_; }
+  // True when a reader of the participant `prefix` has matched this writer.
+  bool matched_participant(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) const {
+    std::lock_guard<std::mutex> lock(matched_mutex_);
+    return matched_participants_.count(prefix) != 0;
+  }
   const topics::TopicSpec& spec() const { return *spec_; }
   // Blocks until at least `n` readers matched or the timeout passes.
   bool wait_for_matched(int n, std::chrono::milliseconds timeout) const;
@@ -102,6 +107,13 @@ class Writer {
     explicit Listener(Writer* w) : w_(w) {}
     void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
       w_->counters_.matched = s.current_count;
+      {
+        std::lock_guard<std::mutex> lock(w_->matched_mutex_);
+        const auto prefix = eprosima::fastrtps::rtps::iHandle2GUID(s.last_subscription_handle).guidPrefix;
+        auto& n = w_->matched_participants_[prefix];
+        n += s.current_count_change;
+        if (n <= 0) w_->matched_participants_.erase(prefix);
+      }
       if (w_->callbacks_.on_matched) w_->callbacks_.on_matched(s.current_count);
     }
     void on_offered_deadline_missed(fdds::DataWriter*,
@@ -132,6 +144,8 @@ class Writer {
   fdds::DataWriter* writer_ = nullptr;
   std::uint64_t sequence_ = 0;
   StreamCounters counters_;
+  mutable std::mutex matched_mutex_;
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, int> matched_participants_;  // reader count per participant
 };
 
 template <class T>
