@@ -16,8 +16,15 @@ inline SessionConfig load_example(const std::string& file) {
   return load_session_config(std::string(REHAB_SESSION_DEPLOY_DIR) + "/" + file);
 }
 
+// The deploy examples calibrate before the first repetition; the protocol tests start at the
+// repetitions (calibration has its own tests, test_calibration.cpp).
+inline SessionConfig without_calibration(SessionConfig c) {
+  c.calibration.enabled = false;
+  return c;
+}
+
 inline SessionConfig knee_config() {
-  SessionConfig c = load_example("knee_extension_aan.json");
+  SessionConfig c = without_calibration(load_example("knee_extension_aan.json"));
   c.robot.rest_s = 0.0;
   return c;
 }

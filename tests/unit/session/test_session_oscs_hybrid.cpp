@@ -104,7 +104,7 @@ TEST(SessionOscs, ManualModeRunsTheTherapistsChoice) {
 }
 
 SessionConfig hybrid_config(PainRobotAction action) {
-  SessionConfig c = test::load_example("main_hybrid.json");
+  SessionConfig c = test::without_calibration(test::load_example("main_hybrid.json"));
   // The expectations below are for a 0.30 m path and a 60 s relax phase, whatever the demo uses.
   c.path.length_m = 0.30;
   c.pain.relax_at_end_s = 60.0;

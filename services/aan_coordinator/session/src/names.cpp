@@ -43,6 +43,10 @@ const char* to_string(Phase p) {
       return "estopped";
     case Phase::kFaulted:
       return "faulted";
+    case Phase::kCalibrating:
+      return "calibrating";
+    case Phase::kCalibrationFailed:
+      return "calibration_failed";
   }
   return "?";
 }
@@ -147,6 +151,10 @@ const char* to_string(EventKind k) {
       return "fault";
     case EventKind::kReset:
       return "reset";
+    case EventKind::kCalibration:
+      return "calibration";
+    case EventKind::kCalibrationFailed:
+      return "calibration_failed";
   }
   return "?";
 }
@@ -193,6 +201,8 @@ const char* to_string(CommandKind k) {
       return "set_pain_threshold";
     case CommandKind::kSetManualStimMode:
       return "set_manual_stim_mode";
+    case CommandKind::kCalibrate:
+      return "calibrate";
   }
   return "?";
 }

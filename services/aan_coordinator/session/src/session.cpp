@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
 #include <stdexcept>
+
+#include "format.hpp"
 
 namespace rehab::session {
 namespace {
@@ -12,22 +12,14 @@ namespace {
 constexpr double kEps = AanStateMachine::kTimeEpsilonS;
 constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
 
-// Events are rare (transitions, commands), so formatting them may allocate; samples never do.
-std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
-std::string format(const char* fmt, ...) {
-  char buffer[320];
-  va_list args;
-  va_start(args, fmt);
-  std::vsnprintf(buffer, sizeof buffer, fmt, args);
-  va_end(args);
-  return buffer;
-}
+using detail::format;
 
 bool finite(double v) { return std::isfinite(v); }
 
 }  // namespace
 
-Session::Session(SessionConfig config) : config_(std::move(config)) {
+Session::Session(SessionConfig config)
+    : config_(std::move(config)), calibration_(config_) {
   const bool aan_like = config_.protocol != Protocol::kOscs;
   if (config_.repetitions < 1) throw std::invalid_argument("session: repetitions must be >= 1");
   if (aan_like && !config_.uses_path) {
@@ -157,7 +149,63 @@ void Session::begin_return(double t_s, ReturnPurpose purpose, const std::string&
   set_phase(t_s, Phase::kReturning, reason);
 }
 
+bool Session::calibration_enabled() const {
+  return config_.protocol != Protocol::kOscs && config_.calibration.enabled;
+}
+
+void Session::take_calibration_notes() {
+  for (auto& n : calibration_.take_notes()) emit(n.t_s, n.kind, "", "", std::move(n.reason));
+}
+
+void Session::begin_calibration(double t_s) {
+  calibrated_amplitude_ma_ = kNoTime;
+  calibration_.begin(t_s);
+  take_calibration_notes();
+  set_phase(t_s, Phase::kCalibrating, "calibration before repetition " + std::to_string(completed_ + 1));
+}
+
+void Session::step_calibrating(const SessionInputs& in) {
+  const auto progress = calibration_.update(in, aan_.velocity_threshold_m_s);
+  take_calibration_notes();
+  switch (progress) {
+    case Calibration::Progress::kContinue:
+      break;
+    case Calibration::Progress::kSucceeded:
+      calibrated_amplitude_ma_ = calibration_.record().fes_amplitude_ma;
+      first_repetition_pending_ = true;
+      begin_return(in.t_s, ReturnPurpose::kBeforeRepetition,
+                   format("calibrated (FES %.1f mA, EMG threshold %.2f uV); robot brings the limb "
+                          "to the start for repetition %d",
+                          calibrated_amplitude_ma_, calibration_.record().rest.threshold_uv,
+                          completed_ + 1));
+      break;
+    case Calibration::Progress::kFailed:
+      set_phase(in.t_s, Phase::kCalibrationFailed, calibration_.record().reason);
+      break;
+    case Calibration::Progress::kReturnTimeout:
+      calibration_.abort(in.t_s, "the robot did not bring the limb to the start");
+      take_calibration_notes();
+      enter_latch(in.t_s, Phase::kFaulted,
+                  format("robot did not bring the limb to the start within %.1f s",
+                         config_.robot.return_timeout_s));
+      break;
+  }
+}
+
+bool Session::rest_calibration_result(const RestResult& result) {
+  const bool taken = calibration_.on_rest_result(result);
+  const double now = std::isnan(last_t_s_) ? 0.0 : last_t_s_;
+  if (!taken) {
+    emit(now, EventKind::kCalibration, "", "",
+         format("EMG rest result for request %u ignored: no such segment in progress",
+                result.request_id));
+  }
+  return taken;
+}
+
 void Session::enter_pause(double t_s, PauseCause cause, const std::string& reason) {
+  calibration_.abort(t_s, reason);
+  take_calibration_notes();
   finish_repetition(t_s, false,
                     cause == PauseCause::kPain ? Interruption::kPainPause : Interruption::kPause);
   pause_cause_ = cause;
@@ -166,6 +214,8 @@ void Session::enter_pause(double t_s, PauseCause cause, const std::string& reaso
 
 void Session::enter_latch(double t_s, Phase latch, const std::string& reason) {
   const bool estop = latch == Phase::kEstopped;
+  calibration_.abort(t_s, reason);
+  take_calibration_notes();
   finish_repetition(t_s, false, estop ? Interruption::kEmergencyStop : Interruption::kFault);
   if (phase_ != Phase::kEstopped && phase_ != Phase::kFaulted) phase_before_latch_ = phase_;
   emit(t_s, estop ? EventKind::kEmergencyStop : EventKind::kFault, to_string(phase_),
@@ -424,6 +474,9 @@ UpdateStatus Session::update(const SessionInputs& in) {
       track_repetition(in);  // the oscs way back belongs to the iteration
       step_returning(in);
       break;
+    case Phase::kCalibrating:
+      step_calibrating(in);
+      break;
     case Phase::kPaused:
       if (pause_cause_ == PauseCause::kPain && !pain_active_) {
         begin_return(
@@ -542,12 +595,19 @@ CommandResult Session::command(double t_s, const Command& c) {
                     : format("protocol oscs, exercise %s, %d iterations, stimulation %s",
                              config_.exercise_name.c_str(), config_.repetitions,
                              to_string(config_.pain.activation)));
-      begin_return(t, ReturnPurpose::kBeforeRepetition,
-                   "robot brings the limb to the start before repetition 1");
+      if (calibration_enabled()) {
+        begin_calibration(t);
+      } else {
+        begin_return(t, ReturnPurpose::kBeforeRepetition,
+                     "robot brings the limb to the start before repetition 1");
+      }
       break;
     }
     case CommandKind::kPause:
-      if (phase_ == Phase::kRunning || phase_ == Phase::kReturning) {
+      if (phase_ == Phase::kCalibrating) {
+        accept("robot holds, stimulation off; the calibration runs again on resume");
+        enter_pause(t, PauseCause::kTherapist, "therapist pause");
+      } else if (phase_ == Phase::kRunning || phase_ == Phase::kReturning) {
         accept("robot holds, stimulation off; the current repetition will be repeated");
         enter_pause(t, PauseCause::kTherapist, "therapist pause");
       } else if (phase_ == Phase::kPaused && pause_cause_ == PauseCause::kPain) {
@@ -565,14 +625,39 @@ CommandResult Session::command(double t_s, const Command& c) {
                       pain_threshold_ - config_.pain.hysteresis));
       } else if (!robot_holding_) {
         reject("the robot has not reported holding position");
+      } else if (calibration_enabled() && !calibration_.succeeded()) {
+        accept("the calibration runs again before the repetitions");
+        begin_calibration(t);
       } else {
         accept(format("repetition %d restarts from the start", completed_ + 1));
         begin_return(t, ReturnPurpose::kBeforeRepetition, "therapist resume");
       }
       break;
+    case CommandKind::kCalibrate:
+      if (!calibration_enabled()) {
+        reject("calibration is disabled in the session configuration");
+      } else if (phase_ == Phase::kCalibrationFailed) {
+        accept("the calibration runs again");
+        begin_calibration(t);
+      } else if (phase_ == Phase::kPaused && pause_cause_ != PauseCause::kPain) {
+        if (!robot_holding_) {
+          reject("the robot has not reported holding position");
+        } else {
+          accept(format("calibration, then repetition %d from the start", completed_ + 1));
+          begin_calibration(t);
+        }
+      } else {
+        reject(std::string("calibration runs after a failed calibration or from a therapist pause "
+                           "(phase ") +
+               to_string(phase_) + ")");
+      }
+      break;
     case CommandKind::kStop:
-      if (phase_ == Phase::kRunning || phase_ == Phase::kReturning || phase_ == Phase::kPaused) {
+      if (phase_ == Phase::kRunning || phase_ == Phase::kReturning || phase_ == Phase::kPaused ||
+          phase_ == Phase::kCalibrating || phase_ == Phase::kCalibrationFailed) {
         accept(format("session ended after %d of %d repetitions", completed_, config_.repetitions));
+        calibration_.abort(t, "therapist stop");
+        take_calibration_notes();
         finish_repetition(t, false, Interruption::kStop);
         session_in_progress_ = false;
         set_phase(t, Phase::kStopped, "therapist stop");
@@ -726,9 +811,12 @@ void Session::set_stimulation(StimMode mode) {
       s = StimulationDemand{};
       s.mode = StimMode::kFes;
       for (const auto& ch : config_.fes_channels) {
-        s.channels[static_cast<std::size_t>(ch.channel - 1)] = {true, ch.parameters.amplitude_ma,
-                                                                ch.parameters.frequency_hz,
-                                                                ch.parameters.pulse_width_us};
+        const double amplitude = phase_ == Phase::kCalibrating ? calibration_.amplitude_ma()
+                                 : std::isnan(calibrated_amplitude_ma_)
+                                     ? ch.parameters.amplitude_ma
+                                     : calibrated_amplitude_ma_;
+        s.channels[static_cast<std::size_t>(ch.channel - 1)] = {
+            true, amplitude, ch.parameters.frequency_hz, ch.parameters.pulse_width_us};
       }
       return;
     case StimMode::kPainRelief:
@@ -797,6 +885,17 @@ void Session::compute_outputs(double t_s) {
         r.joint_speed_rad_s = config_.joints.return_speed_rad_s * scale;
       }
       break;
+    case Phase::kCalibrating:
+      r.mode = calibration_.robot_mode();
+      if (r.mode == RobotMode::kReturnToStart) {
+        r.target_position_m = 0.0;
+        r.path_speed_m_s = config_.path.return_speed_m_s;
+      } else if (r.mode == RobotMode::kResist) {
+        r.target_position_m = config_.path.length_m;
+        r.resistance_level = config_.robot.resistance_level;
+        r.tunnel_half_width_m = config_.robot.tunnel_half_width_m;
+      }
+      break;
     case Phase::kEstopped:
     case Phase::kFaulted:
       r.mode = RobotMode::kSafe;
@@ -828,6 +927,9 @@ void Session::compute_outputs(double t_s) {
       break;
     case Phase::kReturning:
       mode = base;
+      break;
+    case Phase::kCalibrating:
+      mode = calibration_.fes_on() ? StimMode::kFes : StimMode::kOff;
       break;
     case Phase::kPaused:
       mode =

@@ -21,6 +21,7 @@ constexpr double kElbowMinDeg = 0.0;
 constexpr double kElbowMaxDeg = 130.0;
 constexpr double kForearmMinDeg = -90.0;
 constexpr double kForearmMaxDeg = 90.0;
+constexpr int kMaxCalibrationAttempts = 50;
 
 void reject_unused(JsonObject& obj, const std::string& key, Protocol protocol) {
   if (obj.has(key)) {
@@ -221,6 +222,32 @@ SessionConfig parse_session_config(const nlohmann::json& json, const std::string
     c.robot.rest_s = r.number("rest_s", 0.0, 600.0);
     c.robot.return_timeout_s = r.number("return_timeout_s", 1.0, 600.0);
     r.finish();
+  }
+  if (aan_like) {
+    JsonObject k = top.object("calibration");
+    auto& cal = c.calibration;
+    cal.enabled = k.boolean("enabled");
+    cal.rest_s = k.number("rest_s", 1.0, 30.0);
+    cal.fes_amplitude_start_ma = k.number("fes_amplitude_start_ma", 0.5, kAmplitudeMaxMa);
+    cal.fes_amplitude_step_ma = k.number("fes_amplitude_step_ma", 0.1, 50.0);
+    cal.fes_tolerance_ma = k.number("fes_tolerance_ma", 0.5, kAmplitudeMaxMa);
+    cal.fes_attempt_timeout_s = k.number("fes_attempt_timeout_s", 1.0, 120.0);
+    k.finish();
+    if (cal.fes_tolerance_ma < cal.fes_amplitude_start_ma) {
+      k.fail("fes_tolerance_ma", "must be at least fes_amplitude_start_ma (" +
+                                     std::to_string(cal.fes_amplitude_start_ma) + " mA)");
+    }
+    const double attempts =
+        std::ceil((cal.fes_tolerance_ma - cal.fes_amplitude_start_ma) / cal.fes_amplitude_step_ma -
+                  1e-9) +
+        1.0;
+    if (attempts > kMaxCalibrationAttempts) {
+      k.fail("fes_amplitude_step_ma",
+             "start to tolerance would take " + std::to_string(static_cast<int>(attempts)) +
+                 " attempts; at most " + std::to_string(kMaxCalibrationAttempts) + " allowed");
+    }
+  } else {
+    reject_unused(top, "calibration", c.protocol);
   }
   top.finish();
   return c;

@@ -97,7 +97,16 @@ session::SessionConfig aan_session_config(const ExerciseModel& m, const AanSessi
        {{"resistance_level", level},
         {"tunnel_half_width_m", 0.02},
         {"rest_s", m.rest_s},
-        {"return_timeout_s", 30.0}}}};
+        {"return_timeout_s", 30.0}}},
+      // The harness reproduces the paper's repetitions with the amplitude of the exercise model;
+      // calibration has its own tests (tests/unit/session/test_calibration.cpp).
+      {"calibration",
+       {{"enabled", false},
+        {"rest_s", 3.0},
+        {"fes_amplitude_start_ma", m.fes_amplitude_ma},
+        {"fes_amplitude_step_ma", 1.0},
+        {"fes_tolerance_ma", m.fes_amplitude_ma},
+        {"fes_attempt_timeout_s", 10.0}}}};
   return session::parse_session_config(j, origin);
 }
 

@@ -52,6 +52,7 @@
 #include <vector>
 
 #include "rehab/session/aan_state_machine.hpp"
+#include "rehab/session/calibration.hpp"
 #include "rehab/session/session_config.hpp"
 #include "rehab/session/types.hpp"
 
@@ -69,6 +70,9 @@ class Session {
   TriggerVerdict emg_trigger(double trigger_t_s);
   // Labels the repetition in progress or, if none, the next one to start (validation harness).
   void label_repetition(AanState target_state);
+  // The feature service's statistics of the announced EMG rest segment (calibration.hpp). False
+  // when it answers no segment in progress (ignored).
+  bool rest_calibration_result(const RestResult& result);
 
   const SessionOutputs& outputs() const { return outputs_; }
   const SessionConfig& config() const { return config_; }
@@ -79,6 +83,11 @@ class Session {
   const std::vector<RepetitionOutcome>& outcomes() const { return outcomes_; }
   // The repetition in progress (valid while outputs().repetition_active).
   const RepetitionOutcome& current_repetition() const { return current_; }
+  // Calibration state, the announced rest segment and the record (aan, hybrid).
+  const Calibration& calibration() const { return calibration_; }
+  // FES amplitude of the FES channels in the repetitions: the calibrated one when calibration is
+  // enabled (repetitions start only after it succeeded), else the configured one (NaN).
+  double calibrated_fes_amplitude_ma() const { return calibrated_amplitude_ma_; }
 
  private:
   enum class PauseCause { kTherapist, kPain, kAfterReset };
@@ -90,6 +99,10 @@ class Session {
   void finish_repetition(double t_s, bool completed, Interruption interruption);
   void after_repetition(double t_s);
   void begin_return(double t_s, ReturnPurpose purpose, const std::string& reason);
+  bool calibration_enabled() const;
+  void begin_calibration(double t_s);
+  void step_calibrating(const SessionInputs& in);
+  void take_calibration_notes();
   void enter_pause(double t_s, PauseCause cause, const std::string& reason);
   void enter_latch(double t_s, Phase latch, const std::string& reason);
   void update_pain(const SessionInputs& in);
@@ -137,6 +150,8 @@ class Session {
   bool external_estop_ = false;
   bool watchdog_fault_ = false;
   std::uint64_t next_sequence_ = 0;
+  Calibration calibration_;
+  double calibrated_amplitude_ma_ = kNoTime;
 
   // outputs
   RepetitionOutcome current_;

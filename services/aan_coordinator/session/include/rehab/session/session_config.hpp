@@ -17,6 +17,9 @@
 //   pain           { activation, manual_mode, pain_mode, threshold, hysteresis, max_age_s,
 //                    robot_action, speed_scale, range_scale, relax_at_end_s }   oscs, hybrid only
 //   robot          { resistance_level, tunnel_half_width_m, rest_s, return_timeout_s }
+//   calibration    { enabled, rest_s, fes_amplitude_start_ma, fes_amplitude_step_ma,
+//                    fes_tolerance_ma, fes_attempt_timeout_s }    aan, hybrid only
+//                  (all keys required, also when disabled; see calibration.hpp)
 // A section that the protocol does not use is rejected, so a file never carries dead settings.
 #pragma once
 
@@ -100,6 +103,17 @@ struct RobotConfig {
   double return_timeout_s = 0.0;     // return to start not reported within this: fault
 };
 
+// Calibration before the first repetition (calibration.hpp): the EMG rest segment for the trigger
+// threshold, then the FES amplitude raised until the movement completes at the set resistance.
+struct CalibrationConfig {
+  bool enabled = false;
+  double rest_s = 0.0;                  // EMG rest segment ([A] 2.2: 3 s)
+  double fes_amplitude_start_ma = 0.0;  // first attempt
+  double fes_amplitude_step_ma = 0.0;   // raise per attempt
+  double fes_tolerance_ma = 0.0;        // the patient's tolerance: no attempt above it
+  double fes_attempt_timeout_s = 0.0;   // an attempt not reaching the end within this failed
+};
+
 struct SessionConfig {
   std::string source;  // file the configuration was read from (for messages)
   std::string name;
@@ -119,6 +133,7 @@ struct SessionConfig {
   bool uses_pain = false;  // oscs, hybrid
   PainConfig pain;
   RobotConfig robot;
+  CalibrationConfig calibration;  // aan, hybrid
 };
 
 // Device and clinical limits the configuration and the set commands are checked against.

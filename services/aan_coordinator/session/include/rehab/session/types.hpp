@@ -33,6 +33,8 @@ enum class Phase {
   kStopped,    // therapist stop
   kEstopped,   // emergency stop, latched until reset
   kFaulted,    // watchdog fault, latched until reset
+  kCalibrating,        // EMG rest segment and FES amplitude calibration before the repetitions
+  kCalibrationFailed,  // calibration failed: robot holds, stimulation off, no repetition starts
 };
 
 // Assist-as-needed support level of the current repetition (SPEC §4.1).
@@ -152,6 +154,8 @@ enum class EventKind {
   kEmergencyStop,
   kFault,
   kReset,
+  kCalibration,        // a calibration step or its result (rest segment, FES attempt)
+  kCalibrationFailed,  // why the calibration failed
 };
 const char* to_string(EventKind k);
 
@@ -217,6 +221,7 @@ enum class CommandKind {
   kSetEmgThresholdScale,  // value: ratio (0.8 = threshold lowered by 20 %)
   kSetPainThreshold,      // value: 0–10
   kSetManualStimMode,     // mode
+  kCalibrate,             // run the calibration again (after a failure or from a therapist pause)
 };
 const char* to_string(CommandKind k);
 
@@ -248,6 +253,7 @@ struct Command {
   static Command set_manual_stim_mode(StimMode m) {
     return {CommandKind::kSetManualStimMode, 0.0, m};
   }
+  static Command calibrate() { return {CommandKind::kCalibrate, 0.0, StimMode::kOff}; }
 };
 
 struct CommandResult {
