@@ -71,6 +71,16 @@ const TopicSpec kSafetyEvents{"rehab/safety/events", "rehab::msg::SafetyEvent", 
                               "safety stops and faults"};
 const TopicSpec kEmergencyStop{"rehab/safety/estop", "rehab::msg::EmergencyStop", "safety",
                                kLatchedQos, "emergency stop (latched)"};
+const TopicSpec kRestSegmentRequest{
+    "rehab/calibration/rest_request", "rehab::msg::RestSegmentRequest", "session",
+    {R::kReliable, D::kVolatile, 4, milliseconds(0), L::kAutomatic, milliseconds(0), milliseconds(0)},
+    "EMG rest segment announced by the coordinator for the trigger threshold"};
+const TopicSpec kEmgRestCalibration{"rehab/emg/rest_calibration", "rehab::msg::EmgRestCalibration",
+                                    "emg", kEventQos,
+                                    "rest statistics and trigger threshold of an announced segment"};
+const TopicSpec kSessionCalibration{"rehab/session/calibration", "rehab::msg::SessionCalibration",
+                                    "session", kLatchedQos,
+                                    "calibration record: EMG rest, FES attempts, calibrated amplitude"};
 const TopicSpec kSimEmg{"rehab/sim/emg", "rehab::sim::SimEmgChunk", "sim", kStreamQos,
                         "simulated EMG amplifier output"};
 const TopicSpec kSimRobotDrive{"rehab/sim/robot_drive", "rehab::sim::SimRobotDrive", "sim",
@@ -91,7 +101,7 @@ const std::vector<const TopicSpec*>& all_topics() {
       &kEmgFrames,     &kEmgFeatures,       &kEmgTriggers,    &kJointState,   &kRobotCommand,
       &kRobotStatus,   &kStimCommand,       &kStimStatus,     &kPainEstimate, &kSessionState,
       &kSessionEvents, &kRepetitionOutcome, &kSessionControl, &kHeartbeat,    &kSafetyEvents,
-      &kEmergencyStop, &kSimEmg,            &kSimRobotDrive,  &kSimRobotSensors, &kSimStimOutput,
+      &kEmergencyStop, &kRestSegmentRequest, &kEmgRestCalibration, &kSessionCalibration, &kSimEmg,            &kSimRobotDrive,  &kSimRobotSensors, &kSimStimOutput,
       &kSimTruth};
   return all;
 }

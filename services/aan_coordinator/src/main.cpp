@@ -89,6 +89,8 @@ msg::SessionPhase to_msg(session::Phase p) {
     case session::Phase::kStopped: return msg::PHASE_STOPPED;
     case session::Phase::kEstopped: return msg::PHASE_ESTOPPED;
     case session::Phase::kFaulted: return msg::PHASE_FAULTED;
+    case session::Phase::kCalibrating: return msg::PHASE_CALIBRATING;
+    case session::Phase::kCalibrationFailed: return msg::PHASE_CALIBRATION_FAILED;
   }
   return msg::PHASE_IDLE;
 }
@@ -107,6 +109,8 @@ msg::SessionEventKind to_msg(session::EventKind k) {
     case K::kSessionFinished: return msg::EVENT_SESSION_ENDED;
     case K::kEmergencyStop:
     case K::kFault: return msg::EVENT_SAFETY_STOP;
+    case K::kCalibration: return msg::EVENT_CALIBRATION;
+    case K::kCalibrationFailed: return msg::EVENT_CALIBRATION_FAILED;
     default: break;
   }
   return msg::EVENT_INFO;
@@ -126,11 +130,72 @@ std::optional<session::Command> to_command(const msg::SessionControl& c) {
     case msg::CMD_SET_EMG_THRESHOLD_SCALE: return Command::set_emg_threshold_scale(c.value());
     case msg::CMD_SET_PAIN_THRESHOLD: return Command::set_pain_threshold(c.value());
     case msg::CMD_SET_MANUAL_STIM_MODE: return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
+    case msg::CMD_CALIBRATE: return Command::calibrate();
   }
   return std::nullopt;
 }
 
 double or_minus_one(double v) { return std::isfinite(v) ? v : -1.0; }
+
+msg::CalibrationStatus to_msg(session::CalibrationStatus s) {
+  switch (s) {
+    case session::CalibrationStatus::kNotRun: return msg::CALIBRATION_NOT_RUN;
+    case session::CalibrationStatus::kRest: return msg::CALIBRATION_REST;
+    case session::CalibrationStatus::kFes: return msg::CALIBRATION_FES;
+    case session::CalibrationStatus::kSucceeded: return msg::CALIBRATION_SUCCEEDED;
+    case session::CalibrationStatus::kFailed: return msg::CALIBRATION_FAILED;
+  }
+  return msg::CALIBRATION_NOT_RUN;
+}
+
+session::RestResult from_msg(const msg::EmgRestCalibration& m) {
+  session::RestResult r;
+  r.request_id = m.request_id();
+  r.valid = m.valid();
+  r.reason = m.reason();
+  r.mean_uv = m.mean_uv();
+  r.sd_uv = m.sd_uv();
+  r.threshold_uv = m.threshold_uv();
+  r.k_sd = m.k_sd();
+  r.duration_s = m.duration_s();
+  r.samples = m.samples();
+  r.expected_samples = m.expected_samples();
+  return r;
+}
+
+// The calibration record as published (recorded, and read by the stimulator bridge for the
+// per-patient ceiling of the FES channels).
+msg::SessionCalibration to_msg(const session::CalibrationRecord& r, const session::SessionConfig& c) {
+  msg::SessionCalibration m;
+  m.calibration(static_cast<std::uint32_t>(r.calibration));
+  m.status(to_msg(r.status));
+  m.reason(r.reason);
+  m.rest_valid(r.rest_valid);
+  m.rest_start_s(or_minus_one(r.rest_start_t_s));
+  m.rest_duration_s(r.rest.duration_s);
+  m.rest_samples(r.rest.samples);
+  m.k_sd(c.emg_trigger.k_sd);
+  m.emg_mean_uv(or_minus_one(r.rest.mean_uv));
+  m.emg_sd_uv(or_minus_one(r.rest.sd_uv));
+  m.emg_threshold_uv(or_minus_one(r.rest.threshold_uv));
+  m.resistance_level(c.robot.resistance_level);
+  m.amplitude_start_ma(c.calibration.fes_amplitude_start_ma);
+  m.amplitude_step_ma(c.calibration.fes_amplitude_step_ma);
+  m.amplitude_max_ma(c.calibration.fes_tolerance_ma);
+  for (const auto& a : r.attempts) {
+    msg::FesCalibrationAttempt x;
+    x.attempt(static_cast<std::uint32_t>(a.attempt));
+    x.amplitude_ma(a.amplitude_ma);
+    x.reached_position_m(a.reached_position_m);
+    x.completed(a.completed);
+    x.duration_s(a.duration_s);
+    m.attempts().push_back(x);
+  }
+  m.fes_amplitude_ma(r.fes_amplitude_ma);
+  for (const auto& ch : c.fes_channels) m.fes_channels().push_back(static_cast<std::uint16_t>(ch.channel - 1));
+  m.amplitude_ceiling_ma(r.ceiling_ma);
+  return m;
+}
 
 int run(int argc, char** argv) {
   cli::ArgParser args("aan_coordinator",
@@ -169,6 +234,8 @@ int run(int argc, char** argv) {
   auto event_writer = participant.make_writer<msg::SessionEvent>(topics::kSessionEvents);
   auto outcome_writer = participant.make_writer<msg::RepetitionOutcome>(topics::kRepetitionOutcome);
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
+  auto rest_request_writer = participant.make_writer<msg::RestSegmentRequest>(topics::kRestSegmentRequest);
+  auto calibration_writer = participant.make_writer<msg::SessionCalibration>(topics::kSessionCalibration);
 
   auto joint_reader = participant.make_reader<msg::JointState>(
       topics::kJointState, {[&](const msg::JointState& js, const auto&) {
@@ -202,6 +269,15 @@ int run(int argc, char** argv) {
         log->info("EMG trigger at {:.2f} s: {}", session_time(t.source_timestamp_ns()),
                   session::to_string(verdict));
       }});
+  auto rest_result_reader = participant.make_reader<msg::EmgRestCalibration>(
+      topics::kEmgRestCalibration, {[&](const msg::EmgRestCalibration& r, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        const bool taken = sess.rest_calibration_result(from_msg(r));
+        log->info("EMG rest result {} ({}): threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} over {:.3f} s, {} "
+                  "samples{}{}",
+                  r.request_id(), taken ? "taken" : "ignored", r.threshold_uv(), r.mean_uv(), r.k_sd(), r.sd_uv(),
+                  r.duration_s(), r.samples(), r.valid() ? "" : "; invalid: ", r.reason());
+      }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -226,7 +302,8 @@ int run(int argc, char** argv) {
         log->info("command {} from {}: {}{}", session::to_string(cmd->kind), c.issuer(),
                   result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
         if (result.accepted && (cmd->kind == session::CommandKind::kStart ||
-                                cmd->kind == session::CommandKind::kResume)) {
+                                cmd->kind == session::CommandKind::kResume ||
+                                cmd->kind == session::CommandKind::kCalibrate)) {
           arm_until = t + cfg.arm_window_s;  // an explicit therapist action arms the bridges
         }
       }});
@@ -236,6 +313,8 @@ int run(int argc, char** argv) {
   msg::SessionState st;
   st.protocol(session::to_string(scfg.protocol));
   std::size_t outcomes_published = 0;
+  std::uint32_t segment_published = 0;
+  std::uint64_t calibration_revision_published = 0;
   node::PeriodicLoop loop(topics::kCommandRefreshPeriod);
   auto next_state = SteadyClock::now();
   auto next_heartbeat = SteadyClock::now();
@@ -259,7 +338,9 @@ int run(int argc, char** argv) {
     const auto phase_before = sess.outputs().phase;
     const bool session_active = phase_before == session::Phase::kRunning ||
                                 phase_before == session::Phase::kReturning ||
-                                phase_before == session::Phase::kPaused;
+                                phase_before == session::Phase::kPaused ||
+                                phase_before == session::Phase::kCalibrating ||
+                                phase_before == session::Phase::kCalibrationFailed;
     std::string lost;
     if (session_active) {
       for (const auto& name : cfg.required_services) {
@@ -347,6 +428,23 @@ int run(int argc, char** argv) {
       event_writer->write(ev);
       log->info("t={:.2f} rep {} {}: {}", e.t_s, e.repetition, session::to_string(e.kind), e.reason);
     }
+    // Calibration: the announced rest segment, and the record whenever it changes.
+    const auto& cal = sess.calibration();
+    if (cal.segment().request_id != segment_published) {
+      segment_published = cal.segment().request_id;
+      const auto to_ns = [&](double t_s) { return epoch_ns + static_cast<std::int64_t>(std::llround(t_s * 1e9)); };
+      msg::RestSegmentRequest req;
+      req.request_id(segment_published);
+      req.segment_start_ns(to_ns(cal.segment().start_t_s));
+      req.segment_end_ns(to_ns(cal.segment().end_t_s));
+      req.k_sd(cal.segment().k_sd);
+      rest_request_writer->write(req);
+    }
+    if (cal.record().revision != calibration_revision_published) {
+      calibration_revision_published = cal.record().revision;
+      auto rec = to_msg(cal.record(), scfg);
+      calibration_writer->write(rec);
+    }
     const std::string last_reason = sess.events().empty() ? st.reason() : sess.events().back().reason;
     sess.clear_events();
     const auto& outcomes = sess.outcomes();
@@ -377,7 +475,9 @@ int run(int argc, char** argv) {
       next_state = SteadyClock::now() + topics::kSessionStatePeriod;
       st.source_timestamp_ns(0);
       st.phase(to_msg(out.phase));
-      st.aan_state(out.repetition > 0 ? to_msg(out.aan_state) : msg::AAN_NONE);
+      const bool calibrating =
+          out.phase == session::Phase::kCalibrating || out.phase == session::Phase::kCalibrationFailed;
+      st.aan_state(out.repetition > 0 && !calibrating ? to_msg(out.aan_state) : msg::AAN_NONE);
       st.repetition(static_cast<std::uint32_t>(out.repetition));
       st.repetitions_total(static_cast<std::uint32_t>(out.repetitions_total));
       st.repetitions_remaining(static_cast<std::uint32_t>(out.repetitions_remaining));

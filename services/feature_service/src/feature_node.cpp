@@ -20,6 +20,9 @@ const std::vector<dsp::Feature> kPublishedFeatures{
     dsp::Feature::kSsi,    dsp::Feature::kVar, dsp::Feature::kWl,
     dsp::Feature::kVOrder, dsp::Feature::kLog, dsp::Feature::kLog1p};
 
+// The segment must hold this share of its samples (jitter of the frame timestamps aside).
+constexpr double kMinRestFraction = 0.98;
+
 std::size_t samples_of(double ms, double fs) {
   return static_cast<std::size_t>(std::lround(ms * fs / 1000.0));
 }
@@ -109,6 +112,14 @@ std::int64_t FeatureNode::timestamp_of(std::uint64_t index) const {
 void FeatureNode::reject(const msg::EmgFrame& f, const std::string& why,
                          const std::string& health_detail) {
   if (rejected_++ < 5) log_->warn("frame {} rejected: {}", f.sequence_number(), why);
+  const auto frame_end_ns =
+      f.source_timestamp_ns() + static_cast<std::int64_t>(f.samples_per_channel() * 1e9 / fs_);
+  if (segment_.active && segment_.problem.empty() &&
+      f.source_timestamp_ns() < segment_.request.segment_end_ns() &&
+      frame_end_ns > segment_.request.segment_start_ns()) {
+    segment_.problem = "frame " + std::to_string(f.sequence_number()) +
+                       " rejected during the segment (" + why + ")";
+  }
   if (out_.health)
     out_.health(NodeHealth::kDegraded,
                 std::to_string(rejected_) + " frames rejected (" + health_detail + ")");
@@ -136,6 +147,7 @@ void FeatureNode::on_frame(const msg::EmgFrame& f) {
   }
   frame_ts_ = f.source_timestamp_ns();
   frame_first_ = stream_index_;
+  if (segment_.active) segment_samples(f, n);
   // Rest statistics for the trigger threshold, then the detector.
   if (!trigger_ && stream_index_ + n > settle_) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -145,19 +157,12 @@ void FeatureNode::on_frame(const msg::EmgFrame& f) {
       }
     }
     if (stream_index_ + n >= rest_end_) {
-      dsp::TriggerConfig tc;
-      tc.fs_hz = fs_;
-      tc.threshold = std::max(rest_.threshold(cfg_.k_sd), 1e-9);
-      tc.rearm_ms = cfg_.rearm_ms;
-      tc.channels = channels_;
-      tc.channel = cfg_.trigger_channel;
-      tc.threshold_scale = threshold_scale_;
-      trigger_ = std::make_unique<dsp::TriggerDetector>(tc);
-      trigger_origin_ = stream_index_ + n;  // it sees samples from the next frame on
+      install_threshold(std::max(rest_.threshold(cfg_.k_sd), 1e-9),
+                        stream_index_ + n);  // it sees samples from the next frame on
       log_->info(
-          "trigger threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} of {:.1f} s rest (rectified, "
-          "filtered)",
-          tc.threshold, rest_.mean(), cfg_.k_sd, rest_.sd(), cfg_.rest_s);
+          "provisional trigger threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} of {:.1f} s "
+          "start-up rest (rectified, filtered)",
+          trigger_->threshold(), rest_.mean(), cfg_.k_sd, rest_.sd(), cfg_.rest_s);
       if (out_.health) out_.health(NodeHealth::kOk, "");
     }
   } else if (trigger_) {
@@ -201,6 +206,100 @@ void FeatureNode::on_frame(const msg::EmgFrame& f) {
   });
   stream_index_ += n;
   ++processed_;
+}
+
+void FeatureNode::install_threshold(double threshold, std::uint64_t origin) {
+  if (trigger_) {
+    trigger_->set_threshold(threshold);
+    return;
+  }
+  dsp::TriggerConfig tc;
+  tc.fs_hz = fs_;
+  tc.threshold = threshold;
+  tc.rearm_ms = cfg_.rearm_ms;
+  tc.channels = channels_;
+  tc.channel = cfg_.trigger_channel;
+  tc.threshold_scale = threshold_scale_;
+  trigger_ = std::make_unique<dsp::TriggerDetector>(tc);
+  trigger_origin_ = origin;  // our index of the first sample the detector will see
+}
+
+void FeatureNode::on_rest_request(const msg::RestSegmentRequest& r) {
+  if (segment_.active) log_->warn("rest segment {} replaced by {}", segment_.request.request_id(), r.request_id());
+  segment_ = Segment{};
+  segment_.active = true;
+  segment_.request = r;
+  const double duration_s = static_cast<double>(r.segment_end_ns() - r.segment_start_ns()) * 1e-9;
+  if (!(duration_s > 0.0) || duration_s > 60.0) {
+    finish_segment("segment of " + std::to_string(duration_s) + " s: end must be after start, at most 60 s");
+  } else if (!std::isfinite(r.k_sd()) || r.k_sd() <= 0.0 || r.k_sd() > 10.0) {
+    finish_segment("k_sd " + std::to_string(r.k_sd()) + " outside (0, 10]");
+  } else {
+    log_->info("rest segment {}: {:.2f} s, threshold = mean + {} x SD", r.request_id(), duration_s, r.k_sd());
+  }
+}
+
+void FeatureNode::segment_samples(const msg::EmgFrame& f, std::size_t n) {
+  auto& seg = segment_;
+  const auto& r = seg.request;
+  const std::int64_t frame_end_ns = timestamp_of(stream_index_ + n);
+  const bool overlaps = frame_end_ns > r.segment_start_ns() && f.source_timestamp_ns() < r.segment_end_ns();
+  if (overlaps) {
+    if (seg.indexed && f.first_sample_index() != seg.next_index && seg.problem.empty()) {
+      const auto missing = static_cast<long long>(f.first_sample_index()) - static_cast<long long>(seg.next_index);
+      seg.problem = "EMG index gap of " + std::to_string(missing) + " samples at sample " +
+                    std::to_string(seg.next_index);
+    }
+    const auto nch = static_cast<std::size_t>(channels_);
+    const auto ch = static_cast<std::size_t>(cfg_.trigger_channel);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int64_t ts = timestamp_of(stream_index_ + i);
+      if (ts >= r.segment_start_ns() && ts < r.segment_end_ns()) seg.stats.add(std::abs(filtered_[i * nch + ch]));
+    }
+  }
+  seg.next_index = f.first_sample_index() + n;
+  seg.indexed = true;
+  if (frame_end_ns > r.segment_end_ns()) finish_segment(seg.problem);
+}
+
+void FeatureNode::finish_segment(const std::string& invalid_reason) {
+  auto& seg = segment_;
+  const auto& r = seg.request;
+  msg::EmgRestCalibration out;
+  out.request_id(r.request_id());
+  out.channel(static_cast<std::uint16_t>(cfg_.trigger_channel));
+  out.segment_start_ns(r.segment_start_ns());
+  out.segment_end_ns(r.segment_end_ns());
+  const double duration_s = static_cast<double>(r.segment_end_ns() - r.segment_start_ns()) * 1e-9;
+  const auto expected = static_cast<std::uint64_t>(std::llround(std::max(0.0, duration_s) * fs_));
+  out.samples(seg.stats.count());
+  out.expected_samples(expected);
+  out.duration_s(static_cast<double>(seg.stats.count()) / fs_);
+  out.k_sd(r.k_sd());
+  out.mean_uv(seg.stats.mean());
+  out.sd_uv(seg.stats.sd());
+  std::string why = invalid_reason;
+  if (why.empty() && static_cast<double>(seg.stats.count()) < kMinRestFraction * static_cast<double>(expected)) {
+    why = "too short: " + std::to_string(seg.stats.count()) + " samples of the " + std::to_string(expected) +
+          " in the segment";
+  }
+  if (why.empty() && !(seg.stats.sd() > 0.0)) why = "flat EMG on the trigger channel (SD 0)";
+  out.valid(why.empty());
+  out.reason(why);
+  out.threshold_uv(0.0);
+  if (why.empty()) {
+    out.threshold_uv(seg.stats.threshold(r.k_sd()));
+    install_threshold(out.threshold_uv(), stream_index_);  // runs in on_frame before the detector
+    log_->info("trigger threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} of the {:.2f} s rest segment {} "
+               "({} samples, rectified, filtered)",
+               out.threshold_uv(), out.mean_uv(), r.k_sd(), out.sd_uv(), out.duration_s(), r.request_id(),
+               out.samples());
+    if (out_.health) out_.health(NodeHealth::kOk, "");
+  } else {
+    log_->warn("rest segment {} invalid: {}", r.request_id(), why);
+  }
+  seg.active = false;
+  if (rest_out_) rest_out_(out);
 }
 
 void FeatureNode::on_repetition_started(std::uint32_t repetition) {

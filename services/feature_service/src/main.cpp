@@ -1,6 +1,7 @@
 // feature_service: filters EMG frames (Butterworth band-pass + mains notch, streaming), computes
 // windowed time-domain features and their 0–10 normalisation, and detects EMG triggers
-// (threshold = mean + k·SD of the rectified filtered EMG of a rest segment at start-up).
+// (threshold = mean + k·SD of the rectified filtered EMG of a rest segment: the one the coordinator
+// announces when it calibrates, or provisionally the config's start-up rest).
 // Event-driven: all work happens in the frame callback, in FeatureNode (feature_node.hpp).
 #include <mutex>
 
@@ -41,6 +42,7 @@ int run(int argc, char** argv) {
   node::HealthReporter health(participant, "feature_service");
   auto features_writer = participant.make_writer<msg::EmgFeatures>(topics::kEmgFeatures);
   auto trigger_writer = participant.make_writer<msg::EmgTrigger>(topics::kEmgTriggers);
+  auto rest_writer = participant.make_writer<msg::EmgRestCalibration>(topics::kEmgRestCalibration);
 
   std::mutex mutex;
   feature_service::FeatureNode processor(
@@ -51,6 +53,7 @@ int run(int argc, char** argv) {
          health.set_state(to_health_state(h), detail);
        }},
       log);
+  processor.set_rest_calibration_output([&](msg::EmgRestCalibration& r) { rest_writer->write(r); });
 
   auto frame_reader = participant.make_reader<msg::EmgFrame>(
       topics::kEmgFrames, {[&](const msg::EmgFrame& f, const auto&) {
@@ -62,6 +65,11 @@ int run(int argc, char** argv) {
         if (e.kind() != msg::EVENT_REPETITION_STARTED) return;
         std::lock_guard<std::mutex> lock(mutex);
         processor.on_repetition_started(e.repetition());
+      }});
+  auto rest_request_reader = participant.make_reader<msg::RestSegmentRequest>(
+      topics::kRestSegmentRequest, {[&](const msg::RestSegmentRequest& r, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        processor.on_rest_request(r);
       }});
   auto state_reader = participant.make_reader<msg::SessionState>(
       topics::kSessionState, {[&](const msg::SessionState& s, const auto&) {

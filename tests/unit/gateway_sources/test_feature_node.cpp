@@ -5,6 +5,7 @@
 #include <spdlog/sinks/null_sink.h>
 
 #include <cmath>
+#include <functional>
 #include <limits>
 
 #include "rehab/feature_service/feature_node.hpp"
@@ -28,14 +29,18 @@ std::shared_ptr<spdlog::logger> quiet_logger() {
                                           std::make_shared<spdlog::sinks::null_sink_mt>());
 }
 
-// 6 s of two channels: low-level noise and 50 Hz hum, a burst on channel 0 from 4.5 s to 5.5 s.
-std::vector<float> signal() {
-  std::vector<float> x;
-  std::uint32_t lcg = 12345;
-  const auto noise = [&] {
+// Uniform noise in [-0.5, 0.5) from a linear congruential generator (repeatable everywhere).
+std::function<double()> uniform_noise(std::uint32_t seed) {
+  return [lcg = seed]() mutable {
     lcg = lcg * 1664525u + 1013904223u;
     return static_cast<double>(lcg >> 8) / static_cast<double>(1u << 24) - 0.5;
   };
+}
+
+// 6 s of two channels: low-level noise and 50 Hz hum, a burst on channel 0 from 4.5 s to 5.5 s.
+std::vector<float> signal() {
+  std::vector<float> x;
+  auto noise = uniform_noise(12345);
   for (int i = 0; i < 6000; ++i) {
     const double t = i / kFs;
     const bool burst = t >= kBurstStartS && t < kBurstStartS + 1.0;
@@ -223,6 +228,150 @@ TEST(FeatureNode, ThresholdScaleChangesOnlyWhenPositiveAndNew) {
     reference.on_frame(frame_at(x, i));
   ASSERT_FALSE(unscaled.triggers.empty());
   EXPECT_NEAR(got.triggers[0].threshold_uv(), 0.8 * unscaled.triggers[0].threshold_uv(), 1e-9);
+}
+
+// Coordinator-driven rest segment. The signal is loud (a contraction) from 0.5 s to 1.2 s and from
+// 4.5 s to 5.5 s, quiet in between; the segment announced is [1.5 s, 4.5 s).
+std::vector<float> rest_signal() {
+  std::vector<float> x;
+  auto noise = uniform_noise(777);
+  for (int i = 0; i < 6000; ++i) {
+    const double t = i / kFs;
+    const bool loud = (t >= 0.5 && t < 1.2) || (t >= 4.5 && t < 5.5);
+    for (int c = 0; c < kChannels; ++c) {
+      x.push_back(static_cast<float>((loud && c == 0 ? 300 : 6) * noise() +
+                                     10 * std::sin(2 * M_PI * 50 * t)));
+    }
+  }
+  return x;
+}
+
+msg::RestSegmentRequest rest_request(std::uint32_t id, double start_s, double end_s, double k) {
+  msg::RestSegmentRequest r;
+  r.request_id(id);
+  r.segment_start_ns(kT0 + static_cast<std::int64_t>(std::llround(start_s * 1e9)));
+  r.segment_end_ns(kT0 + static_cast<std::int64_t>(std::llround(end_s * 1e9)));
+  r.k_sd(k);
+  return r;
+}
+
+// Reference: the whole signal through the same filters, statistics of |x| over [first, last).
+dsp::RestStatistics reference_rest(const FeatureServiceConfig& cfg, const std::vector<float>& x,
+                                   std::size_t first, std::size_t last) {
+  std::vector<double> y(x.begin(), x.end());
+  dsp::FilterChain filter(cfg.filter);
+  EXPECT_TRUE(filter.process(y.data(), y.data(), y.size() / kChannels).ok());
+  dsp::RestStatistics st;
+  for (std::size_t i = first; i < last; ++i) st.add(std::abs(y[i * kChannels]));
+  return st;
+}
+
+TEST(FeatureNodeRest, StatisticsOverTheAnnouncedSegmentOnlyBecomeTheThreshold) {
+  const auto cfg = deploy_config();
+  Collected got;
+  std::vector<msg::EmgRestCalibration> results;
+  FeatureNode node(cfg, collect(got), quiet_logger());
+  node.set_rest_calibration_output([&](msg::EmgRestCalibration& r) { results.push_back(r); });
+  const auto x = rest_signal();
+  for (std::size_t i = 0; i + kFrame <= x.size() / kChannels; i += kFrame) {
+    if (i == 1000) node.on_rest_request(rest_request(4, 1.5, 4.5, 3.0));
+    node.on_frame(frame_at(x, i));
+    if (i + kFrame <= 4500) {
+      EXPECT_TRUE(results.empty()) << i;  // not before the segment ends
+    }
+  }
+  ASSERT_EQ(results.size(), 1u);
+  const auto& r = results[0];
+  EXPECT_TRUE(r.valid()) << r.reason();
+  EXPECT_EQ(r.request_id(), 4u);
+  EXPECT_EQ(r.channel(), 0u);
+  EXPECT_EQ(r.samples(), 3000u);
+  EXPECT_EQ(r.expected_samples(), 3000u);
+  EXPECT_DOUBLE_EQ(r.duration_s(), 3.0);
+  const auto ref = reference_rest(cfg, x, 1500, 4500);
+  EXPECT_NEAR(r.mean_uv(), ref.mean(), 1e-9 * ref.mean());
+  EXPECT_NEAR(r.sd_uv(), ref.sd(), 1e-9 * ref.sd());
+  EXPECT_NEAR(r.threshold_uv(), ref.mean() + 3.0 * ref.sd(), 1e-9 * ref.mean());
+  // One sample more on either side would change the result: the boundaries are exact.
+  const auto wider = reference_rest(cfg, x, 1499, 4501);
+  EXPECT_GT(std::abs(wider.mean() - r.mean_uv()), 1e-9 * r.mean_uv());
+  // The start-up rest (0.5-3.5 s) includes the contraction: its provisional threshold is far
+  // higher; triggers after the segment use the announced one.
+  const auto startup = reference_rest(cfg, x, 500, 3500);
+  EXPECT_GT(startup.threshold(3.0), 3.0 * r.threshold_uv());
+  ASSERT_FALSE(got.triggers.empty());
+  EXPECT_NEAR(got.triggers.back().threshold_uv(), r.threshold_uv(), 1e-12);
+  EXPECT_GE(got.triggers.back().onset_sample_index(), 4500u);
+}
+
+TEST(FeatureNodeRest, GapRejectedFrameOrLateRequestMakeTheSegmentInvalid) {
+  const auto cfg = deploy_config();
+  const auto x = rest_signal();
+  const auto run = [&](const std::function<void(FeatureNode&, std::size_t)>& feed) {
+    Collected got;
+    std::vector<msg::EmgRestCalibration> results;
+    FeatureNode node(cfg, collect(got), quiet_logger());
+    node.set_rest_calibration_output([&](msg::EmgRestCalibration& r) { results.push_back(r); });
+    for (std::size_t i = 0; i + kFrame <= x.size() / kChannels; i += kFrame) feed(node, i);
+    EXPECT_EQ(results.size(), 1u);
+    return results.empty() ? msg::EmgRestCalibration{} : results[0];
+  };
+  // A frame lost inside the segment (index gap).
+  auto r = run([&](FeatureNode& n, std::size_t i) {
+    if (i == 1000) n.on_rest_request(rest_request(1, 1.5, 4.5, 3.0));
+    if (i != 2000) n.on_frame(frame_at(x, i));
+  });
+  EXPECT_FALSE(r.valid());
+  EXPECT_EQ(r.reason(), "EMG index gap of 5 samples at sample 2000");
+  EXPECT_EQ(r.threshold_uv(), 0.0);
+  // A frame with NaN inside the segment.
+  r = run([&](FeatureNode& n, std::size_t i) {
+    if (i == 1000) n.on_rest_request(rest_request(2, 1.5, 4.5, 3.0));
+    auto f = frame_at(x, i);
+    if (i == 3000) {
+      auto bad = f;
+      bad.samples_uv()[3] = std::numeric_limits<float>::quiet_NaN();
+      n.on_frame(bad);
+    }
+    n.on_frame(f);
+  });
+  EXPECT_FALSE(r.valid());
+  EXPECT_NE(r.reason().find("rejected during the segment (non-finite sample"), std::string::npos)
+      << r.reason();
+  // Announced after its start: the first second is missing, too short.
+  r = run([&](FeatureNode& n, std::size_t i) {
+    if (i == 2500) n.on_rest_request(rest_request(3, 1.5, 4.5, 3.0));
+    n.on_frame(frame_at(x, i));
+  });
+  EXPECT_FALSE(r.valid());
+  EXPECT_EQ(r.samples(), 2000u);
+  EXPECT_EQ(r.reason(), "too short: 2000 samples of the 3000 in the segment");
+  // A flat channel.
+  std::vector<float> flat(x.size(), 0.0f);
+  Collected got;
+  std::vector<msg::EmgRestCalibration> results;
+  FeatureNode node(cfg, collect(got), quiet_logger());
+  node.set_rest_calibration_output([&](msg::EmgRestCalibration& res) { results.push_back(res); });
+  node.on_rest_request(rest_request(5, 1.0, 2.0, 3.0));
+  for (std::size_t i = 0; i + kFrame <= 2500; i += kFrame) node.on_frame(frame_at(flat, i));
+  ASSERT_EQ(results.size(), 1u);
+  EXPECT_FALSE(results[0].valid());
+  EXPECT_EQ(results[0].reason(), "flat EMG on the trigger channel (SD 0)");
+}
+
+TEST(FeatureNodeRest, MalformedRequestIsAnsweredAtOnce) {
+  Collected got;
+  std::vector<msg::EmgRestCalibration> results;
+  FeatureNode node(deploy_config(), collect(got), quiet_logger());
+  node.set_rest_calibration_output([&](msg::EmgRestCalibration& r) { results.push_back(r); });
+  node.on_rest_request(rest_request(1, 2.0, 1.0, 3.0));
+  node.on_rest_request(rest_request(2, 1.0, 2.0, std::nan("")));
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_FALSE(results[0].valid());
+  EXPECT_NE(results[0].reason().find("end must be after start"), std::string::npos);
+  EXPECT_FALSE(results[1].valid());
+  EXPECT_NE(results[1].reason().find("k_sd"), std::string::npos);
+  EXPECT_FALSE(node.rest_segment_active());
 }
 
 }  // namespace

@@ -17,7 +17,10 @@ namespace {
 bool never_replayed(const std::string& topic) {
   return topic == topics::kRobotCommand.name || topic == topics::kStimCommand.name ||
          topic == topics::kEmergencyStop.name || topic == topics::kSessionControl.name ||
-         topic == topics::kSimRobotDrive.name || topic == topics::kSimStimOutput.name;
+         topic == topics::kSimRobotDrive.name || topic == topics::kSimStimOutput.name ||
+         // A calibration request would recalibrate a live feature service; a calibration record
+         // sets the stimulator's per-patient ceiling.
+         topic == topics::kRestSegmentRequest.name || topic == topics::kSessionCalibration.name;
 }
 
 class ReplayChannel {

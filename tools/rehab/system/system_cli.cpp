@@ -172,7 +172,8 @@ int cmd_launch(int argc, char** argv) {
       continue;
     }
     const auto phase = watcher->phase();
-    if (d.exit_when_session_ends && (phase == msg::PHASE_FAULTED || phase == msg::PHASE_ESTOPPED)) {
+    if (d.exit_when_session_ends && (phase == msg::PHASE_FAULTED || phase == msg::PHASE_ESTOPPED ||
+                                     phase == msg::PHASE_CALIBRATION_FAILED)) {
       // Unattended run: nobody will reset it, so report and stop (a therapist station would not).
       print_line("launch", std::string("session ") + launch::phase_name(phase) + ": " +
                                watcher->state().reason() + "; stopping the services");
@@ -205,7 +206,7 @@ int cmd_launch(int argc, char** argv) {
 int cmd_session(int argc, char** argv) {
   cli::ArgParser args("rehab session",
                       "Send a therapist command to a bed's coordinator.\n"
-                      "ACTION: start | pause | resume | stop | reset | set-vt MM_S | set-tt S |\n"
+                      "ACTION: start | pause | resume | stop | reset | calibrate | set-vt MM_S | set-tt S |\n"
                       "        set-emg-scale X | set-pain-threshold P | set-stim-mode off|pain_relief|massage|relax");
   args.positional("ACTION", "what to do");
   args.positional("VALUE", "value for the set-* actions", false);
@@ -216,6 +217,7 @@ int cmd_session(int argc, char** argv) {
   const Entry table[] = {{"start", msg::CMD_START, false}, {"pause", msg::CMD_PAUSE, false},
                          {"resume", msg::CMD_RESUME, false}, {"stop", msg::CMD_STOP, false},
                          {"reset", msg::CMD_RESET_ESTOP, false},
+                         {"calibrate", msg::CMD_CALIBRATE, false},
                          {"set-vt", msg::CMD_SET_VELOCITY_THRESHOLD_MM_S, true},
                          {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true},
                          {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true},

@@ -33,6 +33,8 @@ const char* phase_name(msg::SessionPhase p) {
     case msg::PHASE_ESTOPPED: return "emergency stop";
     case msg::PHASE_FINISHED: return "finished";
     case msg::PHASE_STOPPED: return "stopped";
+    case msg::PHASE_CALIBRATING: return "calibrating";
+    case msg::PHASE_CALIBRATION_FAILED: return "calibration failed";
   }
   return "?";
 }

@@ -48,6 +48,9 @@ extern const TopicSpec kSessionControl;
 extern const TopicSpec kHeartbeat;
 extern const TopicSpec kSafetyEvents;
 extern const TopicSpec kEmergencyStop;
+extern const TopicSpec kRestSegmentRequest;
+extern const TopicSpec kEmgRestCalibration;
+extern const TopicSpec kSessionCalibration;
 // Device level (simulated device buses).
 extern const TopicSpec kSimEmg;
 extern const TopicSpec kSimRobotDrive;

@@ -38,6 +38,9 @@ REHAB_TYPE_SUPPORT(msg::SessionControl);
 REHAB_TYPE_SUPPORT(msg::Heartbeat);
 REHAB_TYPE_SUPPORT(msg::SafetyEvent);
 REHAB_TYPE_SUPPORT(msg::EmergencyStop);
+REHAB_TYPE_SUPPORT(msg::RestSegmentRequest);
+REHAB_TYPE_SUPPORT(msg::EmgRestCalibration);
+REHAB_TYPE_SUPPORT(msg::SessionCalibration);
 REHAB_TYPE_SUPPORT(sim::SimEmgChunk);
 REHAB_TYPE_SUPPORT(sim::SimRobotDrive);
 REHAB_TYPE_SUPPORT(sim::SimRobotSensors);
@@ -77,6 +80,9 @@ bool visit_topic_type(const std::string& type_name, F&& f) {
   REHAB_VISIT(rehab::msg::Heartbeat)
   REHAB_VISIT(rehab::msg::SafetyEvent)
   REHAB_VISIT(rehab::msg::EmergencyStop)
+  REHAB_VISIT(rehab::msg::RestSegmentRequest)
+  REHAB_VISIT(rehab::msg::EmgRestCalibration)
+  REHAB_VISIT(rehab::msg::SessionCalibration)
   REHAB_VISIT(rehab::sim::SimEmgChunk)
   REHAB_VISIT(rehab::sim::SimRobotDrive)
   REHAB_VISIT(rehab::sim::SimRobotSensors)

@@ -12,7 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "emg.h"  // generated from idl/emg.idl
+#include "emg.h"      // generated from idl/emg.idl
+#include "session.h"  // RestSegmentRequest
 #include "rehab/dsp/features.hpp"
 #include "rehab/dsp/normalise.hpp"
 #include "rehab/dsp/sos_filter.hpp"
@@ -58,6 +59,21 @@ class FeatureNode {
   // The therapist's threshold scale from the session state (ignored unless > 0 and changed).
   void on_threshold_scale(double scale);
 
+  // Calibration driven by the coordinator: the statistics (mean, population SD of the rectified
+  // filtered EMG of the trigger channel) over exactly the samples whose acquisition time lies in
+  // [segment_start_ns, segment_end_ns), and threshold = mean + k_sd·SD. The result is emitted once
+  // the first sample at or after the end has been seen; a valid one replaces the trigger threshold
+  // (the start-up rest of the config gives only a provisional one). Invalid (and said so): fewer
+  // than 98 % of the segment's samples, an index gap in the frames, a frame rejected during the
+  // segment (NaN/Inf, wrong channel count or rate), a flat channel (SD 0), or a request that is
+  // malformed (end not after start, longer than 60 s, k_sd not in (0, 10]). A new request replaces
+  // one in progress.
+  void on_rest_request(const msg::RestSegmentRequest& request);
+  void set_rest_calibration_output(std::function<void(msg::EmgRestCalibration&)> out) {
+    rest_out_ = std::move(out);
+  }
+  bool rest_segment_active() const { return segment_.active; }
+
   std::uint64_t processed() const { return processed_; }
   std::uint64_t rejected() const { return rejected_; }
   std::size_t window_samples() const { return window_; }
@@ -67,6 +83,9 @@ class FeatureNode {
 
  private:
   std::int64_t timestamp_of(std::uint64_t index) const;
+  void install_threshold(double threshold, std::uint64_t origin);
+  void segment_samples(const msg::EmgFrame& frame, std::size_t n);
+  void finish_segment(const std::string& invalid_reason);
   void reject(const msg::EmgFrame& frame, const std::string& why, const std::string& health_detail);
 
   // parameters
@@ -85,6 +104,17 @@ class FeatureNode {
   dsp::FeatureExtractor extractor_;
   dsp::RestStatistics rest_;
   std::unique_ptr<dsp::TriggerDetector> trigger_;
+
+  // coordinator-driven rest segment
+  struct Segment {
+    bool active = false;
+    msg::RestSegmentRequest request;
+    dsp::RestStatistics stats;
+    std::uint64_t next_index = 0;  // gateway index expected next (gap check)
+    bool indexed = false;          // next_index valid
+    std::string problem;           // first reason the segment is invalid
+  } segment_;
+  std::function<void(msg::EmgRestCalibration&)> rest_out_;
 
   // outputs (reused so the per-frame path does not allocate)
   std::vector<double> filtered_;
