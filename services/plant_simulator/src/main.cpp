@@ -61,6 +61,13 @@ int run(int argc, char** argv) {
         drive.resistance = d.resistance();
         drive_time = SteadyClock::now();
       }});
+  // The simulated patient hears the therapist: during a calibration it relaxes (session state).
+  bool calibrating = false;
+  auto state_reader = participant.make_reader<msg::SessionState>(
+      topics::kSessionState, {[&](const msg::SessionState& st, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        calibrating = st.phase() == msg::PHASE_CALIBRATING;
+      }});
   auto stim_reader = participant.make_reader<sim::SimStimOutput>(
       topics::kSimStimOutput, {[&](const sim::SimStimOutput& s, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -109,6 +116,11 @@ int run(int argc, char** argv) {
         stim_link_lost = stim_lost;
       }
       plant.set_stimulation(stim_lost ? std::vector<plant::StimChannelOutput>{} : stim);
+      if (calibrating != plant.calibrating()) {
+        log->info(calibrating ? "calibration: the patient relaxes and lets the stimulation move the limb"
+                              : "calibration over");
+        plant.set_calibrating(calibrating);
+      }
     }
     const auto first_index = plant.emg_samples();
     const auto t0 = now_ns();

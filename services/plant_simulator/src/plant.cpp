@@ -105,6 +105,9 @@ PlantConfig load_plant_config(config::JsonObject root) {
   pp.weak_effort = p.number("weak_effort", 0, 1);
   pp.weak_effort_s = p.number("weak_effort_s", 0, 30);
   pp.fes_force_per_ma = p.number("fes_force_per_ma", 0, 100);
+  // Optional: absent means the linear response from 0 mA and no tolerance (the model before).
+  pp.fes_motor_threshold_ma = p.optional_number("fes_motor_threshold_ma", 0, 200).value_or(0.0);
+  pp.fes_tolerance_ma = p.optional_number("fes_tolerance_ma", 0, 200).value_or(0.0);
   pp.weak_fes_response = p.number("weak_fes_response", 0, 1);
   pp.goal_position = p.number("goal_position", -10, 10);
   pp.comfortable_limit = p.number("comfortable_limit", -10, 10);
@@ -149,7 +152,9 @@ Plant::Plant(PlantConfig config) : cfg_(std::move(config)), rng_(cfg_.seed) {
 
 void Plant::set_drive(const DriveCommand& command) {
   const bool was_position_mode = drive_.mode != DriveMode::kResist;
-  if (command.mode == DriveMode::kResist && drive_.mode != DriveMode::kResist) {
+  if (command.mode == DriveMode::kResist && drive_.mode != DriveMode::kResist && calibrating_) {
+    resist_since_ = was_position_mode ? t_ : -1;  // an FES attempt, not a repetition
+  } else if (command.mode == DriveMode::kResist && drive_.mode != DriveMode::kResist) {
     // A repetition begins when the drive hands the limb to the patient.
     ++repetition_;
     rep_start_ = t_;
@@ -190,6 +195,7 @@ std::vector<JointReading> Plant::joints() const {
 double Plant::behaviour_drive(double t_in_rep) const {
   const auto& p = cfg_.patient;
   const double t = t_in_rep - p.reaction_time_s;
+  if (calibrating_) return 0.0;  // told to relax
   if (t < 0 || (drive_.mode != DriveMode::kResist && drive_.mode != DriveMode::kAssist)) return 0.0;
   switch (behaviour_) {
     case Behaviour::kVoluntary: return goal_reached_ ? 0.0 : p.voluntary_effort;
@@ -211,13 +217,17 @@ void Plant::physics_step(double h) {
   act_reflex_ += (reflex_target - act_reflex_) * h / 0.02;
   act_vol_ += (behaviour_drive(t_in_rep) - act_vol_) * h / kActivationTau;
   double fes_drive = 0;
-  for (std::size_t c = 0; c < stim_.size(); c += 2) {
+  double over_tolerance = 0;  // the largest amplitude above the patient's tolerance, mA
+  for (std::size_t c = 0; c < stim_.size(); ++c) {
     const auto& s = stim_[c];
     if (s.amplitude_ma <= 0 || s.frequency_hz <= 0) continue;
-    // Force grows with charge per pulse and fuses above ~20 Hz.
-    fes_drive += s.amplitude_ma * (s.pulse_width_us / 300.0) * std::min(1.0, s.frequency_hz / 30.0);
+    if (p.fes_tolerance_ma > 0) over_tolerance = std::max(over_tolerance, s.amplitude_ma - p.fes_tolerance_ma);
+    if (c % 2 != 0) continue;  // odd channels: the antagonist, no force along the path
+    // Force grows with the charge per pulse above the motor threshold and fuses above ~20 Hz.
+    const double recruited = std::max(0.0, s.amplitude_ma - p.fes_motor_threshold_ma);
+    fes_drive += recruited * (s.pulse_width_us / 300.0) * std::min(1.0, s.frequency_hz / 30.0);
   }
-  const double fes_response = behaviour_ == Behaviour::kWeak ? p.weak_fes_response : 1.0;
+  const double fes_response = behaviour_ == Behaviour::kWeak && !calibrating_ ? p.weak_fes_response : 1.0;
   const double fes_force_target = p.fes_force_per_ma * fes_drive * fes_response;
   act_fes_ += (fes_force_target - act_fes_) * h / kFesTau;
   // Guarding: pain brings co-contraction of the antagonist.
@@ -276,7 +286,10 @@ void Plant::physics_step(double h) {
   const double over = std::max(0.0, pos_[0] - p.comfortable_limit) / p.pain_span;
   const double forcing = std::max(0.0, std::abs(force_robot_[0] - j0.limb_weight) - 0.3 * j0.max_force) /
                          (0.7 * j0.max_force);
-  const double target_pain = std::min(10.0, 10.0 * over + 4.0 * forcing);
+  double target_pain = std::min(10.0, 10.0 * over + 4.0 * forcing);
+  if (over_tolerance > 0) {
+    target_pain = std::max(target_pain, std::min(10.0, 7.0 + 6.0 * over_tolerance / p.fes_tolerance_ma));
+  }
   pain_ += (target_pain - pain_) * h / 0.3;
   t_ += h;
 }

@@ -57,6 +57,7 @@ int run(int argc, char** argv) {
     status.last_command_sequence(core.last_command_sequence());
     status.safe_reason(core.safe_reason());
     status.rejected_commands(core.rejected());
+    status.amplitude_ceiling(core.ceilings());
     status_writer->write(status);
     if (core.safe_reason() != last_reason) {
       last_reason = core.safe_reason();
@@ -112,6 +113,25 @@ int run(int argc, char** argv) {
         std::lock_guard<std::mutex> lock(mutex);
         core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
         if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
+        apply_now();
+      }});
+
+  // The per-patient ceiling of the FES channels from the session's calibration (latched topic, so a
+  // restarted bridge takes the current one).
+  auto calibration_reader = participant.make_reader<msg::SessionCalibration>(
+      topics::kSessionCalibration, {[&](const msg::SessionCalibration& c, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        for (const auto ch : c.fes_channels()) {
+          std::string why;
+          const bool ok = core.set_patient_ceiling(ch, c.amplitude_ceiling_ma(), why);
+          if (!ok || !why.empty()) {
+            log->warn("calibration {}: ceiling {} {} for channel {}: {}", c.calibration(),
+                      c.amplitude_ceiling_ma(), cfg.profile.amplitude_unit, ch, why);
+          } else {
+            log->info("calibration {}: channel {} ceiling now {} {}", c.calibration(), ch, core.ceiling(ch),
+                      cfg.profile.amplitude_unit);
+          }
+        }
         apply_now();
       }});
 

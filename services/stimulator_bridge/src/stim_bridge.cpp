@@ -44,6 +44,28 @@ StimBridgeConfig load_stim_config(config::JsonObject root) {
 StimBridgeCore::StimBridgeCore(StimBridgeConfig config) : cfg_(std::move(config)) {
   target_.assign(static_cast<std::size_t>(cfg_.profile.channels), {});
   output_ = target_;
+  ceiling_ = cfg_.amplitude_ceiling;
+}
+
+bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, std::string& why) {
+  if (channel >= ceiling_.size()) {
+    why = "channel " + std::to_string(channel) + " does not exist";
+    return false;
+  }
+  if (!std::isfinite(ceiling) || ceiling < 0) {
+    why = "ceiling " + std::to_string(ceiling) + " is not a finite amplitude >= 0";
+    return false;
+  }
+  ceiling_[channel] = std::min(ceiling, cfg_.amplitude_ceiling[channel]);
+  why = ceiling > cfg_.amplitude_ceiling[channel]
+            ? "above the configured ceiling " + std::to_string(cfg_.amplitude_ceiling[channel]) +
+                  ": the configured one stays"
+            : "";
+  if (target_[channel].amplitude > ceiling_[channel]) {
+    target_[channel] = {};
+    output_[channel] = {};
+  }
+  return true;
 }
 
 void StimBridgeCore::all_off(const std::string& reason) {
@@ -80,7 +102,7 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
       return reject("channel " + std::to_string(ch.channel()) + " carries a non-finite value");
     }
     auto& out = next[ch.channel()];
-    const double ceiling = cfg_.amplitude_ceiling[ch.channel()];
+    const double ceiling = ceiling_[ch.channel()];
     if (therapy != nullptr) {
       // Therapy modes take their parameters from the bridge's documented table.
       out = {therapy->amplitude_fraction * ceiling, therapy->frequency_hz, therapy->pulse_width_us};

@@ -198,6 +198,41 @@ TEST(StimBridge, AmplitudeCeilingBoundaryPerChannel) {
   }
 }
 
+TEST(StimBridge, CalibrationLowersTheCeilingNeverAboveTheConfiguredOne) {
+  StimBridgeCore core(upper_limb());  // channel 0: 40 V configured
+  std::string why;
+  ASSERT_TRUE(core.set_patient_ceiling(0, 24.0, why));
+  EXPECT_EQ(why, "");
+  EXPECT_DOUBLE_EQ(core.ceiling(0), 24.0);
+  EXPECT_DOUBLE_EQ(core.ceiling(1), 60.0);  // other channels unchanged
+  EXPECT_TRUE(core.on_command(fes(24.0, true), 0.0, why)) << why;
+  EXPECT_FALSE(core.on_command(fes(std::nextafter(24.0, 100.0)), 0.01, why));
+  EXPECT_NE(why.find("outside [0, 24] (patient ceiling)"), std::string::npos) << why;
+  // A ceiling above the configured one leaves the configured one.
+  StimBridgeCore other(upper_limb());
+  ASSERT_TRUE(other.set_patient_ceiling(0, 55.0, why));
+  EXPECT_NE(why.find("configured one stays"), std::string::npos);
+  EXPECT_DOUBLE_EQ(other.ceiling(0), 40.0);
+  // Raised again (a new calibration) up to the configured one.
+  ASSERT_TRUE(core.set_patient_ceiling(0, 36.0, why));
+  EXPECT_DOUBLE_EQ(core.ceiling(0), 36.0);
+  // Nonsense is refused and changes nothing.
+  EXPECT_FALSE(core.set_patient_ceiling(0, kNaN, why));
+  EXPECT_FALSE(core.set_patient_ceiling(0, -1.0, why));
+  EXPECT_FALSE(core.set_patient_ceiling(9, 10.0, why));
+  EXPECT_DOUBLE_EQ(core.ceiling(0), 36.0);
+}
+
+TEST(StimBridge, CeilingLoweredBelowTheOutputSwitchesThatChannelOffAtOnce) {
+  double t = 0;
+  auto core = ramped_core(30.0, &t);
+  std::string why;
+  ASSERT_TRUE(core.set_patient_ceiling(0, 0.0, why));  // a failed calibration
+  EXPECT_EQ(core.outputs()[0].amplitude, 0.0);
+  EXPECT_EQ(core.update(t + 0.01)[0].amplitude, 0.0);
+  EXPECT_FALSE(core.on_command(fes(10.0), t + 0.015, why));
+}
+
 TEST(StimBridge, OutOfEnvelopeWhileStimulatingTurnsEverythingOffAtOnce) {
   double t = 0;
   auto core = ramped_core(30.0, &t);

@@ -245,18 +245,79 @@ TEST(Plant, FesCurrentProducesForce) {
   with.set_stimulation({{20.0, 30.0, 300.0}});
   run(without, 3.0);
   run(with, 3.0);
-  // 20 mA at 300 µs / 30 Hz → 0.25 N/mA · 20 mA = 5 N once the force has built up.
-  EXPECT_NEAR(with.fes_activation(), cfg.patient.fes_force_per_ma * 20.0, 0.01);
+  // 20 mA at 300 µs / 30 Hz, motor threshold 6 mA → 0.25 N/mA · 14 mA = 3.5 N once built up.
+  const double recruited = 20.0 - cfg.patient.fes_motor_threshold_ma;
+  ASSERT_DOUBLE_EQ(recruited, 14.0);
+  EXPECT_NEAR(with.fes_activation(), cfg.patient.fes_force_per_ma * recruited, 0.01);
   EXPECT_EQ(without.fes_activation(), 0.0);
-  // 5 N against 30 + 90 N·s/m of damping and resistance: about 42 mm/s.
-  EXPECT_NEAR(with.joints()[0].velocity, 5.0 / 120.0, 0.004);
-  EXPECT_GT(with.joints()[0].position, without.joints()[0].position + 0.08);
+  // 3.5 N against 30 + 90 N·s/m of damping and resistance: about 29 mm/s.
+  EXPECT_NEAR(with.joints()[0].velocity, 3.5 / 120.0, 0.004);
+  EXPECT_GT(with.joints()[0].position, without.joints()[0].position + 0.06);
   // Shorter pulses and lower frequency give proportionally less force.
   Plant half(cfg);
   half.set_drive(drive(DriveMode::kResist));
   half.set_stimulation({{20.0, 15.0, 150.0}});
   run(half, 3.0);
-  EXPECT_NEAR(half.fes_activation(), cfg.patient.fes_force_per_ma * 20.0 * 0.5 * 0.5, 0.01);
+  EXPECT_NEAR(half.fes_activation(), cfg.patient.fes_force_per_ma * recruited * 0.5 * 0.5, 0.01);
+}
+
+// Calibration needs a response that depends on the amplitude: nothing below the motor threshold,
+// too slow to finish within an attempt at low amplitudes, the end of the path at higher ones.
+TEST(Plant, FesBelowTheMotorThresholdMovesNothingAndLowAmplitudesDoNotCompleteTheMovement) {
+  auto cfg = knee({"voluntary"});  // the instruction to relax overrides the script
+  const auto reached_in = [&](double amplitude_ma, double seconds) {
+    Plant plant(cfg);
+    plant.set_calibrating(true);
+    plant.set_drive(drive(DriveMode::kResist));  // resistance 90 N·s/m: level 0.3 of 300
+    plant.set_stimulation({{amplitude_ma, 30.0, 300.0}});
+    run(plant, seconds);
+    EXPECT_EQ(plant.repetition(), 0);            // an FES attempt is not a repetition
+    EXPECT_EQ(plant.voluntary_activation(), 0.0);  // relaxed
+    return plant.joints()[0].position;
+  };
+  EXPECT_LT(reached_in(5.0, 6.0), 0.002);   // below threshold: the limb stays
+  EXPECT_LT(reached_in(12.0, 6.0), 0.10);   // 1.5 N: ~12 mm/s
+  EXPECT_LT(reached_in(20.0, 6.0), 0.19);   // 3.5 N: ~29 mm/s, short of the end (0.19 m)
+  EXPECT_GT(reached_in(28.0, 6.0), 0.19);   // 5.5 N: ~46 mm/s
+  // Monotonic in the amplitude.
+  double last = -1.0;
+  for (double a = 8.0; a <= 36.0; a += 4.0) {
+    const double p = reached_in(a, 3.0);
+    EXPECT_GT(p, last) << a;
+    last = p;
+  }
+}
+
+TEST(Plant, StimulationAboveTheToleranceHurts) {
+  const auto cfg = knee({"relaxed"});
+  ASSERT_DOUBLE_EQ(cfg.patient.fes_tolerance_ma, 36.0);
+  Plant ok(cfg), over(cfg);
+  for (Plant* p : {&ok, &over}) p->set_drive(drive(DriveMode::kHold));
+  ok.set_stimulation({{36.0, 30.0, 300.0}});
+  over.set_stimulation({{45.0, 30.0, 300.0}});
+  run(ok, 2.0);
+  run(over, 2.0);
+  EXPECT_LT(ok.true_pain(), 0.5);
+  EXPECT_GT(over.true_pain(), 8.0);  // 7 + 6 x 9/36 = 8.5
+}
+
+TEST(Plant, CalibrationAttemptsDoNotAdvanceTheScript) {
+  Plant plant(knee({"voluntary", "relaxed"}));
+  plant.set_calibrating(true);
+  for (int k = 0; k < 3; ++k) {
+    plant.set_drive(drive(DriveMode::kReturnToStart));
+    run(plant, 0.5);
+    plant.set_drive(drive(DriveMode::kResist));
+    run(plant, 0.5);
+  }
+  EXPECT_EQ(plant.repetition(), 0);
+  plant.set_calibrating(false);
+  plant.set_drive(drive(DriveMode::kReturnToStart));
+  run(plant, 0.5);
+  plant.set_drive(drive(DriveMode::kResist));
+  run(plant, 0.1);
+  EXPECT_EQ(plant.repetition(), 1);
+  EXPECT_EQ(plant.behaviour(), Behaviour::kVoluntary);  // the script starts at its first entry
 }
 
 TEST(Plant, WeakRepetitionRespondsWeaklyToFes) {
@@ -266,7 +327,9 @@ TEST(Plant, WeakRepetitionRespondsWeaklyToFes) {
   plant.set_stimulation({{20.0, 30.0, 300.0}});
   run(plant, 3.0);
   EXPECT_NEAR(plant.fes_activation(),
-              cfg.patient.fes_force_per_ma * 20.0 * cfg.patient.weak_fes_response, 0.01);
+              cfg.patient.fes_force_per_ma * (20.0 - cfg.patient.fes_motor_threshold_ma) *
+                  cfg.patient.weak_fes_response,
+              0.01);
 }
 
 TEST(Plant, StimulationArtefactIsAtTheStimulationFrequencyInChannel0) {

@@ -50,7 +50,12 @@ struct PatientProfile {
   double small_contraction_s = 0.4;
   double weak_effort = 0.12;          // activation of a weak attempt, before it fades
   double weak_effort_s = 1.5;
-  double fes_force_per_ma = 0.25;     // N (N·m) per mA at 300 µs, 30 Hz
+  double fes_force_per_ma = 0.25;     // N (N·m) per mA above the motor threshold, at 300 µs, 30 Hz
+  // FES recruitment: below the motor threshold a channel produces no force (optional key, 0).
+  double fes_motor_threshold_ma = 0.0;
+  // The patient's tolerance: stimulation above it is painful (true pain >= 7, rising to 10 at
+  // 1.5 x the tolerance). Optional key; 0 = not modelled.
+  double fes_tolerance_ma = 0.0;
   double weak_fes_response = 0.3;     // fraction of FES force in a weak repetition
   double goal_position = 0.20;        // where the patient aims (m or rad)
   double comfortable_limit = 0.18;    // beyond this position pain rises
@@ -112,6 +117,10 @@ class Plant {
   // Replaces the patient profile from the next step on: a capability that changes during a
   // session (fatigue, recovery). The limb's state and the random sequence are kept.
   void set_patient(const PatientProfile& patient) { cfg_.patient = patient; }
+  // The therapist's instruction during calibration: the patient relaxes and lets the stimulation
+  // move the limb; the robot's resist phases of the FES attempts are not repetitions of the script.
+  void set_calibrating(bool calibrating) { calibrating_ = calibrating; }
+  bool calibrating() const { return calibrating_; }
   // Advances the model by dt (any length; integrated in 1 ms steps) and appends the EMG samples
   // of that time (interleaved, µV) to `emg_out`.
   void advance(double dt_s, std::vector<float>& emg_out);
@@ -146,6 +155,7 @@ class Plant {
   double act_vol_ = 0, act_fes_ = 0, act_reflex_ = 0, act_antagonist_ = 0;
   double reflex_scale_ = 1.0;         // this repetition's reflex excitability (drop_reflex_variability)
   double pain_ = 0;
+  bool calibrating_ = false;
   double resist_since_ = -1;          // time RESIST began (gravity compensation ramp)
   double rep_start_ = 0;
   int repetition_ = 0;

@@ -7,7 +7,9 @@
 //    ceiling, frequency or pulse width outside the profile, NaN) → all outputs 0, disarmed;
 //  - no valid command for command_timeout, the commander's liveliness lost, an emergency stop
 //    (latched until reset) → all outputs 0 at once, disarmed;
-//  - amplitude rises at most ramp_rate per second and falls (or switches off) immediately.
+//  - amplitude rises at most ramp_rate per second and falls (or switches off) immediately;
+//  - the per-patient ceiling of a channel is the configured one, lowered by a calibration
+//    (set_patient_ceiling): never above the configured one.
 #pragma once
 
 #include <array>
@@ -39,7 +41,7 @@ struct ModeParameters {
 
 struct StimBridgeConfig {
   DeviceProfile profile;
-  std::vector<double> amplitude_ceiling;  // per channel, set at calibration; 0 = channel unused
+  std::vector<double> amplitude_ceiling;  // per channel, the patient's maximum; 0 = channel unused
   double ramp_rate_per_s = 0;             // amplitude unit per second
   double command_timeout_s = 0.05;
   ModeParameters pain_relief, massage, relax;
@@ -57,6 +59,13 @@ class StimBridgeCore {
   bool on_command(const msg::StimulationCommand& command, double now_s, std::string& why);
   void on_emergency_stop(bool engaged, const std::string& reason);
   void on_command_stream_lost(const std::string& reason);
+  // A calibration's ceiling for one channel (SessionCalibration): the ceiling in force becomes
+  // min(configured, ceiling); a channel whose target is above it is switched off at once (the
+  // others keep running). False (nothing changes, `why` says so) for an unknown channel or a value
+  // that is negative or not finite.
+  bool set_patient_ceiling(std::size_t channel, double ceiling, std::string& why);
+  double ceiling(std::size_t channel) const { return ceiling_.at(channel); }
+  const std::vector<double>& ceilings() const { return ceiling_; }
   // Advances the ramp to now and returns the output of every channel.
   const std::vector<ChannelOutput>& update(double now_s);
 
@@ -79,6 +88,7 @@ class StimBridgeCore {
   double last_update_time_ = 0;
   msg::StimMode mode_ = msg::STIM_OFF;
   std::vector<ChannelOutput> target_, output_;
+  std::vector<double> ceiling_;  // in force
   std::string safe_reason_ = "disarmed at start";
   std::uint32_t rejected_ = 0;
   std::uint64_t last_sequence_ = 0;
