@@ -88,6 +88,7 @@ def make_deployment(src, tmp, wait_limit_s):
     session["exercise"]["path"].update({"length_m": 0.20, "assist_speed_m_s": 0.08, "return_speed_m_s": 0.12})
     session["aan"]["wait_limit_s"] = wait_limit_s
     session["robot"]["rest_s"] = 0.5
+    session["calibration"]["enabled"] = False  # FES Auto from the first repetition on
     files = {"session.json": session}
     sim = load("sim/knee_extension_patient.json")
     sim["script"] = ["relaxed"]

@@ -149,6 +149,12 @@ def shm_left_behind(before):
     return {n for n in new if n not in used and n.replace("sem.", "").replace("_mutex", "") not in used}
 
 
+def assert_no_shm_left(before):
+    left = shm_left_behind(before)
+    if left:
+        fail("shared-memory files left behind: %s" % sorted(left))
+
+
 def pid_alive(pid):
     try:
         os.kill(pid, 0)
