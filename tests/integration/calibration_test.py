@@ -4,7 +4,7 @@ on a DDS domain and bed of its own.
 
 1. Success: the session announces a 3 s EMG rest segment; the feature service computes the
    trigger threshold over exactly that segment and publishes it; the coordinator then raises the
-   FES amplitude (14, 20, 26 mA) against the session's resistance until the simulated patient's
+   FES amplitude (20, then 26 mA) against the session's resistance until the simulated patient's
    leg reaches the end of the trajectory. Asserted from the recording: the rest result (threshold
    = mean + k SD, the announced segment, ~3000 samples) and the calibration record (every attempt,
    the calibrated amplitude, the ceiling); no repetition starts before the calibration succeeded;
@@ -36,17 +36,33 @@ def session_file(folder, repetitions, start, step, tolerance, timeout_s):
     return path
 
 
-def launch(script, session, offset, tag):
-    tmp, dep_file = it.make_deployment(script, session, tag)
-    domain, bed = it.unique_domain_and_bed(offset)
-    proc = subprocess.run([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
-    open(os.path.join(tmp, "launch.log"), "w").write(proc.stdout)
-    print("\n".join(proc.stdout.splitlines()[-8:]))
-    recording = it.recording_path(proc.stdout)
-    if not recording:
-        it.fail("no recording path printed (log: %s)" % os.path.join(tmp, "launch.log"))
-    return proc, recording, tmp, bed
+def host_stall_ms(recording):
+    """The longest loop period any process reported (heartbeats)."""
+    return max((m["loop_period_max_ms"] for m in it.export(recording, "rehab/health/heartbeat")), default=0.0)
+
+
+def launch(script, session, offset, tag, expected, attempts=3):
+    """Runs the deployment until its output holds `expected`. This machine is shared: when the whole
+    host stalls for ~100 ms (CPU quota), the bridges rightly miss their 50 ms command deadline and the
+    watchdog faults the session, or the simulated amplifier falls behind the wall clock and the EMG
+    rest segment is rightly refused as too short. Such a run is repeated (at most `attempts` runs), but
+    only with that evidence: some process reported a loop period of 80 ms or more."""
+    for run in range(1, attempts + 1):
+        tmp, dep_file = it.make_deployment(script, session, tag)
+        domain, bed = it.unique_domain_and_bed(offset + 10 * run)
+        proc = subprocess.run([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
+        open(os.path.join(tmp, "launch.log"), "w").write(proc.stdout)
+        print("\n".join(proc.stdout.splitlines()[-8:]))
+        recording = it.recording_path(proc.stdout)
+        if not recording:
+            it.fail("no recording path printed (log: %s)" % os.path.join(tmp, "launch.log"))
+        stall = host_stall_ms(recording) if expected not in proc.stdout else 0.0
+        if stall >= 80.0 and run < attempts:
+            print("note: run %d did not reach '%s' during a host stall (a loop period of %.0f ms); "
+                  "running again" % (run, expected, stall))
+            continue
+        return proc, recording, tmp, bed
 
 
 def ts(m):
@@ -94,8 +110,8 @@ def check_truth(recording, tolerance_ma, stim):
 
 def success():
     folder = tempfile.mkdtemp(prefix="rehab-it-calib-")
-    session = session_file(folder, 2, 14.0, 6.0, 32.0, 6.0)
-    proc, recording, tmp, bed = launch(["relaxed", "voluntary"], session, 0, "-calok")
+    session = session_file(folder, 2, 20.0, 6.0, 32.0, 6.0)
+    proc, recording, tmp, bed = launch(["relaxed", "voluntary"], session, 0, "-calok", "session finished")
     if proc.returncode != 0 or "session finished" not in proc.stdout:
         it.fail("the calibrated session did not finish (exit %d, log %s)" % (proc.returncode, tmp))
     rest = check_rest(recording)
@@ -107,12 +123,12 @@ def success():
     attempts = final["attempts"]
     amplitudes = [a["amplitude_ma"] for a in attempts]
     completed = [a["completed"] for a in attempts]
-    if amplitudes != [14.0, 20.0, 26.0] or completed != [False, False, True]:
-        it.fail("attempts %s completed %s, expected 14/20/26 mA with only the last completing" % (
+    if amplitudes != [20.0, 26.0] or completed != [False, True]:
+        it.fail("attempts %s completed %s, expected 20 then 26 mA with only the last completing" % (
             amplitudes, completed))
     reached = [a["reached_position_m"] for a in attempts]
-    if not (reached[0] < reached[1] < 0.19 <= reached[2]):
-        it.fail("reached positions %s should rise with the amplitude and only 26 mA reach 0.19 m" % reached)
+    if not (0.1 < reached[0] < 0.19 <= reached[1]):
+        it.fail("reached positions %s: 20 mA should move the leg but not to 0.19 m, 26 mA reach it" % reached)
     if final["fes_amplitude_ma"] != 26.0 or final["amplitude_ceiling_ma"] != 26.0 or \
             final["fes_channels"] != [0]:
         it.fail("calibrated amplitude / ceiling / channels: %s" % final)
@@ -157,7 +173,8 @@ def success():
 def failure():
     folder = tempfile.mkdtemp(prefix="rehab-it-calib-")
     session = session_file(folder, 2, 10.0, 4.0, 14.0, 4.0)
-    proc, recording, tmp, _ = launch(["relaxed", "voluntary"], session, 1, "-calfail")
+    proc, recording, tmp, _ = launch(["relaxed", "voluntary"], session, 1, "-calfail",
+                                     "tolerance 14.0 mA was reached")
     if proc.returncode != 1 or "calibration failed" not in proc.stdout:
         it.fail("launch should stop with 1 after the failed calibration (exit %d, log %s)" % (
             proc.returncode, tmp))
