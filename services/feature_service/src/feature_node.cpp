@@ -225,17 +225,20 @@ void FeatureNode::install_threshold(double threshold, std::uint64_t origin) {
 }
 
 void FeatureNode::on_rest_request(const msg::RestSegmentRequest& r) {
-  if (segment_.active) log_->warn("rest segment {} replaced by {}", segment_.request.request_id(), r.request_id());
+  if (segment_.active)
+    log_->warn("rest segment {} replaced by {}", segment_.request.request_id(), r.request_id());
   segment_ = Segment{};
   segment_.active = true;
   segment_.request = r;
   const double duration_s = static_cast<double>(r.segment_end_ns() - r.segment_start_ns()) * 1e-9;
   if (!(duration_s > 0.0) || duration_s > 60.0) {
-    finish_segment("segment of " + std::to_string(duration_s) + " s: end must be after start, at most 60 s");
+    finish_segment("segment of " + std::to_string(duration_s) +
+                   " s: end must be after start, at most 60 s");
   } else if (!std::isfinite(r.k_sd()) || r.k_sd() <= 0.0 || r.k_sd() > 10.0) {
     finish_segment("k_sd " + std::to_string(r.k_sd()) + " outside (0, 10]");
   } else {
-    log_->info("rest segment {}: {:.2f} s, threshold = mean + {} x SD", r.request_id(), duration_s, r.k_sd());
+    log_->info("rest segment {}: {:.2f} s, threshold = mean + {} x SD", r.request_id(), duration_s,
+               r.k_sd());
   }
 }
 
@@ -243,10 +246,12 @@ void FeatureNode::segment_samples(const msg::EmgFrame& f, std::size_t n) {
   auto& seg = segment_;
   const auto& r = seg.request;
   const std::int64_t frame_end_ns = timestamp_of(stream_index_ + n);
-  const bool overlaps = frame_end_ns > r.segment_start_ns() && f.source_timestamp_ns() < r.segment_end_ns();
+  const bool overlaps =
+      frame_end_ns > r.segment_start_ns() && f.source_timestamp_ns() < r.segment_end_ns();
   if (overlaps) {
     if (seg.indexed && f.first_sample_index() != seg.next_index && seg.problem.empty()) {
-      const auto missing = static_cast<long long>(f.first_sample_index()) - static_cast<long long>(seg.next_index);
+      const auto missing =
+          static_cast<long long>(f.first_sample_index()) - static_cast<long long>(seg.next_index);
       seg.problem = "EMG index gap of " + std::to_string(missing) + " samples at sample " +
                     std::to_string(seg.next_index);
     }
@@ -254,7 +259,8 @@ void FeatureNode::segment_samples(const msg::EmgFrame& f, std::size_t n) {
     const auto ch = static_cast<std::size_t>(cfg_.trigger_channel);
     for (std::size_t i = 0; i < n; ++i) {
       const std::int64_t ts = timestamp_of(stream_index_ + i);
-      if (ts >= r.segment_start_ns() && ts < r.segment_end_ns()) seg.stats.add(std::abs(filtered_[i * nch + ch]));
+      if (ts >= r.segment_start_ns() && ts < r.segment_end_ns())
+        seg.stats.add(std::abs(filtered_[i * nch + ch]));
     }
   }
   seg.next_index = f.first_sample_index() + n;
@@ -279,9 +285,10 @@ void FeatureNode::finish_segment(const std::string& invalid_reason) {
   out.mean_uv(seg.stats.mean());
   out.sd_uv(seg.stats.sd());
   std::string why = invalid_reason;
-  if (why.empty() && static_cast<double>(seg.stats.count()) < kMinRestFraction * static_cast<double>(expected)) {
-    why = "too short: " + std::to_string(seg.stats.count()) + " samples of the " + std::to_string(expected) +
-          " in the segment";
+  if (why.empty() &&
+      static_cast<double>(seg.stats.count()) < kMinRestFraction * static_cast<double>(expected)) {
+    why = "too short: " + std::to_string(seg.stats.count()) + " samples of the " +
+          std::to_string(expected) + " in the segment";
   }
   if (why.empty() && !(seg.stats.sd() > 0.0)) why = "flat EMG on the trigger channel (SD 0)";
   out.valid(why.empty());
@@ -290,10 +297,12 @@ void FeatureNode::finish_segment(const std::string& invalid_reason) {
   if (why.empty()) {
     out.threshold_uv(seg.stats.threshold(r.k_sd()));
     install_threshold(out.threshold_uv(), stream_index_);  // runs in on_frame before the detector
-    log_->info("trigger threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} of the {:.2f} s rest segment {} "
-               "({} samples, rectified, filtered)",
-               out.threshold_uv(), out.mean_uv(), r.k_sd(), out.sd_uv(), out.duration_s(), r.request_id(),
-               out.samples());
+    log_->info(
+        "trigger threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} of the {:.2f} s rest segment "
+        "{} "
+        "({} samples, rectified, filtered)",
+        out.threshold_uv(), out.mean_uv(), r.k_sd(), out.sd_uv(), out.duration_s(), r.request_id(),
+        out.samples());
     if (out_.health) out_.health(NodeHealth::kOk, "");
   } else {
     log_->warn("rest segment {} invalid: {}", r.request_id(), why);

@@ -271,14 +271,14 @@ TEST(Plant, FesBelowTheMotorThresholdMovesNothingAndLowAmplitudesDoNotCompleteTh
     plant.set_drive(drive(DriveMode::kResist));  // resistance 90 N·s/m: level 0.3 of 300
     plant.set_stimulation({{amplitude_ma, 30.0, 300.0}});
     run(plant, seconds);
-    EXPECT_EQ(plant.repetition(), 0);            // an FES attempt is not a repetition
+    EXPECT_EQ(plant.repetition(), 0);              // an FES attempt is not a repetition
     EXPECT_EQ(plant.voluntary_activation(), 0.0);  // relaxed
     return plant.joints()[0].position;
   };
-  EXPECT_LT(reached_in(5.0, 6.0), 0.002);   // below threshold: the limb stays
-  EXPECT_LT(reached_in(12.0, 6.0), 0.10);   // 1.5 N: ~12 mm/s
-  EXPECT_LT(reached_in(20.0, 6.0), 0.19);   // 3.5 N: ~29 mm/s, short of the end (0.19 m)
-  EXPECT_GT(reached_in(28.0, 6.0), 0.19);   // 5.5 N: ~46 mm/s
+  EXPECT_LT(reached_in(5.0, 6.0), 0.002);  // below threshold: the limb stays
+  EXPECT_LT(reached_in(12.0, 6.0), 0.10);  // 1.5 N: ~12 mm/s
+  EXPECT_LT(reached_in(20.0, 6.0), 0.19);  // 3.5 N: ~29 mm/s, short of the end (0.19 m)
+  EXPECT_GT(reached_in(28.0, 6.0), 0.19);  // 5.5 N: ~46 mm/s
   // Monotonic in the amplitude.
   double last = -1.0;
   for (double a = 8.0; a <= 36.0; a += 4.0) {

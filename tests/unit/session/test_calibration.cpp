@@ -418,7 +418,8 @@ TEST(CalibrationConfig, BadBlocksNameTheKey) {
 }
 
 TEST(CalibrationConfig, RejectedForOscs) {
-  auto j = rehab::config::load_json_file(std::string(REHAB_SESSION_DEPLOY_DIR) + "/elbow_oscs.json");
+  auto j =
+      rehab::config::load_json_file(std::string(REHAB_SESSION_DEPLOY_DIR) + "/elbow_oscs.json");
   j["calibration"] = knee_json()["calibration"];
   EXPECT_NE(error_of(j).find("not used by protocol \"oscs\""), std::string::npos) << error_of(j);
 }

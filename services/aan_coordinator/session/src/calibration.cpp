@@ -52,13 +52,13 @@ void Calibration::begin(double t_s) {
   at_start_since_s_ = kNoTime;
   result_received_ = false;
   amplitude_ma_ = 0.0;
-  emit_(t_s, EventKind::kCalibration,
-        format("calibration %d: robot brings the limb to the start for the %.1f s EMG rest segment, "
-               "then FES from %.1f mA in steps of %.1f mA up to the tolerance %.1f mA at "
-               "resistance level %.2f",
-               number, cal_.rest_s, cal_.fes_amplitude_start_ma,
-               cal_.fes_amplitude_step_ma, cal_.fes_tolerance_ma,
-               robot_.resistance_level));
+  emit_(
+      t_s, EventKind::kCalibration,
+      format("calibration %d: robot brings the limb to the start for the %.1f s EMG rest segment, "
+             "then FES from %.1f mA in steps of %.1f mA up to the tolerance %.1f mA at "
+             "resistance level %.2f",
+             number, cal_.rest_s, cal_.fes_amplitude_start_ma, cal_.fes_amplitude_step_ma,
+             cal_.fes_tolerance_ma, robot_.resistance_level));
 }
 
 void Calibration::abort(double t_s, const std::string& why) {
@@ -80,8 +80,10 @@ Calibration::Progress Calibration::fail(double t_s, const std::string& reason) {
   record_.fes_amplitude_ma = 0.0;
   record_.ceiling_ma = 0.0;  // no FES amplitude is known to be right for this patient
   changed();
-  emit_(t_s, EventKind::kCalibrationFailed, reason + "; no repetition starts until the therapist "
-                                                     "recalibrates or stops the session");
+  emit_(t_s, EventKind::kCalibrationFailed,
+        reason +
+            "; no repetition starts until the therapist "
+            "recalibrates or stops the session");
   return Progress::kFailed;
 }
 
@@ -119,9 +121,10 @@ Calibration::Progress Calibration::check_rest_result(double t_s) {
   }
   const double announced = segment_.end_t_s - segment_.start_t_s;
   if (r.duration_s < kMinRestFraction * announced - kEps) {
-    return fail(t_s, format("EMG rest segment too short: %.3f s of EMG (%llu samples) for the %.2f s "
-                            "announced",
-                            r.duration_s, static_cast<unsigned long long>(r.samples), announced));
+    return fail(t_s,
+                format("EMG rest segment too short: %.3f s of EMG (%llu samples) for the %.2f s "
+                       "announced",
+                       r.duration_s, static_cast<unsigned long long>(r.samples), announced));
   }
   record_.rest = r;
   record_.rest_valid = true;
@@ -185,9 +188,8 @@ Calibration::Progress Calibration::update(const SessionInputs& in, double veloci
       emit_(t, EventKind::kCalibration,
             format("FES attempt %d: %.1f mA on %zu channel(s) while the robot resists at level "
                    "%.2f; completes at %.1f mm within %.1f s",
-                   static_cast<int>(record_.attempts.size()) + 1, amplitude_ma_,
-                   fes_channel_count_, robot_.resistance_level, eot_m_ * 1000.0,
-                   cal.fes_attempt_timeout_s));
+                   static_cast<int>(record_.attempts.size()) + 1, amplitude_ma_, fes_channel_count_,
+                   robot_.resistance_level, eot_m_ * 1000.0, cal.fes_attempt_timeout_s));
       return Progress::kContinue;
     }
     case Step::kRest:
@@ -197,10 +199,11 @@ Calibration::Progress Calibration::update(const SessionInputs& in, double veloci
         const bool moved = in.position_m > path_.start_tolerance_m ||
                            std::fabs(in.velocity_m_s) >= velocity_threshold_m_s;
         if (moved) {
-          return fail(t, format("movement during the EMG rest segment at %.2f s: position %.1f mm "
-                                "(start tolerance %.1f mm), velocity %.1f mm/s (limit V_T %.1f mm/s)",
-                                t, in.position_m * 1000.0, path_.start_tolerance_m * 1000.0,
-                                in.velocity_m_s * 1000.0, velocity_threshold_m_s * 1000.0));
+          return fail(t,
+                      format("movement during the EMG rest segment at %.2f s: position %.1f mm "
+                             "(start tolerance %.1f mm), velocity %.1f mm/s (limit V_T %.1f mm/s)",
+                             t, in.position_m * 1000.0, path_.start_tolerance_m * 1000.0,
+                             in.velocity_m_s * 1000.0, velocity_threshold_m_s * 1000.0));
         }
         return Progress::kContinue;
       }

@@ -18,8 +18,7 @@ bool finite(double v) { return std::isfinite(v); }
 
 }  // namespace
 
-Session::Session(SessionConfig config)
-    : config_(std::move(config)), calibration_(config_) {
+Session::Session(SessionConfig config) : config_(std::move(config)), calibration_(config_) {
   const bool aan_like = config_.protocol != Protocol::kOscs;
   if (config_.repetitions < 1) throw std::invalid_argument("session: repetitions must be >= 1");
   if (aan_like && !config_.uses_path) {
@@ -161,7 +160,8 @@ void Session::begin_calibration(double t_s) {
   calibrated_amplitude_ma_ = kNoTime;
   calibration_.begin(t_s);
   take_calibration_notes();
-  set_phase(t_s, Phase::kCalibrating, "calibration before repetition " + std::to_string(completed_ + 1));
+  set_phase(t_s, Phase::kCalibrating,
+            "calibration before repetition " + std::to_string(completed_ + 1));
 }
 
 void Session::step_calibrating(const SessionInputs& in) {
@@ -812,9 +812,8 @@ void Session::set_stimulation(StimMode mode) {
       s.mode = StimMode::kFes;
       for (const auto& ch : config_.fes_channels) {
         const double amplitude = phase_ == Phase::kCalibrating ? calibration_.amplitude_ma()
-                                 : std::isnan(calibrated_amplitude_ma_)
-                                     ? ch.parameters.amplitude_ma
-                                     : calibrated_amplitude_ma_;
+                                 : std::isnan(calibrated_amplitude_ma_) ? ch.parameters.amplitude_ma
+                                                                        : calibrated_amplitude_ma_;
         s.channels[static_cast<std::size_t>(ch.channel - 1)] = {
             true, amplitude, ch.parameters.frequency_hz, ch.parameters.pulse_width_us};
       }

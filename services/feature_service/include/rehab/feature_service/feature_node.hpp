@@ -12,12 +12,12 @@
 #include <string>
 #include <vector>
 
-#include "emg.h"      // generated from idl/emg.idl
-#include "session.h"  // RestSegmentRequest
+#include "emg.h"  // generated from idl/emg.idl
 #include "rehab/dsp/features.hpp"
 #include "rehab/dsp/normalise.hpp"
 #include "rehab/dsp/sos_filter.hpp"
 #include "rehab/dsp/trigger.hpp"
+#include "session.h"  // RestSegmentRequest
 
 namespace rehab::feature_service {
 

@@ -10,8 +10,8 @@
 //    The segment is refused — and the calibration fails — when:
 //      - the limb moves during it: position beyond the start tolerance, or |velocity| >= V_T;
 //      - the feature service says the segment is invalid (too few samples, an EMG gap, a rejected
-//        frame with NaN/Inf, a flat channel), or its numbers are not finite / the threshold not > 0,
-//        or it measured less than 98 % of the announced duration;
+//        frame with NaN/Inf, a flat channel), or its numbers are not finite / the threshold not >
+//        0, or it measured less than 98 % of the announced duration;
 //      - no result arrives within kRestResultTimeoutS of the segment end (no feature service).
 // 2. FES amplitude: attempt k stimulates the FES channels at A_k (30 Hz, 300 µs from the session's
 //    fes_channels) while the robot resists at the session's resistance level and tunnel, exactly as

@@ -25,15 +25,15 @@ inline constexpr std::size_t kJointCount = 2;
 inline constexpr std::size_t kStimChannelCount = 4;
 
 enum class Phase {
-  kIdle,       // no session started yet
-  kRunning,    // a repetition is in progress
-  kReturning,  // the robot brings the limb to the start (before a repetition, or oscs way back)
-  kPaused,     // therapist pause or pain pause: robot holds, repetition abandoned
-  kFinished,   // all repetitions done
-  kStopped,    // therapist stop
-  kEstopped,   // emergency stop, latched until reset
-  kFaulted,    // watchdog fault, latched until reset
-  kCalibrating,        // EMG rest segment and FES amplitude calibration before the repetitions
+  kIdle,         // no session started yet
+  kRunning,      // a repetition is in progress
+  kReturning,    // the robot brings the limb to the start (before a repetition, or oscs way back)
+  kPaused,       // therapist pause or pain pause: robot holds, repetition abandoned
+  kFinished,     // all repetitions done
+  kStopped,      // therapist stop
+  kEstopped,     // emergency stop, latched until reset
+  kFaulted,      // watchdog fault, latched until reset
+  kCalibrating,  // EMG rest segment and FES amplitude calibration before the repetitions
   kCalibrationFailed,  // calibration failed: robot holds, stimulation off, no repetition starts
 };
 
