@@ -107,9 +107,8 @@ int run(int argc, char** argv) {
         log->info(drive_lost ? "robot drive link quiet: holding" : "robot drive link up");
         drive_link_lost = drive_lost;
       }
-      plant::DriveCommand cmd = drive;
-      if (drive_lost) cmd.mode = plant::DriveMode::kHold;
-      plant.set_drive(cmd);
+      plant.set_drive(drive);
+      plant.set_drive_link_lost(drive_lost);
       const bool stim_lost = now - stim_time > kLinkTimeout;
       if (stim_lost != stim_link_lost) {
         log->info(stim_lost ? "stimulator link quiet: output off" : "stimulator link up");

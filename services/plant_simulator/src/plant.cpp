@@ -182,6 +182,11 @@ void Plant::set_stimulation(const std::vector<StimChannelOutput>& channels) {
   next_pulse_.resize(stim_.size(), t_);
 }
 
+void Plant::set_drive_link_lost(bool lost) {
+  if (lost && !link_lost_) hold_pos_ = pos_;  // the drive holds where the limb is
+  link_lost_ = lost;
+}
+
 std::vector<JointReading> Plant::joints() const {
   std::vector<JointReading> out(cfg_.joints.size());
   for (std::size_t i = 0; i < out.size(); ++i) {
@@ -241,7 +246,9 @@ void Plant::physics_step(double h) {
     // The drive's own controller.
     double f_robot = 0;
     const double gravity_comp = j.limb_weight;
-    switch (drive_.mode) {
+    // A drive whose host link is quiet holds on its own; the command it had is kept.
+    const DriveMode mode = link_lost_ ? DriveMode::kHold : drive_.mode;
+    switch (mode) {
       case DriveMode::kHold:
       case DriveMode::kSafe:
         f_robot = kHoldStiffness * (hold_pos_[i] - pos_[i]) - kHoldDamping * vel_[i] + gravity_comp;
@@ -268,7 +275,7 @@ void Plant::physics_step(double h) {
       }
     }
     const double scale = j.linear ? 1.0 : 0.01;  // rotary joints: N·m-sized gains
-    if (drive_.mode != DriveMode::kResist) f_robot = gravity_comp + (f_robot - gravity_comp) * scale;
+    if (mode != DriveMode::kResist) f_robot = gravity_comp + (f_robot - gravity_comp) * scale;
     f_robot = std::clamp(f_robot, -j.max_force, j.max_force);
     force_robot_[i] = f_robot;
     double f_stop = 0;

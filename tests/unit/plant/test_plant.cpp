@@ -301,6 +301,24 @@ TEST(Plant, StimulationAboveTheToleranceHurts) {
   EXPECT_GT(over.true_pain(), 8.0);  // 7 + 6 x 9/36 = 8.5
 }
 
+TEST(Plant, DriveLinkLossHoldsTheLimbWithoutStartingARepetition) {
+  Plant plant(knee({"voluntary", "relaxed"}));
+  plant.set_drive(drive(DriveMode::kResist));
+  run(plant, 1.0);
+  ASSERT_EQ(plant.repetition(), 1);
+  plant.set_drive_link_lost(true);
+  const double held = plant.joints()[0].position;
+  run(plant, 0.3);
+  // Held (the 12 N push deflects the stiff hold by ~3 mm), although the patient pushes.
+  EXPECT_NEAR(plant.joints()[0].position, held, 0.005);
+  plant.set_drive_link_lost(false);
+  plant.set_drive(drive(DriveMode::kResist));  // the same command again once the link is back
+  run(plant, 0.5);
+  EXPECT_EQ(plant.repetition(), 1);
+  EXPECT_EQ(plant.behaviour(), Behaviour::kVoluntary);
+  EXPECT_GT(plant.joints()[0].position, held + 0.005);  // moving again
+}
+
 TEST(Plant, CalibrationAttemptsDoNotAdvanceTheScript) {
   Plant plant(knee({"voluntary", "relaxed"}));
   plant.set_calibrating(true);

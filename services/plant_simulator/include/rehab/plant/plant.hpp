@@ -112,6 +112,9 @@ class Plant {
   explicit Plant(PlantConfig config);
 
   void set_drive(const DriveCommand& command);
+  // The drive's host link went quiet (or came back): the drive holds on its own meanwhile, and the
+  // command it had is kept, so a short loss inside a repetition does not start a new one.
+  void set_drive_link_lost(bool lost);
   // Channel c stimulates the agonist of joint 0 when c is even, the antagonist when odd.
   void set_stimulation(const std::vector<StimChannelOutput>& channels);
   // Replaces the patient profile from the next step on: a capability that changes during a
@@ -156,6 +159,7 @@ class Plant {
   double reflex_scale_ = 1.0;         // this repetition's reflex excitability (drop_reflex_variability)
   double pain_ = 0;
   bool calibrating_ = false;
+  bool link_lost_ = false;
   double resist_since_ = -1;          // time RESIST began (gravity compensation ramp)
   double rep_start_ = 0;
   int repetition_ = 0;
