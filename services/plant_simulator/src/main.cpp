@@ -97,6 +97,9 @@ int run(int argc, char** argv) {
   auto next_truth = SteadyClock::now();
   bool drive_link_lost = true, stim_link_lost = true;
   int last_repetition = 0;
+  constexpr int kMaxChunksPerWake = 400;  // 2 s of EMG at 1 kHz in chunks of 5
+  const auto clock_start = SteadyClock::now();
+  const std::int64_t clock_start_ns = now_ns();
   while (!node::shutdown_requested()) {
     loop.wait();
     const auto now = SteadyClock::now();
@@ -121,20 +124,28 @@ int run(int argc, char** argv) {
         plant.set_calibrating(calibrating);
       }
     }
-    const auto first_index = plant.emg_samples();
-    const auto t0 = now_ns();
-    emg.clear();
-    plant.advance(period_s, emg);
+    // The amplifier's sample clock is steady: a late wake-up (a loaded host) publishes the chunks
+    // that were acquired meanwhile, stamped with their own acquisition time, so the EMG keeps its
+    // rate in wall-clock time (a rest segment holds all its samples). Bounded per wake-up.
+    const auto due = static_cast<std::uint64_t>(
+        std::chrono::duration<double>(SteadyClock::now() - clock_start).count() * cfg.emg.sample_rate_hz);
+    // A chunk is published once its first sample is due (never stamped in the future).
+    for (int k = 0; k < kMaxChunksPerWake && plant.emg_samples() < due; ++k) {
+      const auto first_index = plant.emg_samples();
+      emg.clear();
+      plant.advance(period_s, emg);
+      chunk.source_timestamp_ns(clock_start_ns +
+                                static_cast<std::int64_t>(static_cast<double>(first_index) * 1e9 / cfg.emg.sample_rate_hz));
+      chunk.first_sample_index(first_index);
+      chunk.samples_per_channel(static_cast<std::uint32_t>(emg.size() / static_cast<std::size_t>(cfg.emg.channels)));
+      chunk.samples_uv(emg);
+      emg_writer->write(chunk);
+    }
     if (plant.repetition() != last_repetition) {
       last_repetition = plant.repetition();
       log->info("repetition {} starts: patient behaviour '{}'", last_repetition,
                 plant::to_string(plant.behaviour()));
     }
-    chunk.source_timestamp_ns(t0);
-    chunk.first_sample_index(first_index);
-    chunk.samples_per_channel(static_cast<std::uint32_t>(emg.size() / static_cast<std::size_t>(cfg.emg.channels)));
-    chunk.samples_uv(emg);
-    emg_writer->write(chunk);
 
     const auto readings = plant.joints();
     sensors.position().resize(readings.size());
