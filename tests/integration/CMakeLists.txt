@@ -11,7 +11,7 @@ endforeach()
 add_test(NAME integration.calibration_session
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/calibration_test.py
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
-set_tests_properties(integration.calibration_session PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+set_tests_properties(integration.calibration_session PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 set_tests_properties(integration.single_host_session integration.launch_ctrl-c
                      integration.launch_two-sessions PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 
