@@ -1,0 +1,20 @@
+# bench_raw_pingpong: the raw Fast DDS baseline of `rehab bench latency` (plain DDS API, opaque
+# payloads of our messages' sizes, two processes).
+find_package(fastrtps REQUIRED)
+add_executable(bench_raw_pingpong raw_pingpong.cpp)
+target_link_libraries(bench_raw_pingpong PRIVATE fastrtps fastcdr rehab_common rehab_warnings)
+target_compile_definitions(bench_raw_pingpong PRIVATE
+  RAW_PINGPONG_DEFAULT_PROFILES="${CMAKE_SOURCE_DIR}/deploy/dds/profiles.xml")
+add_test(NAME bench.raw_pingpong_smoke
+         COMMAND bench_raw_pingpong --samples 50 --warmup 10
+                 --json ${CMAKE_CURRENT_BINARY_DIR}/raw_pingpong_smoke.json)
+set_tests_properties(bench.raw_pingpong_smoke PROPERTIES TIMEOUT 120)
+
+# `rehab bench latency` as a short smoke run: the whole system starts, and every figure (baseline,
+# each hop, both end-to-end paths) comes out (exit 1 if one is missing). Never time-bounded.
+if(TARGET rehab)
+  add_test(NAME bench.latency_smoke
+           COMMAND rehab bench latency --samples 40 --baseline-samples 100 --estops 5
+                   --json ${CMAKE_CURRENT_BINARY_DIR}/latency_smoke.json)
+  set_tests_properties(bench.latency_smoke PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+endif()
