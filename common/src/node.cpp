@@ -79,6 +79,12 @@ std::string setup_realtime(int priority) {
   return why;
 }
 
+void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log) {
+  const int prio = args.get_int("--rt-priority", 0, 99);
+  if (prio <= 0) return;
+  if (const auto why = setup_realtime(prio); !why.empty()) log.warn("real-time setup incomplete: {}", why);
+}
+
 void install_signal_handlers() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;

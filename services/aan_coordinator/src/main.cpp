@@ -170,6 +170,55 @@ int run(int argc, char** argv) {
   auto outcome_writer = participant.make_writer<msg::RepetitionOutcome>(topics::kRepetitionOutcome);
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
 
+  msg::RobotCommand rc;
+  msg::StimulationCommand sc;
+  // With the mutex held: runs the protocol at session time t and commands both bridges at once.
+  // Called by the 50 Hz refresh and by every input that can change a decision (pain estimate, EMG
+  // trigger, E-stop), so a decision never waits for the next refresh. cause_ns: the source
+  // timestamp of that input (0 for the refresh), carried in the stimulation command so its latency
+  // can be measured from any recording.
+  const auto decide_and_command = [&](double t, std::int64_t cause_ns) {
+    inputs.t_s = t;
+    sess.update(inputs);
+    const auto& out = sess.outputs();
+    const bool arm = t <= arm_until;
+    rc.source_timestamp_ns(0);
+    rc.mode(to_msg(out.robot.mode));
+    rc.target_position({scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
+    if (scfg.uses_joints) {
+      // A joint the exercise does not use stays where it is.
+      std::vector<double> targets(session::kJointCount);
+      for (std::size_t j = 0; j < session::kJointCount; ++j) {
+        targets[j] = out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
+      }
+      rc.target_position(targets);
+    }
+    const double speed = scfg.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
+    rc.speed_fraction(std::clamp(speed / cfg.robot_max_speed, 0.0, 1.0));
+    rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
+    rc.arm(arm);
+    rc.repetition(static_cast<std::uint32_t>(out.repetition));
+    sc.source_timestamp_ns(0);
+    sc.mode(to_msg(out.stimulation.mode));
+    sc.channels().clear();
+    for (std::size_t i = 0; i < out.stimulation.channels.size(); ++i) {
+      const auto& ch = out.stimulation.channels[i];
+      if (!ch.enabled) continue;
+      msg::StimChannel m;
+      m.channel(static_cast<std::uint16_t>(i));
+      m.amplitude(ch.amplitude_ma);
+      m.frequency_hz(ch.frequency_hz);
+      m.pulse_width_us(ch.pulse_width_us);
+      sc.channels().push_back(m);
+    }
+    sc.arm(arm);
+    sc.repetition(static_cast<std::uint32_t>(out.repetition));
+    sc.cause_timestamp_ns(cause_ns);
+    // The stimulation command first: it is what an EMG-driven decision changes.
+    stim_writer->write(sc);
+    robot_writer->write(rc);
+  };
+
   auto joint_reader = participant.make_reader<msg::JointState>(
       topics::kJointState, {[&](const msg::JointState& js, const auto&) {
         if (!js.end_effector_sample()) return;
@@ -194,11 +243,13 @@ int run(int argc, char** argv) {
         inputs.pain.present = true;
         inputs.pain.level = p.pain();
         inputs.pain.t_s = session_time(p.source_timestamp_ns());
+        decide_and_command(session_time(now_ns()), p.source_timestamp_ns());
       }});
   auto trigger_reader = participant.make_reader<msg::EmgTrigger>(
       topics::kEmgTriggers, {[&](const msg::EmgTrigger& t, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         const auto verdict = sess.emg_trigger(session_time(t.source_timestamp_ns()));
+        decide_and_command(session_time(now_ns()), t.source_timestamp_ns());
         log->info("EMG trigger at {:.2f} s: {}", session_time(t.source_timestamp_ns()),
                   session::to_string(verdict));
       }});
@@ -206,6 +257,7 @@ int run(int argc, char** argv) {
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         inputs.external_estop = e.engaged();
+        decide_and_command(session_time(now_ns()), e.source_timestamp_ns());
         log->warn("emergency stop {} by {}: {}", e.engaged() ? "ENGAGED" : "reset", e.issuer(), e.reason());
       }});
   auto heartbeat_reader = participant.make_reader<msg::Heartbeat>(
@@ -231,11 +283,10 @@ int run(int argc, char** argv) {
         }
       }});
 
-  msg::RobotCommand rc;
-  msg::StimulationCommand sc;
   msg::SessionState st;
   st.protocol(session::to_string(scfg.protocol));
   std::size_t outcomes_published = 0;
+  auto published_phase = sess.outputs().phase;
   node::PeriodicLoop loop(topics::kCommandRefreshPeriod);
   auto next_state = SteadyClock::now();
   auto next_heartbeat = SteadyClock::now();
@@ -292,45 +343,9 @@ int run(int argc, char** argv) {
       safety_writer->write(ev);
     }
     watchdog_reason = lost;
-    inputs.t_s = t;
-    sess.update(inputs);
-    const auto& out = sess.outputs();
-
     // Commands, refreshed every period so the bridges' deadlines hold while we are alive.
-    const bool arm = t <= arm_until;
-    rc.source_timestamp_ns(0);
-    rc.mode(to_msg(out.robot.mode));
-    rc.target_position({scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
-    if (scfg.uses_joints) {
-      // A joint the exercise does not use stays where it is.
-      std::vector<double> targets(session::kJointCount);
-      for (std::size_t j = 0; j < session::kJointCount; ++j) {
-        targets[j] = out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
-      }
-      rc.target_position(targets);
-    }
-    const double speed = scfg.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
-    rc.speed_fraction(std::clamp(speed / cfg.robot_max_speed, 0.0, 1.0));
-    rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
-    rc.arm(arm);
-    rc.repetition(static_cast<std::uint32_t>(out.repetition));
-    robot_writer->write(rc);
-    sc.source_timestamp_ns(0);
-    sc.mode(to_msg(out.stimulation.mode));
-    sc.channels().clear();
-    for (std::size_t i = 0; i < out.stimulation.channels.size(); ++i) {
-      const auto& ch = out.stimulation.channels[i];
-      if (!ch.enabled) continue;
-      msg::StimChannel m;
-      m.channel(static_cast<std::uint16_t>(i));
-      m.amplitude(ch.amplitude_ma);
-      m.frequency_hz(ch.frequency_hz);
-      m.pulse_width_us(ch.pulse_width_us);
-      sc.channels().push_back(m);
-    }
-    sc.arm(arm);
-    sc.repetition(static_cast<std::uint32_t>(out.repetition));
-    stim_writer->write(sc);
+    decide_and_command(t, 0);
+    const auto& out = sess.outputs();
 
     for (const auto& e : sess.events()) {
       msg::SessionEvent ev;
@@ -373,7 +388,9 @@ int run(int argc, char** argv) {
       m.peak_pain(or_minus_one(o.peak_pain));
       outcome_writer->write(m);
     }
-    if (SteadyClock::now() >= next_state || out.phase != phase_before) {
+    // A phase change (also one decided in an input callback since the last period) is published now.
+    if (SteadyClock::now() >= next_state || out.phase != published_phase) {
+      published_phase = out.phase;
       next_state = SteadyClock::now() + topics::kSessionStatePeriod;
       st.source_timestamp_ns(0);
       st.phase(to_msg(out.phase));

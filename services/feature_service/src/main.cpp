@@ -35,6 +35,7 @@ int run(int argc, char** argv) {
   dsp::FilterChain filter_check(cfg.filter);  // validates the design before anything starts
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("feature_service", args.get("--log-level"));
+  node::apply_rt_priority(args, *log);  // the EMG chain is on the latency budget
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "feature_service"));

@@ -52,6 +52,7 @@ int run(int argc, char** argv) {
   auto model = std::make_unique<fuzzy::PainModel>(cfg.block1, cfg.block2, options);
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("fuzzy_inference", args.get("--log-level"));
+  node::apply_rt_priority(args, *log);  // the EMG chain is on the latency budget
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "fuzzy_inference"));

@@ -61,6 +61,22 @@ int run(int argc, char** argv) {
     }
   };
 
+  auto status_writer = participant.make_writer<msg::RobotStatus>(topics::kRobotStatus);
+  msg::RobotStatus status;
+  bool have_reading = false;
+  // With the mutex held: the status of what was just applied.
+  const auto publish_status = [&] {
+    status.source_timestamp_ns(0);
+    status.mode(core.mode());
+    status.armed(core.armed());
+    status.at_start(have_reading && core.at_start(reading));
+    status.at_target(have_reading && core.at_target(reading));
+    status.last_command_sequence(core.last_command_sequence());
+    status.safe_reason(core.safe_reason());
+    status.rejected_commands(core.rejected());
+    status_writer->write(status);
+  };
+
   std::string last_refusal;
   int refusals_since_log = 0;
   auto command_reader = participant.make_reader<msg::RobotCommand>(
@@ -82,18 +98,23 @@ int run(int argc, char** argv) {
            if (!was_armed) log->info("armed by command {}", c.sequence_number());
          }
          apply_now();
+         // Event-driven, like the stimulator's: the command's effect is visible without waiting
+         // for the 50 Hz status.
+         publish_status();
        },
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
          apply_now();
+         publish_status();
        },
        [&](int, bool lost) {
          if (!lost) return;
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command writer liveliness lost");
          apply_now();
+         publish_status();
        }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
@@ -101,9 +122,9 @@ int run(int argc, char** argv) {
         core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
         if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
         apply_now();
+        publish_status();
       }});
   auto joint_writer = participant.make_writer<msg::JointState>(topics::kJointState);
-  auto status_writer = participant.make_writer<msg::RobotStatus>(topics::kRobotStatus);
 
   const double period = 1.0 / cfg.joint_state_rate_hz;
   node::PeriodicLoop loop(std::chrono::nanoseconds(static_cast<std::int64_t>(period * 1e9)));
@@ -112,25 +133,17 @@ int run(int argc, char** argv) {
   msg::JointState js;
   js.joints().resize(cfg.joints.size());
   for (std::size_t i = 0; i < cfg.joints.size(); ++i) js.joints()[i].name(cfg.joints[i].name);
-  msg::RobotStatus status;
   auto next_heartbeat = SteadyClock::now();
   health.set_state(msg::HEALTH_OK);
   log->info("running: {} ({} joints), backend {}, command timeout {} ms; disarmed", cfg.device,
             cfg.joints.size(), backend, cfg.command_timeout_s * 1000);
   while (!node::shutdown_requested()) {
     loop.wait();
-    bool have_reading = false;
     {
       std::lock_guard<std::mutex> lock(mutex);
       have_reading = device->read(reading);
       apply_now();
-      status.mode(core.mode());
-      status.armed(core.armed());
-      status.at_start(have_reading && core.at_start(reading));
-      status.at_target(have_reading && core.at_target(reading));
-      status.last_command_sequence(core.last_command_sequence());
-      status.safe_reason(core.safe_reason());
-      status.rejected_commands(core.rejected());
+      if (loop.count() % 2 == 0) publish_status();
     }
     if (have_reading && reading.position.size() >= cfg.joints.size()) {
       js.source_timestamp_ns(0);
@@ -149,10 +162,6 @@ int run(int argc, char** argv) {
         js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
       }
       joint_writer->write(js);
-    }
-    if (loop.count() % 2 == 0) {
-      status.source_timestamp_ns(0);
-      status_writer->write(status);
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;

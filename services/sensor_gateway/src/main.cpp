@@ -1,6 +1,5 @@
 // sensor_gateway: acquires EMG from a source and publishes checked, timestamped, sequenced frames.
-#include <condition_variable>
-#include <deque>
+#include <functional>
 #include <mutex>
 #include <thread>
 
@@ -12,51 +11,34 @@
 namespace rehab {
 namespace {
 
-// The simulated amplifier: blocks arrive on the plant simulator's device topic.
+// The simulated amplifier: blocks arrive on the plant simulator's device topic and are handed to
+// the gateway in the DDS callback itself (event-driven: no queue, no thread hand-over on the EMG
+// path). A block the gateway could not keep up with is dropped by DDS's keep-last history and shows
+// up as an index gap in the gateway's counters, never silently.
 class SimulatedEmgSource : public gateway::EmgSource {
  public:
-  explicit SimulatedEmgSource(dds::Participant& p) {
+  SimulatedEmgSource(dds::Participant& p, std::function<void(const gateway::SourceBlock&)> on_block)
+      : on_block_(std::move(on_block)) {
     reader_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg,
                                               {[this](const sim::SimEmgChunk& c, const auto&) {
-                                                gateway::SourceBlock b;
-                                                b.timestamp_ns = c.source_timestamp_ns();
-                                                b.first_index = c.first_sample_index();
-                                                b.sample_rate_hz = c.sample_rate_hz();
-                                                b.channels = c.channel_count();
-                                                b.samples = c.samples_uv();
-                                                b.adc_limit = c.adc_limit_uv();
-                                                {
-                                                  std::lock_guard<std::mutex> lock(mutex_);
-                                                  if (queue_.size() < 256)
-                                                    queue_.push_back(std::move(b));
-                                                  else
-                                                    ++overflow_;
-                                                }
-                                                cv_.notify_one();
+                                                block_.timestamp_ns = c.source_timestamp_ns();
+                                                block_.first_index = c.first_sample_index();
+                                                block_.sample_rate_hz = c.sample_rate_hz();
+                                                block_.channels = c.channel_count();
+                                                block_.samples = c.samples_uv();
+                                                block_.adc_limit = c.adc_limit_uv();
+                                                on_block_(block_);
                                               }});
   }
-  bool next(gateway::SourceBlock& out, std::chrono::milliseconds timeout) override {
-    std::unique_lock<std::mutex> lock(mutex_);
-    if (!cv_.wait_for(lock, timeout, [&] { return !queue_.empty(); })) return false;
-    out = std::move(queue_.front());
-    queue_.pop_front();
-    return true;
-  }
-  // Blocks dropped because the gateway fell 256 blocks behind: counted and reported, never silent.
-  std::uint64_t input_problems() const override {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return overflow_;
-  }
-  std::string health_detail() const override {
-    const auto n = input_problems();
-    return n == 0 ? std::string() : std::to_string(n) + " amplifier blocks dropped (gateway behind)";
+  // Blocks are delivered to the handler; the caller's loop only paces itself here.
+  bool next(gateway::SourceBlock&, std::chrono::milliseconds timeout) override {
+    std::this_thread::sleep_for(timeout);
+    return false;
   }
 
  private:
-  mutable std::mutex mutex_;
-  std::condition_variable cv_;
-  std::deque<gateway::SourceBlock> queue_;
-  std::uint64_t overflow_ = 0;
+  std::function<void(const gateway::SourceBlock&)> on_block_;
+  gateway::SourceBlock block_;  // reused: one reader callback at a time
   std::unique_ptr<dds::Reader<sim::SimEmgChunk>> reader_;
 };
 
@@ -92,18 +74,42 @@ int run(int argc, char** argv) {
     source = std::make_unique<gateway::FileEmgSource>(cfg.file, clock, cfg.channels);
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("sensor_gateway", args.get("--log-level"));
+  node::apply_rt_priority(args, *log);  // the EMG chain is on the latency budget
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "sensor_gateway"));
   node::HealthReporter health(participant, "sensor_gateway");
   auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
-  if (!source) source = std::make_unique<SimulatedEmgSource>(participant);
   gateway::Gateway gw(cfg);
   gateway::HealthMonitor monitor(kHealthHoldReports);
   std::string last_rejection;
+  std::uint64_t rejected_logged = 0;
   msg::EmgFrame frame;
   frame.sample_rate_hz(cfg.sample_rate_hz);
   frame.channel_count(static_cast<std::uint16_t>(cfg.channels));
+  std::mutex gw_mutex;  // the simulated source's DDS callback and this thread
+  // With gw_mutex held: checks one block and publishes its frames.
+  const auto process = [&](const gateway::SourceBlock& b) {
+    const auto why = gw.push(b, [&](const gateway::Frame& f) {
+      frame.source_timestamp_ns(f.timestamp_ns);
+      frame.first_sample_index(f.first_index);
+      frame.samples_per_channel(
+          static_cast<std::uint32_t>(f.samples.size() / static_cast<std::size_t>(cfg.channels)));
+      frame.samples_uv(f.samples);
+      frame.clipped_samples(f.clipped);
+      writer->write(frame);
+    });
+    if (!why.empty()) {
+      last_rejection = why;
+      if (rejected_logged++ < 10) log->warn("block dropped: {}", why);
+    }
+  };
+  if (!source) {
+    source = std::make_unique<SimulatedEmgSource>(participant, [&](const gateway::SourceBlock& b) {
+      std::lock_guard<std::mutex> lock(gw_mutex);
+      process(b);
+    });
+  }
   health.set_state(msg::HEALTH_OK);
   log->info("running: source {}{}, {} ch at {} Hz, {} samples per frame", cfg.source,
             cfg.source == "file" ? " " + cfg.file.path : std::string(), cfg.channels,
@@ -113,25 +119,14 @@ int run(int argc, char** argv) {
   bool end_logged = false;
   auto next_heartbeat = SteadyClock::now();
   gateway::SourceBlock block;
-  std::uint64_t rejected_logged = 0;
   while (!node::shutdown_requested()) {
     if (source->next(block, std::chrono::milliseconds(50))) {
-      const auto why = gw.push(block, [&](const gateway::Frame& f) {
-        frame.source_timestamp_ns(f.timestamp_ns);
-        frame.first_sample_index(f.first_index);
-        frame.samples_per_channel(
-            static_cast<std::uint32_t>(f.samples.size() / static_cast<std::size_t>(cfg.channels)));
-        frame.samples_uv(f.samples);
-        frame.clipped_samples(f.clipped);
-        writer->write(frame);
-      });
-      if (!why.empty()) {
-        last_rejection = why;
-        if (rejected_logged++ < 10) log->warn("block dropped: {}", why);
-      }
+      std::lock_guard<std::mutex> lock(gw_mutex);
+      process(block);
     } else if (source->finished()) {
       if (!end_logged) {
         end_logged = true;
+        std::lock_guard<std::mutex> lock(gw_mutex);
         log->warn("source ended after {} frames; no more EMG will be published",
                   gw.counters().frames);
       }
@@ -144,11 +139,18 @@ int run(int argc, char** argv) {
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      const auto h = monitor.assess(gw.counters(), *source, last_rejection);
+      gateway::GatewayCounters counters;
+      gateway::GatewayHealth h;
+      {
+        std::lock_guard<std::mutex> lock(gw_mutex);
+        counters = gw.counters();
+        h = monitor.assess(counters, *source, last_rejection);
+      }
       health.set_state(h.degraded ? msg::HEALTH_DEGRADED : msg::HEALTH_OK, h.detail);
-      health.publish(gw.counters().frames, 0, 0, 0, gw.counters().missing_samples);
+      health.publish(counters.frames, 0, 0, 0, counters.missing_samples);
     }
   }
+  std::lock_guard<std::mutex> lock(gw_mutex);
   log->info("stopped after {} frames ({} gaps, {} rejected blocks, {} clipped samples){}{}",
             gw.counters().frames, gw.counters().gaps, gw.counters().rejected_blocks,
             gw.counters().clipped, file_source != nullptr ? "; " : "",

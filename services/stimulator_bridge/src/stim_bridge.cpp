@@ -134,6 +134,8 @@ void StimBridgeCore::on_emergency_stop(bool engaged, const std::string& reason) 
   if (engaged) {
     estop_ = true;
     all_off("emergency stop: " + reason);
+    // Also when it was off already: while the stop is latched, the status says why.
+    safe_reason_ = "emergency stop: " + reason;
   } else if (estop_) {
     estop_ = false;
     safe_reason_ = "emergency stop reset; disarmed until armed";

@@ -26,6 +26,9 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const st
 // Best effort: lock memory and run the whole process (threads created later inherit it) at
 // SCHED_FIFO `priority`. Returns "" or why it could not (the caller logs a warning and goes on).
 std::string setup_realtime(int priority);
+// --rt-priority N > 0: setup_realtime(N) before the participant exists (so the DDS threads inherit
+// the policy); what could not be set is logged as a warning.
+void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log);
 
 // SIGINT/SIGTERM only set a flag; loops poll it.
 void install_signal_handlers();
