@@ -10,6 +10,10 @@ if(TARGET rehab_common)
     target_link_libraries(rehab_system_cli PRIVATE rehab_mcap)
     target_compile_definitions(rehab_system_cli PUBLIC REHAB_HAVE_REPLAY)
   endif()
+  add_library(rehab_bench_cli STATIC bench/bench_latency.cpp)
+  target_link_libraries(rehab_bench_cli PUBLIC rehab_common PRIVATE rehab_warnings)
+  target_compile_definitions(rehab_bench_cli PRIVATE
+    REHAB_BENCH_DEFAULT_DEPLOYMENT="${CMAKE_SOURCE_DIR}/deploy/single_host.json")
 endif()
 
 add_executable(rehab main.cpp)
@@ -19,7 +23,8 @@ set(_rehab_cli_areas
     "rehab_fuzzy_cli:REHAB_HAVE_FUZZY_CLI"
     "rehab_mcap_cli:REHAB_HAVE_MCAP_CLI"
     "rehab_session_cli:REHAB_HAVE_SESSION_CLI"
-    "rehab_system_cli:REHAB_HAVE_SYSTEM_CLI")
+    "rehab_system_cli:REHAB_HAVE_SYSTEM_CLI"
+    "rehab_bench_cli:REHAB_HAVE_BENCH_CLI")
 foreach(entry IN LISTS _rehab_cli_areas)
   string(REPLACE ":" ";" parts "${entry}")
   list(GET parts 0 tgt)

@@ -20,6 +20,9 @@ int cli_main(int argc, char** argv);
 namespace system_cli {
 int cli_main(int argc, char** argv);
 }
+namespace bench {
+int cli_main(int argc, char** argv);
+}
 }  // namespace rehab
 
 namespace {
@@ -53,6 +56,9 @@ const Subcommand kSubcommands[] = {
     {"record", "inspect or recover (make whole) a session recording", rehab::recording::cli_main},
     {"export", "export one topic of a recording as CSV or JSON", rehab::recording::cli_main},
     {"report", "write a session report with tables and plots", rehab::recording::cli_main},
+#endif
+#ifdef REHAB_HAVE_BENCH_CLI
+    {"bench", "measure the latency budget against raw Fast DDS", rehab::bench::cli_main},
 #endif
 #ifdef REHAB_HAVE_SESSION_CLI
     {"validate", "run the protocol validation harnesses in virtual time",

@@ -1,0 +1,575 @@
+// `rehab bench latency`: the latency budget, measured in one run.
+//
+//  1. The raw Fast DDS baseline: bench_raw_pingpong (bench/latency) between two processes, with
+//     opaque payloads of our messages' serialized sizes and their history depths.
+//  2. Our hops, on the real services: the deployment (default: the single-host system with its
+//     scripted simulated patient) is started with `rehab launch` on a private domain and bed, and a
+//     read-only participant here observes it. Every hop is one-way: from the DDS source timestamp
+//     of the upstream sample (taken by Fast DDS inside the writer's write()) to the DDS source
+//     timestamp of the downstream sample it caused, written by another process; both on this
+//     host's CLOCK_REALTIME. The baseline's one-way is measured the same way (ping write -> the
+//     echo's reply write), so a hop's ratio to it is what our code adds to the middleware.
+//  3. End to end: EMG sample -> stimulation command, and emergency stop -> stimulator at zero.
+// What links the samples of each hop is printed in the help and written in README "Latency".
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include "rehab/common/cli.hpp"
+#include "rehab/common/config.hpp"
+#include "rehab/common/dds.hpp"
+#include "rehab/common/latency.hpp"
+
+extern char** environ;
+
+namespace rehab::bench {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::int64_t dds_ns(const dds::fdds::SampleInfo& info) { return info.source_timestamp.to_ns(); }
+
+using Stats = latency::Percentiles;
+using latency::percentiles;
+
+template <class T>
+std::uint32_t serialized_size(T& sample) {
+  typename TypeSupportOf<T>::type type;
+  return type.getSerializedSizeProvider(&sample)() - 4;  // without the encapsulation header
+}
+
+// The baseline's topics: our messages as the default deployment sends them (2 EMG channels,
+// 5 samples per frame, one FES channel, one path joint), with their contracts' history depths.
+std::string baseline_topics(const std::string& bed) {
+  msg::EmgFrame frame;
+  frame.bed_id(bed);
+  frame.channel_count(2);
+  frame.samples_per_channel(5);
+  frame.samples_uv(std::vector<float>(10, 1.0f));
+  msg::EmgFeatures features;
+  features.bed_id(bed);
+  features.channels().resize(2);
+  features.normalised().resize(2);
+  msg::PainEstimate pain;
+  pain.bed_id(bed);
+  pain.pain_class("moderate");
+  pain.top_rules().resize(6);
+  pain.fis_hash("0123456789abcdef");
+  msg::StimulationCommand stim;
+  stim.bed_id(bed);
+  stim.channels().resize(1);
+  msg::RobotCommand robot;
+  robot.bed_id(bed);
+  robot.target_position({0.0});
+  msg::EmergencyStop estop;
+  estop.bed_id(bed);
+  estop.issuer("rehab bench latency");
+  estop.reason("latency measurement");
+  const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec) {
+    return std::string(name) + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" +
+           std::to_string(spec.qos.history_depth);
+  };
+  return entry("emg_frame", serialized_size(frame), topics::kEmgFrames) + "," +
+         entry("features", serialized_size(features), topics::kEmgFeatures) + "," +
+         entry("pain", serialized_size(pain), topics::kPainEstimate) + "," +
+         entry("stim_command", serialized_size(stim), topics::kStimCommand) + "," +
+         entry("robot_command", serialized_size(robot), topics::kRobotCommand) + "," +
+         entry("estop", serialized_size(estop), topics::kEmergencyStop);
+}
+
+// A child process; stdout+stderr go to a log file.
+pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  std::vector<std::string> copy = args;
+  std::vector<char*> argv;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw std::runtime_error("cannot start " + args[0] + ": " + std::strerror(rc));
+  return pid;
+}
+
+// Waits for pid up to `timeout`; returns its exit status, or -1 if it is still running.
+int wait_for(pid_t pid, std::chrono::milliseconds timeout) {
+  const auto end = SteadyClock::now() + timeout;
+  for (;;) {
+    int status = 0;
+    const pid_t r = ::waitpid(pid, &status, WNOHANG);
+    if (r == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (r < 0) return -2;
+    if (SteadyClock::now() > end) return -1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+std::string read_tail(const std::string& file, std::size_t bytes) {
+  std::ifstream in(file);
+  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return s.size() > bytes ? s.substr(s.size() - bytes) : s;
+}
+
+// The deployment with absolute config paths and the recorder writing into `dir`.
+std::string prepare_deployment(const std::string& file, const std::string& dir) {
+  auto dep = config::load_json_file(file);
+  for (auto& host : dep.at("hosts")) {
+    for (auto& s : host.at("services")) {
+      auto cfg = config::resolve_relative(file, s.at("config").get<std::string>());
+      if (s.at("name") == "session_recorder") {
+        auto rec = config::load_json_file(cfg);
+        rec["output_dir"] = dir;
+        for (auto& m : rec["metadata_files"]) m = config::resolve_relative(cfg, m.get<std::string>());
+        const auto out = dir + "/recorder.json";
+        std::ofstream(out) << rec.dump(1);
+        cfg = out;
+      }
+      s["config"] = fs::absolute(cfg).string();
+    }
+  }
+  // Keep the services up after the session ends (an E-stop ends it): the E-stop cycles need them.
+  if (dep.contains("session")) dep["session"]["exit_when_finished"] = false;
+  const auto out = dir + "/deployment.json";
+  std::ofstream(out) << dep.dump(1);
+  return out;
+}
+
+// One run of bench_raw_pingpong (a process of its own, which starts its echo and listeners).
+struct Baseline {
+  std::string json_file, log;
+  pid_t pid = 0;
+  int exit = -1;  // -1: still running (or not started)
+  json raw;
+  std::map<std::string, json> by_topic;
+};
+
+// Every baseline writer feeds `kFanout` more readers in other processes, as ours feed the recorder
+// and the observer besides their consumer.
+constexpr int kFanout = 2;
+
+Baseline start_baseline(const std::string& exe, const std::string& topics, int samples, int domain,
+                        const std::string& dir, const std::string& tag, int rt_priority) {
+  Baseline b;
+  b.json_file = dir + "/baseline_" + tag + ".json";
+  // At the SCHED_FIFO priority of our EMG chain (deploy/single_host.json), as our hops run.
+  b.log = dir + "/baseline_" + tag + ".log";
+  b.pid = spawn({exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
+                 "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
+                 "--json", b.json_file, "--dds-profiles",
+                 dds::default_profiles_file()},
+                b.log);
+  return b;
+}
+
+bool baseline_done(Baseline& b) {
+  if (b.pid != 0 && b.exit == -1) b.exit = wait_for(b.pid, std::chrono::milliseconds(0));
+  return b.exit != -1;
+}
+
+void finish_baseline(Baseline& b) {
+  if (b.pid == 0) throw std::runtime_error("the baseline under load never started (the session never ran)");
+  const int rc = b.exit != -1 ? b.exit : wait_for(b.pid, std::chrono::minutes(30));
+  if (rc != 0 || !fs::exists(b.json_file))
+    throw std::runtime_error("the baseline failed (exit " + std::to_string(rc) + "): " + read_tail(b.log, 2000));
+  b.raw = config::load_json_file(b.json_file);
+  for (const auto& t : b.raw.at("topics")) b.by_topic[t.at("topic").get<std::string>()] = t;
+}
+
+// What the read-only participant keeps of each sample (dds: the DDS source timestamp).
+struct FrameRec { std::int64_t source_ts, dds; };  // also the plant's EMG chunks
+struct FeatRec { std::int64_t source_ts, frame_ts, dds; };
+struct PainRec { std::int64_t source_ts, dds; };
+struct CmdRec { std::uint64_t seq; std::int64_t cause, dds; };
+using latency::Stamped;
+
+class Observer {
+ public:
+  Observer(dds::Participant& p, std::size_t cap) : cap_(cap) {
+    chunks_r_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && chunks_.size() < cap_ * 12) chunks_.push_back({c.source_timestamp_ns(), dds_ns(i)});
+    }});
+    frames_r_ = p.make_reader<msg::EmgFrame>(topics::kEmgFrames, {[this](const msg::EmgFrame& f, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && frames_.size() < cap_ * 12) frames_.push_back({f.source_timestamp_ns(), dds_ns(i)});
+    }});
+    feats_r_ = p.make_reader<msg::EmgFeatures>(topics::kEmgFeatures, {[this](const msg::EmgFeatures& f, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && feats_.size() < cap_ * 2) feats_.push_back({f.source_timestamp_ns(), f.emg_frame_timestamp_ns(), dds_ns(i)});
+    }});
+    pain_r_ = p.make_reader<msg::PainEstimate>(topics::kPainEstimate, {[this](const msg::PainEstimate& e, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && pain_.size() < cap_ * 2) pain_.push_back({e.source_timestamp_ns(), dds_ns(i)});
+    }});
+    stim_cmd_r_ = p.make_reader<msg::StimulationCommand>(topics::kStimCommand, {[this](const msg::StimulationCommand& c, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && stim_cmd_.size() < cap_ * 8) stim_cmd_.push_back({c.sequence_number(), c.cause_timestamp_ns(), dds_ns(i)});
+    }});
+    robot_cmd_r_ = p.make_reader<msg::RobotCommand>(topics::kRobotCommand, {[this](const msg::RobotCommand& c, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && robot_cmd_.size() < cap_ * 8) robot_cmd_.push_back({c.sequence_number(), 0, dds_ns(i)});
+    }});
+    stim_st_r_ = p.make_reader<msg::StimulatorStatus>(topics::kStimStatus, {[this](const msg::StimulatorStatus& s, const auto& i) {
+      bool zero = s.safe_reason().rfind("emergency stop:", 0) == 0;
+      for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0.0;
+      {
+        std::lock_guard<std::mutex> l(m_);
+        if ((running_ || estop_phase_) && stim_st_.size() < cap_ * 24) stim_st_.push_back({s.last_command_sequence(), dds_ns(i)});
+        if (zero && dds_ns(i) > estop_ts_) estop_seen_ = dds_ns(i);
+        stim_status_seen_ = true;
+      }
+      cv_.notify_all();
+    }});
+    robot_st_r_ = p.make_reader<msg::RobotStatus>(topics::kRobotStatus, {[this](const msg::RobotStatus& s, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (running_ && robot_st_.size() < cap_ * 24) robot_st_.push_back({s.last_command_sequence(), dds_ns(i)});
+    }});
+    // Our own E-stops, delivered in-process: their DDS write timestamps.
+    estop_r_ = p.make_reader<msg::EmergencyStop>(topics::kEmergencyStop, {[this](const msg::EmergencyStop& e, const auto& i) {
+      std::lock_guard<std::mutex> l(m_);
+      if (e.engaged() && e.source_timestamp_ns() == estop_ts_) estop_dds_ = dds_ns(i);
+    }});
+    state_r_ = p.make_reader<msg::SessionState>(topics::kSessionState, {[this](const msg::SessionState& s, const auto&) {
+      std::lock_guard<std::mutex> l(m_);
+      phase_ = s.phase();
+      state_seen_ = true;
+    }});
+  }
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::size_t cap_;
+  bool running_ = false, estop_phase_ = false, stim_status_seen_ = false, state_seen_ = false;
+  msg::SessionPhase phase_ = msg::PHASE_IDLE;
+  std::int64_t estop_ts_ = 0, estop_dds_ = 0, estop_seen_ = 0;
+  std::vector<FrameRec> chunks_, frames_;
+  std::vector<FeatRec> feats_;
+  std::vector<PainRec> pain_;
+  std::vector<CmdRec> stim_cmd_, robot_cmd_;
+  std::vector<Stamped> stim_st_, robot_st_;
+
+ private:
+  std::unique_ptr<dds::Reader<sim::SimEmgChunk>> chunks_r_;
+  std::unique_ptr<dds::Reader<msg::EmgFrame>> frames_r_;
+  std::unique_ptr<dds::Reader<msg::EmgFeatures>> feats_r_;
+  std::unique_ptr<dds::Reader<msg::PainEstimate>> pain_r_;
+  std::unique_ptr<dds::Reader<msg::StimulationCommand>> stim_cmd_r_;
+  std::unique_ptr<dds::Reader<msg::RobotCommand>> robot_cmd_r_;
+  std::unique_ptr<dds::Reader<msg::StimulatorStatus>> stim_st_r_;
+  std::unique_ptr<dds::Reader<msg::RobotStatus>> robot_st_r_;
+  std::unique_ptr<dds::Reader<msg::EmergencyStop>> estop_r_;
+  std::unique_ptr<dds::Reader<msg::SessionState>> state_r_;
+};
+
+struct Hop {
+  std::string name, link, baseline_topic;
+  Stats stats;
+  std::vector<std::string> baseline_chain;  // baseline topics whose one-ways the hop is compared with
+};
+
+int run_latency(int argc, char** argv) {
+  cli::ArgParser args(
+      "rehab bench latency",
+      "The latency budget in one run: a raw Fast DDS ping-pong with our message sizes and QoS\n"
+      "(the baseline), then each hop of ours on the real services (the deployment started with\n"
+      "`rehab launch` on a private domain, observed read-only), then end to end. Hops (one-way, DDS\n"
+      "write timestamp upstream -> DDS write timestamp of the sample it caused):\n"
+      "  gateway->feature    EMG frame -> the feature window it completed (emg_frame_timestamp_ns)\n"
+      "  feature->fuzzy      features -> pain estimate with the same source_timestamp_ns\n"
+      "  fuzzy->coordinator  pain estimate -> stimulation command with cause_timestamp_ns = its source ts\n"
+      "  coordinator->stim   stimulation command -> first stimulator status with last_command_sequence = it\n"
+      "  coordinator->robot  robot command -> first robot status with last_command_sequence = it\n"
+      "  EMG->stim command   source timestamp of the EMG frame completing the window -> the command\n"
+      "  estop->stim zero    E-stop source timestamp -> first status with every channel at 0 (E-stop reason)\n"
+      "Prints p50/p99/p99.9/max and each hop's ratio to the baseline; never fails on time.\n"
+      "Exit 1 when a figure could not be measured.");
+  args.option("--samples", "N", "pain estimates to observe in the running session (bounds every hop)", std::string("600"));
+  args.option("--baseline-samples", "N", "ping-pong exchanges per baseline topic", std::string("2000"));
+  args.option("--estops", "N", "emergency stop / reset cycles", std::string("100"));
+  args.option("--deployment", "FILE", "deployment to start", std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
+  args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
+  args.option("--bed", "ID", "bed id (default: bench<pid>)");
+  args.option("--rt-priority", "N", "SCHED_FIFO priority of the baseline's processes (0: normal); the\n"
+              "default deployment runs the EMG chain at 15", std::string("15"));
+  args.option("--timeout-s", "S", "give up collecting after this long", std::string("300"));
+  args.option("--json", "FILE", "write every figure as JSON");
+  args.option("--keep", "DIR", "keep logs, baseline JSON and the recording in DIR (default: a temporary folder, removed)");
+  if (!args.parse(argc, argv)) return 0;
+  const auto samples = static_cast<std::size_t>(args.get_int("--samples", 10, 1000000));
+  const int baseline_samples = args.get_int("--baseline-samples", 10, 1000000);
+  const int estops = args.get_int("--estops", 1, 10000);
+  const int timeout_s = args.get_int("--timeout-s", 10, 86400);
+  const int rt_priority = args.get_int("--rt-priority", 0, 99);
+  const int domain = args.has("--domain") ? args.get_int("--domain", 0, 232) : 100 + static_cast<int>(::getpid() % 100);
+  const std::string bed = args.has("--bed") ? args.get("--bed") : "bench" + std::to_string(::getpid());
+  const auto deployment = args.get("--deployment");
+  if (!fs::exists(deployment)) throw cli::UsageError("--deployment: file not found: " + deployment);
+
+  std::error_code ec;
+  const auto bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
+  const auto pingpong = (bin / "bench_raw_pingpong").string();
+  if (!fs::exists(pingpong)) throw std::runtime_error("bench_raw_pingpong not found beside rehab (" + pingpong + "); build it");
+  std::string dir = args.has("--keep") ? args.get("--keep") : std::string();
+  const bool remove_dir = dir.empty();
+  if (dir.empty()) {
+    char tmpl[] = "/tmp/rehab-bench-latency-XXXXXX";
+    if (::mkdtemp(tmpl) == nullptr) throw std::runtime_error("cannot create a temporary folder");
+    dir = tmpl;
+  }
+  fs::create_directories(dir);
+
+  // 1. Baseline, alone on this side of the machine.
+  std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic)...\n", baseline_samples);
+  const auto topics_arg = baseline_topics(bed);
+  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, domain, dir, "quiet", rt_priority);
+  finish_baseline(quiet);
+  std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
+  // ... and again while our system runs, so that it meets the same load as our hops.
+  Baseline loaded;
+
+  // 2. Our system, observed.
+  std::fprintf(stderr, "[2/3] starting %s on domain %d, bed %s...\n", deployment.c_str(), domain, bed.c_str());
+  const auto dep = prepare_deployment(deployment, dir);
+  dds::ParticipantOptions po;
+  po.domain_id = domain;
+  po.bed_id = bed;
+  po.name = "bench_latency_observer";
+  dds::Participant participant(po);
+  Observer obs(participant, samples);
+  auto estop_writer = participant.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+  const pid_t launcher = spawn({(bin / "rehab").string(), "launch", dep, "--domain", std::to_string(domain), "--bed", bed},
+                               dir + "/launch.log");
+  int rc = 0;
+  json out;
+  try {
+    const auto deadline = SteadyClock::now() + std::chrono::seconds(timeout_s);
+    bool running = false;
+    for (;;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      std::size_t n_pain = 0, n_feat = 0, n_frames = 0, n_cmd = 0;
+      {
+        std::lock_guard<std::mutex> l(obs.m_);
+        if (!obs.running_ && obs.phase_ == msg::PHASE_RUNNING) obs.running_ = running = true;
+        // Started once the system is up (its first session state), so that the baseline's own
+        // discovery happens before the session runs and its exchanges while it runs.
+        if (obs.state_seen_ && loaded.pid == 0)
+          loaded = start_baseline(pingpong, topics_arg, baseline_samples, domain, dir, "loaded", rt_priority);
+        n_pain = obs.pain_.size();
+        n_feat = obs.feats_.size();
+        n_frames = obs.frames_.size();
+        n_cmd = obs.stim_cmd_.size();
+      }
+      std::fprintf(stderr, "\r  %s: frames %zu, features %zu, pain %zu/%zu, stim commands %zu   ",
+                   running ? "collecting" : "waiting for the session to run", n_frames, n_feat, n_pain, samples, n_cmd);
+      if (n_pain >= samples && baseline_done(loaded)) break;
+      if (wait_for(launcher, std::chrono::milliseconds(0)) != -1)
+        throw std::runtime_error("rehab launch exited early: " + read_tail(dir + "/launch.log", 3000));
+      if (SteadyClock::now() > deadline) {
+        std::fprintf(stderr, "\n  timeout after %d s: figures from what was collected\n", timeout_s);
+        rc = 1;
+        break;
+      }
+    }
+    std::fprintf(stderr, "\n");
+    {
+      std::lock_guard<std::mutex> l(obs.m_);
+      obs.running_ = false;
+    }
+    finish_baseline(loaded);
+    // 3. Emergency stop -> stimulator at zero, `estops` times.
+    std::fprintf(stderr, "[3/3] %d emergency stop / reset cycles...\n", estops);
+    estop_writer->wait_for_matched(2, std::chrono::seconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // discovery of the status readers settles
+    std::vector<std::int64_t> estop_ns;
+    msg::EmergencyStop e;
+    e.issuer("rehab bench latency");
+    e.reason("latency measurement");
+    for (int k = 0; k < estops; ++k) {
+      const std::int64_t ts = now_ns();
+      {
+        std::lock_guard<std::mutex> l(obs.m_);
+        obs.estop_ts_ = ts;
+        obs.estop_seen_ = 0;
+        obs.estop_dds_ = 0;
+        obs.estop_phase_ = true;
+      }
+      e.engaged(true);
+      e.source_timestamp_ns(ts);
+      estop_writer->write(e);
+      {
+        std::unique_lock<std::mutex> l(obs.m_);
+        // From the E-stop's DDS write timestamp, as every other hop (its source timestamp, taken just
+        // before write(), would also count a preemption of this process in between).
+        if (obs.cv_.wait_for(l, std::chrono::seconds(2), [&] { return obs.estop_seen_ != 0; }))
+          estop_ns.push_back(obs.estop_seen_ - (obs.estop_dds_ != 0 ? obs.estop_dds_ : ts));
+      }
+      e.engaged(false);
+      e.source_timestamp_ns(0);
+      estop_writer->write(e);
+      std::this_thread::sleep_for(std::chrono::milliseconds(40));
+      std::fprintf(stderr, "\r  %d/%d", k + 1, estops);
+    }
+    std::fprintf(stderr, "\n");
+
+    // Figures.
+    std::lock_guard<std::mutex> l(obs.m_);
+    std::unordered_map<std::int64_t, std::int64_t> frame_dds, feat_dds, feat_frame_ts, pain_dds;
+    for (const auto& f : obs.frames_) frame_dds.emplace(f.source_ts, f.dds);
+    for (const auto& f : obs.feats_) {
+      feat_dds.emplace(f.source_ts, f.dds);
+      feat_frame_ts.emplace(f.source_ts, f.frame_ts);
+    }
+    for (const auto& p : obs.pain_) pain_dds.emplace(p.source_ts, p.dds);
+    std::vector<std::int64_t> p2g, g2f, f2z, z2c, e2e;
+    {
+      std::unordered_map<std::int64_t, std::int64_t> chunk_dds;
+      for (const auto& c : obs.chunks_) chunk_dds.emplace(c.source_ts, c.dds);
+      for (const auto& f : obs.frames_) {
+        const auto it = chunk_dds.find(f.source_ts);
+        if (it != chunk_dds.end()) p2g.push_back(f.dds - it->second);
+      }
+    }
+    for (const auto& f : obs.feats_) {
+      const auto it = frame_dds.find(f.frame_ts);
+      if (it != frame_dds.end()) g2f.push_back(f.dds - it->second);
+    }
+    for (const auto& p : obs.pain_) {
+      const auto it = feat_dds.find(p.source_ts);
+      if (it != feat_dds.end()) f2z.push_back(p.dds - it->second);
+    }
+    for (const auto& c : obs.stim_cmd_) {
+      if (c.cause == 0) continue;
+      const auto it = pain_dds.find(c.cause);
+      if (it == pain_dds.end()) continue;  // caused by a trigger or an E-stop
+      z2c.push_back(c.dds - it->second);
+      const auto fr = feat_frame_ts.find(c.cause);
+      if (fr != feat_frame_ts.end()) e2e.push_back(c.dds - fr->second);
+    }
+    const auto commands = [](const std::vector<CmdRec>& v) {
+      std::vector<Stamped> out;
+      for (const auto& c : v) out.push_back({c.seq, c.dds});
+      return out;
+    };
+    const auto c2s = latency::command_to_status(commands(obs.stim_cmd_), obs.stim_st_);
+    const auto c2r = latency::command_to_status(commands(obs.robot_cmd_), obs.robot_st_);
+
+    std::vector<Hop> hops = {
+        {"plant->gateway", "EmgFrame.source_timestamp_ns = SimEmgChunk.source_timestamp_ns (first frame of a chunk)", "emg_frame", percentiles(p2g), {"emg_frame"}},
+        {"gateway->feature", "EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns", "emg_frame", percentiles(g2f), {"emg_frame"}},
+        {"feature->fuzzy", "PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns", "features", percentiles(f2z), {"features"}},
+        {"fuzzy->coordinator", "StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns", "pain", percentiles(z2c), {"pain"}},
+        {"coordinator->stim", "first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number", "stim_command", percentiles(c2s), {"stim_command"}},
+        {"coordinator->robot", "first RobotStatus.last_command_sequence = RobotCommand.sequence_number", "robot_command", percentiles(c2r), {"robot_command"}},
+        {"EMG sample->stim command", "EmgFrame.source_timestamp_ns (plant) -> StimulationCommand via the chain above", "", percentiles(e2e), {"emg_frame", "emg_frame", "features", "pain"}},
+        {"estop->stim zero", "EmergencyStop.source_timestamp_ns -> first StimulatorStatus, E-stop reason, every channel 0", "", percentiles(estop_ns), {"estop"}},
+    };
+    std::printf("\nlatency budget in one run (us; one-way = DDS write upstream -> DDS write of what it caused)\n");
+    std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s\n", "", "n", "p50", "p99", "p99.9", "max", "x p50", "x p99");
+    for (const auto* b : {&quiet, &loaded}) {
+      std::printf("  raw Fast DDS baseline, %s (%d extra readers per writer):\n",
+                  b == &quiet ? "before our system started" : "while our system ran", kFanout);
+      for (const auto& [name, t] : b->by_topic) {
+        const auto w = latency::from_json(t.at("one_way"));
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d\n", name.c_str(), w.count, w.p50, w.p99,
+                    w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>());
+      }
+    }
+    std::printf("  our hops (ratios to the baseline measured while our system ran):\n");
+    json jhops = json::array();
+    for (const auto& h : hops) {
+      Stats b, q;
+      for (const auto& c : h.baseline_chain) {
+        const auto w = latency::from_json(loaded.by_topic.at(c).at("one_way"));
+        const auto wq = latency::from_json(quiet.by_topic.at(c).at("one_way"));
+        b.p50 += w.p50;
+        b.p99 += w.p99;
+        q.p50 += wq.p50;
+        q.p99 += wq.p99;
+      }
+      const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
+      const double r50 = ratio(h.stats.p50, b.p50), r99 = ratio(h.stats.p99, b.p99);
+      std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", h.name.c_str(), h.stats.count, h.stats.p50,
+                  h.stats.p99, h.stats.p999, h.stats.max, r50, r99);
+      if (h.stats.count == 0) rc = 1;
+      jhops.push_back({{"hop", h.name},
+                       {"link", h.link},
+                       {"latency", latency::to_json(h.stats)},
+                       {"baseline_chain", h.baseline_chain},
+                       {"baseline_loaded_p50_us", b.p50},
+                       {"baseline_loaded_p99_us", b.p99},
+                       {"ratio_p50", r50},
+                       {"ratio_p99", r99},
+                       {"baseline_quiet_p50_us", q.p50},
+                       {"baseline_quiet_p99_us", q.p99},
+                       {"ratio_quiet_p50", ratio(h.stats.p50, q.p50)},
+                       {"ratio_quiet_p99", ratio(h.stats.p99, q.p99)}});
+    }
+    const auto& e2s = hops[6].stats;
+    const auto& es = hops[7].stats;
+    std::printf("  targets: each hop <= 1.10x at p50 and <= 1.25x at p99; EMG sample->stim command %.2f ms at p99\n"
+                "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with the baseline\n"
+                "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
+                e2s.p99 / 1000, es.p99 / 1000);
+    out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain},         {"bed", bed},
+           {"deployment", deployment},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
+           {"hops", jhops},                      {"complete", rc == 0}};
+  } catch (...) {
+    ::kill(launcher, SIGINT);
+    if (wait_for(launcher, std::chrono::seconds(30)) == -1) ::kill(launcher, SIGKILL);
+    wait_for(launcher, std::chrono::seconds(5));
+    throw;
+  }
+  ::kill(launcher, SIGINT);
+  if (wait_for(launcher, std::chrono::seconds(30)) == -1) {
+    std::fprintf(stderr, "rehab launch did not stop within 30 s; killed\n");
+    ::kill(launcher, SIGKILL);
+    wait_for(launcher, std::chrono::seconds(5));
+  }
+  if (args.has("--json")) {
+    std::ofstream f(args.get("--json"));
+    f << out.dump(2) << "\n";
+    if (!f) throw std::runtime_error("cannot write " + args.get("--json"));
+  }
+  if (remove_dir) fs::remove_all(dir, ec);
+  return rc;
+}
+
+const char* kHelp =
+    "usage: rehab bench <benchmark> [options]\n\n"
+    "  latency   the latency budget: raw Fast DDS baseline, each hop of ours, end to end\n\n"
+    "'rehab bench <benchmark> --help' describes one.\n";
+
+}  // namespace
+
+int cli_main(int argc, char** argv) {
+  // argv[0] = "bench"
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    std::fputs(kHelp, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string what = argv[1];
+  if (what == "latency") return cli::guarded_main("rehab bench latency", [&] { return run_latency(argc - 1, argv + 1); });
+  std::fprintf(stderr, "rehab bench: unknown benchmark '%s'\n%s", what.c_str(), kHelp);
+  return 2;
+}
+
+}  // namespace rehab::bench
