@@ -24,3 +24,10 @@ add_test(NAME integration.recorder_kill_recover
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_kill_test.py
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
 set_tests_properties(integration.recorder_kill_recover PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
+# Every message of a real session's recording is stamped and sequenced; the report's latency
+# figures come out of it (not timed).
+add_test(NAME integration.timestamps_and_latency_report
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/timestamps_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+set_tests_properties(integration.timestamps_and_latency_report PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

@@ -23,6 +23,7 @@ add_library(rehab_mcap_cli STATIC
     cli/cli_main.cpp
     cli/info.cpp
     cli/export.cpp
-    cli/report.cpp)
+    cli/report.cpp
+    cli/report_latency.cpp)
 target_include_directories(rehab_mcap_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cli)
-target_link_libraries(rehab_mcap_cli PUBLIC rehab_mcap PRIVATE rehab_warnings)
+target_link_libraries(rehab_mcap_cli PUBLIC rehab_mcap PRIVATE rehab_config rehab_warnings)

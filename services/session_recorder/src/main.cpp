@@ -64,12 +64,14 @@ class TopicRecorder : public TopicRecorderBase {
   TopicRecorder(dds::Participant& p, const topics::TopicSpec& spec, mcap::RecordingQueue& queue,
                 std::uint16_t channel, bool all_beds)
       : queue_(queue), channel_(channel) {
-    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto&) { record(s); }}, all_beds);
+    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }}, all_beds);
   }
   std::uint64_t received() const override { return reader_->counters().samples.load(); }
 
  private:
-  void record(const T& sample) {
+  // publish_time is the DDS source timestamp (taken inside the writer's write()), so hop latencies
+  // can be computed from any recording; the sample's own source_timestamp_ns is in its payload.
+  void record(const T& sample, const dds::fdds::SampleInfo& info) {
     // The reader's callback runs on one DDS thread per reader; the payload buffer is ours alone.
     const auto size = type_.getSerializedSizeProvider(const_cast<T*>(&sample))();
     if (payload_.max_size < size) payload_.reserve(size);
@@ -77,7 +79,7 @@ class TopicRecorder : public TopicRecorderBase {
     payload_.pos = 0;
     if (!type_.serialize(const_cast<T*>(&sample), &payload_)) return;
     queue_.try_push(channel_, static_cast<std::uint32_t>(sample.sequence_number()),
-                    static_cast<std::uint64_t>(now_ns()), static_cast<std::uint64_t>(sample.source_timestamp_ns()),
+                    static_cast<std::uint64_t>(now_ns()), static_cast<std::uint64_t>(info.source_timestamp.to_ns()),
                     payload_.data, payload_.length);
   }
 
@@ -133,7 +135,8 @@ int run(int argc, char** argv) {
                                           {"bed", bed},
                                           {"domain", args.get("--domain")},
                                           {"patient_id", cfg.patient_id},
-                                          {"started_utc", timestamp_for_file()}};
+                                          {"started_utc", timestamp_for_file()},
+                                          {"publish_time", "DDS source timestamp (the writer's write call)"}};
   queue.write_metadata("session", meta);
   for (const auto& m : cfg.metadata_files) {
     const auto text = config::read_text_file(m);

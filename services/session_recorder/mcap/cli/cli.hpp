@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <map>
+#include <ostream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -53,6 +54,13 @@ void csv_cells(const mcap::idl::Type& type, const nlohmann::json& value,
 std::string csv_escape(const std::string& cell);
 
 std::string format_time_ns(uint64_t ns);
+
+// Exact match, or `wanted` after a '/' prefix ("bed2/rehab/emg/frames" matches "rehab/emg/frames").
+bool topic_matches(const std::string& topic, const std::string& wanted);
+
+// Per-hop latency figures from the causally linked messages of a recording (report_latency.cpp).
+nlohmann::json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& notes);
+void write_latency_section(const nlohmann::json& hops, std::ostream& md);
 
 int run_info(int argc, char** argv);
 int run_recover(int argc, char** argv);

@@ -80,6 +80,13 @@ void Progress::finish(const std::string& summary) {
   if (enabled_) std::fprintf(stderr, "%s: 100%% %s\n", what_.c_str(), summary.c_str());
 }
 
+bool topic_matches(const std::string& topic, const std::string& wanted) {
+  if (topic == wanted) return true;
+  return topic.size() > wanted.size() &&
+         topic.compare(topic.size() - wanted.size(), wanted.size(), wanted) == 0 &&
+         topic[topic.size() - wanted.size() - 1] == '/';
+}
+
 std::string format_time_ns(uint64_t ns) {
   const auto secs = static_cast<std::time_t>(ns / 1000000000ull);
   std::tm tm{};

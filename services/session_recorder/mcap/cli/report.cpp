@@ -42,6 +42,7 @@ const char* kReportHelp =
     "  aan_state.*       AAN state timeline\n"
     "  pain.*            estimated pain over time\n"
     "  rom.*             range of motion across repetitions\n"
+    "  latency.json      per-hop latency from causally linked messages (also in report.md)\n"
     "Topics read: rehab/session/outcome, rehab/emg/frames, rehab/emg/triggers,\n"
     "rehab/robot/joint_state, rehab/session/state, rehab/pain/estimate (also with a prefix).\n"
     "Plots need gnuplot; a plot whose topic or field is missing is skipped and listed.\n";
@@ -59,13 +60,6 @@ struct Series {
   std::vector<double> t;
   std::vector<double> v;
 };
-
-bool topic_matches(const std::string& topic, const std::string& wanted) {
-  if (topic == wanted) return true;
-  return topic.size() > wanted.size() &&
-         topic.compare(topic.size() - wanted.size(), wanted.size(), wanted) == 0 &&
-         topic[topic.size() - wanted.size() - 1] == '/';
-}
 
 // Depth-first search for a member called name; nullptr when absent.
 const json* find_field(const json& v, const std::string& name) {
@@ -591,6 +585,11 @@ int run_report(int argc, char** argv) {
          "with repetition numbers on the session state");
   }
 
+  std::vector<std::string> latency_notes;
+  const json latency = latency_from_recording(reader, latency_notes);
+  std::ofstream(dir + "/latency.json") << latency.dump(2) << "\n";
+  notes.insert(notes.end(), latency_notes.begin(), latency_notes.end());
+
   std::string gp_error;
   const bool plotted = plots.empty() || run_gnuplot(dir, gp.str(), gp_error) == 0;
 
@@ -656,7 +655,9 @@ int run_report(int argc, char** argv) {
         md << "\n";
       }
     }
-    md << "\n## Plots\n\n";
+    md << "\n";
+    write_latency_section(latency, md);
+    md << "## Plots\n\n";
     if (!plotted) md << "Plots not drawn: " << gp_error << "\n\n";
     for (const auto& p : plots) md << "![" << p << "](" << p << ")\n\n";
     if (!rom.empty()) md << "Range of motion: " << rom_source << ".\n\n";
