@@ -12,6 +12,8 @@
 //  3. End to end: EMG sample -> stimulation command, and emergency stop -> stimulator at zero.
 // What links the samples of each hop is printed in the help and written in README "Latency".
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -363,6 +365,8 @@ int run_latency(int argc, char** argv) {
   try {
     const auto deadline = SteadyClock::now() + std::chrono::seconds(timeout_s);
     bool running = false;
+    const bool tty = ::isatty(2) != 0;
+    int ticks = 0;
     for (;;) {
       std::this_thread::sleep_for(std::chrono::milliseconds(250));
       std::size_t n_pain = 0, n_feat = 0, n_frames = 0, n_cmd = 0;
@@ -378,8 +382,12 @@ int run_latency(int argc, char** argv) {
         n_frames = obs.frames_.size();
         n_cmd = obs.stim_cmd_.size();
       }
-      std::fprintf(stderr, "\r  %s: frames %zu, features %zu, pain %zu/%zu, stim commands %zu   ",
-                   running ? "collecting" : "waiting for the session to run", n_frames, n_feat, n_pain, samples, n_cmd);
+      // One line every 2 s (rewritten in place on a terminal).
+      if (++ticks % 8 == 0) {
+        std::fprintf(stderr, "%s  %s: frames %zu, features %zu, pain %zu/%zu, stim commands %zu%s",
+                     tty ? "\r" : "", running ? "collecting" : "waiting for the session to run", n_frames, n_feat,
+                     n_pain, samples, n_cmd, tty ? "   " : "\n");
+      }
       if (n_pain >= samples && baseline_done(loaded)) break;
       if (wait_for(launcher, std::chrono::milliseconds(0)) != -1)
         throw std::runtime_error("rehab launch exited early: " + read_tail(dir + "/launch.log", 3000));
@@ -397,6 +405,14 @@ int run_latency(int argc, char** argv) {
     finish_baseline(loaded);
     // 3. Emergency stop -> stimulator at zero, `estops` times.
     std::fprintf(stderr, "[3/3] %d emergency stop / reset cycles...\n", estops);
+    // Synchronous publishing delivers on the writing thread: write the E-stops from a thread at the
+    // baseline's priority, so that a preemption of this process is not counted as our latency.
+    if (rt_priority > 0) {
+      sched_param sp{};
+      sp.sched_priority = rt_priority;
+      if (const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); err != 0)
+        std::fprintf(stderr, "  SCHED_FIFO %d for the E-stop writer not set: %s\n", rt_priority, std::strerror(err));
+    }
     estop_writer->wait_for_matched(2, std::chrono::seconds(10));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // discovery of the status readers settles
     std::vector<std::int64_t> estop_ns;
@@ -426,7 +442,7 @@ int run_latency(int argc, char** argv) {
       e.source_timestamp_ns(0);
       estop_writer->write(e);
       std::this_thread::sleep_for(std::chrono::milliseconds(40));
-      std::fprintf(stderr, "\r  %d/%d", k + 1, estops);
+      if (::isatty(2) != 0) std::fprintf(stderr, "\r  %d/%d", k + 1, estops);
     }
     std::fprintf(stderr, "\n");
 
