@@ -1,7 +1,8 @@
 // aan_coordinator: runs the session protocol (rehab_session) over DDS. Commands the robot and
-// stimulator bridges at 50 Hz, publishes session state, the audit trail and per-repetition
-// outcomes, takes therapist commands, and keeps the system watchdog: a required service that
-// stops reporting (or reports a fault) is a safety stop.
+// stimulator bridges on every decision input (pain estimate, EMG trigger, E-stop) and at 50 Hz,
+// publishes session state, the audit trail and per-repetition outcomes, takes therapist commands,
+// and keeps the system watchdog: a required service that stops reporting (or reports a fault) is
+// a safety stop.
 #include <algorithm>
 #include <cmath>
 #include <map>
