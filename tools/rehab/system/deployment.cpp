@@ -1,5 +1,7 @@
 #include "deployment.hpp"
 
+#include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 
@@ -11,9 +13,44 @@ const char* to_string(ServiceKind k) {
     case ServiceKind::kService: return "service";
     case ServiceKind::kActuator: return "actuator";
     case ServiceKind::kDevice: return "device";
+    case ServiceKind::kInfrastructure: return "infrastructure";
   }
   return "?";
 }
+
+namespace {
+
+bool valid_variable_name(const std::string& name) {
+  if (name.empty() || name.size() > 64 || std::isdigit(static_cast<unsigned char>(name[0]))) return false;
+  for (const char c : name) {
+    if (!(std::isupper(static_cast<unsigned char>(c)) || std::isdigit(static_cast<unsigned char>(c)) || c == '_')) {
+      return false;
+    }
+  }
+  return true;
+}
+
+Variables read_variables(config::JsonObject& o) {
+  Variables vars;
+  if (!o.has("variables")) return vars;
+  const auto& raw = o.raw("variables");
+  if (!raw.is_object()) o.fail("variables", "must be an object of NAME: \"value\" strings");
+  for (const auto& [name, value] : raw.items()) {
+    if (!valid_variable_name(name)) o.fail("variables", "'" + name + "' is not a variable name (A-Z, 0-9, _)");
+    if (!value.is_string()) o.fail("variables." + name, "must be a string");
+    vars[name] = value.get<std::string>();
+  }
+  return vars;
+}
+
+// A bed id becomes a DDS partition and a file name; quotes and wildcards have no place in it.
+void check_bed(config::JsonObject& o, const std::string& key, const std::string& bed) {
+  if (bed.empty() || bed.size() > 64 || bed.find_first_of("'\"*?[] /") != std::string::npos) {
+    o.fail(key, "must be 1-64 characters without quotes, spaces, slashes or wildcards");
+  }
+}
+
+}  // namespace
 
 Deployment load_deployment(const std::string& file) {
   const auto json = config::load_json_file(file);
@@ -23,34 +60,56 @@ Deployment load_deployment(const std::string& file) {
   d.name = root.string("name");
   d.domain = static_cast<int>(root.integer("domain", 0, 232));
   d.bed = root.string("bed");
-  if (d.bed.empty() || d.bed.size() > 64 || d.bed.find('\'') != std::string::npos) {
-    root.fail("bed", "must be 1-64 characters without quotes");
-  }
+  check_bed(root, "bed", d.bed);
   d.dds_profile = root.string("dds_profile");
+  if (const auto profiles = root.optional_string("dds_profiles")) {
+    d.dds_profiles = config::resolve_relative(file, *profiles);
+    if (!fs::exists(d.dds_profiles)) root.fail("dds_profiles", "file not found: " + d.dds_profiles);
+  }
+  d.variables = read_variables(root);
   std::set<std::string> names;
   for (auto h : root.objects("hosts", 1, 64)) {
     HostEntry host;
     host.name = h.string("name");
+    for (const auto& other : d.hosts) {
+      if (other.name == host.name) h.fail("name", "duplicate host name '" + host.name + "'");
+    }
     host.match = h.strings("match", 1, 64);
+    if (const auto bed = h.optional_string("bed")) {
+      check_bed(h, "bed", *bed);
+      host.bed = *bed;
+    }
+    if (const auto profile = h.optional_string("dds_profile")) host.dds_profile = *profile;
+    host.variables = read_variables(h);
     for (auto s : h.objects("services", 1, 32)) {
       ServiceEntry e;
       e.name = s.string("name");
       if (!names.insert(host.name + "/" + e.name).second) s.fail("name", "duplicate service name '" + e.name + "'");
-      e.executable = s.choice("executable", {"plant_simulator", "sensor_gateway", "feature_service",
-                                              "fuzzy_inference", "aan_coordinator", "robot_bridge",
-                                              "stimulator_bridge", "session_recorder"});
-      const auto cfg = s.string("config");
-      e.config = config::resolve_relative(file, cfg);
-      if (!fs::exists(e.config)) s.fail("config", "file not found: " + e.config);
+      if (s.has("command")) {
+        if (s.has("executable") || s.has("config")) {
+          s.fail("command", "a service has either a command or an executable and a config, not both");
+        }
+        e.command = s.strings("command", 1, 64);
+      } else {
+        e.executable = s.choice("executable", {"plant_simulator", "sensor_gateway", "feature_service",
+                                                "fuzzy_inference", "aan_coordinator", "robot_bridge",
+                                                "stimulator_bridge", "session_recorder"});
+        const auto cfg = s.string("config");
+        e.config = config::resolve_relative(file, cfg);
+        if (!fs::exists(e.config)) s.fail("config", "file not found: " + e.config);
+      }
+      if (const auto profile = s.optional_string("dds_profile")) e.dds_profile = *profile;
       if (s.has("args")) e.args = s.strings("args", 0, 64);
       else s.optional_string("args");
       const auto restart = s.choice("restart", {"never", "on-failure", "always"});
       e.restart = restart == "never" ? RestartPolicy::kNever
                   : restart == "always" ? RestartPolicy::kAlways : RestartPolicy::kOnFailure;
       e.max_restarts = static_cast<int>(s.integer("max_restarts", 0, 1000));
-      const auto kind = s.choice("kind", {"service", "actuator", "device"});
-      e.kind = kind == "actuator" ? ServiceKind::kActuator
-               : kind == "device" ? ServiceKind::kDevice : ServiceKind::kService;
+      const auto kind = s.choice("kind", {"service", "actuator", "device", "infrastructure"});
+      e.kind = kind == "actuator"         ? ServiceKind::kActuator
+               : kind == "device"         ? ServiceKind::kDevice
+               : kind == "infrastructure" ? ServiceKind::kInfrastructure
+                                          : ServiceKind::kService;
       e.required = s.boolean("required");
       s.finish();
       host.services.push_back(std::move(e));
@@ -77,6 +136,36 @@ const HostEntry* select_host(const Deployment& d, const std::string& host_name) 
     }
   }
   return nullptr;
+}
+
+Variables host_variables(const Deployment& d, const HostEntry& h, const Variables& builtin) {
+  Variables vars = d.variables;
+  for (const auto& [name, value] : h.variables) vars[name] = value;
+  for (auto& [name, value] : vars) {
+    if (const char* env = std::getenv(name.c_str()); env != nullptr) value = env;
+  }
+  for (const auto& [name, value] : builtin) vars[name] = value;
+  return vars;
+}
+
+std::string expand(const std::string& text, const Variables& vars, const std::string& where) {
+  std::string out;
+  std::size_t pos = 0;
+  for (;;) {
+    const auto start = text.find("${", pos);
+    if (start == std::string::npos) break;
+    const auto end = text.find('}', start);
+    if (end == std::string::npos) throw config::ConfigError(where + ": unterminated '${' in \"" + text + "\"");
+    const auto name = text.substr(start + 2, end - start - 2);
+    const auto it = vars.find(name);
+    if (it == vars.end()) {
+      throw config::ConfigError(where + ": ${" + name +
+                                "} is not defined (add it to the deployment's \"variables\" or the host's)");
+    }
+    out.append(text, pos, start - pos).append(it->second);
+    pos = end + 1;
+  }
+  return out.append(text, pos, std::string::npos);
 }
 
 }  // namespace rehab::launch

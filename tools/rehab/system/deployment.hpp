@@ -1,6 +1,7 @@
-// Deployment files: which services run on which host, with which configuration.
+// Deployment files: which services run on which host, with which configuration and DDS profile.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -10,14 +11,22 @@ namespace rehab::launch {
 
 enum class RestartPolicy { kNever, kOnFailure, kAlways };
 // Stop order: services first (reverse start order), then actuator bridges (after they have
-// commanded their safe state), then devices (the simulator, so the bridges' last commands land).
-enum class ServiceKind { kService, kActuator, kDevice };
+// commanded their safe state), then devices (the simulator, so the bridges' last commands land),
+// then infrastructure (a discovery server, which every other participant needed until the end).
+enum class ServiceKind { kService, kActuator, kDevice, kInfrastructure };
+
+// ${NAME} values: the environment first, then the host's "variables", then the deployment's.
+using Variables = std::map<std::string, std::string>;
 
 struct ServiceEntry {
   std::string name;
-  std::string executable;            // in the folder of the rehab binary
+  std::string executable;            // in the folder of the rehab binary ("" for a command)
   std::string config;                // absolute (resolved against the deployment file)
   std::vector<std::string> args;
+  // A program that is not a Hybrid Rehab service (a discovery server, a monitoring station's
+  // `rehab monitor`): run as given, after ${NAME} expansion, without --config/--bed/--domain.
+  std::vector<std::string> command;
+  std::string dds_profile;           // "" = the host's
   RestartPolicy restart = RestartPolicy::kNever;
   int max_restarts = 0;
   ServiceKind kind = ServiceKind::kService;
@@ -27,6 +36,9 @@ struct ServiceEntry {
 struct HostEntry {
   std::string name;
   std::vector<std::string> match;    // host names that run this part ("*" = any)
+  std::string bed;                   // "" = the deployment's (a clinic runs one bed per host)
+  std::string dds_profile;           // "" = the deployment's
+  Variables variables;
   std::vector<ServiceEntry> services;
 };
 
@@ -36,6 +48,10 @@ struct Deployment {
   int domain = 0;
   std::string bed;
   std::string dds_profile;
+  // Fast DDS XML profiles of every participant of the deployment (absolute; "" = the services'
+  // default). ${NAME} in it is expanded per host, so addresses come from the environment.
+  std::string dds_profiles;
+  Variables variables;
   std::vector<HostEntry> hosts;
   // The session the launcher drives after start-up (absent: just run the services).
   bool autostart_session = false;
@@ -46,5 +62,11 @@ struct Deployment {
 Deployment load_deployment(const std::string& file);
 const HostEntry* select_host(const Deployment& d, const std::string& host_name);
 const char* to_string(ServiceKind k);
+
+// The variables of one host: the deployment's, overridden by the host's, overridden by the
+// environment, plus `builtin` (REHAB_BIN, REHAB_DOMAIN, …), which nothing overrides.
+Variables host_variables(const Deployment& d, const HostEntry& h, const Variables& builtin);
+// Replaces every ${NAME}; an unknown NAME is an error naming `where` and the variable.
+std::string expand(const std::string& text, const Variables& vars, const std::string& where);
 
 }  // namespace rehab::launch

@@ -36,9 +36,14 @@ Supervisor::Supervisor(std::vector<ServiceEntry> services, ChildOptions options)
 Supervisor::~Supervisor() { stop_all(); }
 
 std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e) const {
+  if (!e.command.empty()) {
+    auto argv = e.command;
+    argv.insert(argv.end(), e.args.begin(), e.args.end());
+    return argv;
+  }
   std::vector<std::string> argv{options_.bin_dir + "/" + e.executable, "--config", e.config, "--bed",
                                 options_.bed, "--domain", std::to_string(options_.domain),
-                                "--dds-profile", options_.dds_profile};
+                                "--dds-profile", e.dds_profile.empty() ? options_.dds_profile : e.dds_profile};
   if (!options_.dds_profiles_file.empty()) {
     argv.push_back("--dds-profiles");
     argv.push_back(options_.dds_profiles_file);
@@ -63,7 +68,8 @@ void Supervisor::spawn(Child& c) {
     std::vector<char*> cargv;
     for (const auto& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
     cargv.push_back(nullptr);
-    ::execv(cargv[0], cargv.data());
+    // A command names its program as a path or a name looked up in PATH.
+    ::execvp(cargv[0], cargv.data());
     std::fprintf(stderr, "cannot start %s: %s\n", cargv[0], std::strerror(errno));
     ::_exit(127);
   }
@@ -199,6 +205,7 @@ void Supervisor::stop_all() {
   stop_group(ServiceKind::kService);
   stop_group(ServiceKind::kActuator);
   stop_group(ServiceKind::kDevice);
+  stop_group(ServiceKind::kInfrastructure);
 }
 
 bool Supervisor::kill_service(const std::string& name, int signal) {

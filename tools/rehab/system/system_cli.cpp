@@ -3,8 +3,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <filesystem>
+#include <functional>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -31,8 +36,9 @@ std::string host_name() {
   return host;
 }
 
-// Runs `argv --check-config`; returns "" or its error output.
-std::string check_config(const std::vector<std::string>& argv) {
+// Runs `body` in a child process whose stdout and stderr go to a pipe; returns "" when the child
+// exits 0, else its output (or `fallback` when it printed nothing). `body` must not return.
+std::string run_in_child(const std::function<void()>& body, const std::string& fallback) {
   int fds[2];
   if (::pipe(fds) != 0) return "pipe failed";
   const pid_t pid = ::fork();
@@ -40,12 +46,7 @@ std::string check_config(const std::vector<std::string>& argv) {
     ::dup2(fds[1], 1);
     ::dup2(fds[1], 2);
     ::close(fds[0]);
-    std::vector<char*> cargv;
-    for (const auto& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
-    cargv.push_back(const_cast<char*>("--check-config"));
-    cargv.push_back(nullptr);
-    ::execv(cargv[0], cargv.data());
-    std::fprintf(stderr, "cannot run %s\n", cargv[0]);
+    body();
     ::_exit(127);
   }
   ::close(fds[1]);
@@ -58,7 +59,56 @@ std::string check_config(const std::vector<std::string>& argv) {
   ::waitpid(pid, &status, 0);
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
   while (!out.empty() && out.back() == '\n') out.pop_back();
-  return out.empty() ? "configuration check failed" : out;
+  return out.empty() ? fallback : out;
+}
+
+// Runs `argv --check-config`; returns "" or its error output.
+std::string check_config(const std::vector<std::string>& argv) {
+  return run_in_child(
+      [&] {
+        std::vector<char*> cargv;
+        for (const auto& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
+        cargv.push_back(const_cast<char*>("--check-config"));
+        cargv.push_back(nullptr);
+        ::execv(cargv[0], cargv.data());
+        std::fprintf(stderr, "cannot run %s\n", cargv[0]);
+        ::_exit(127);
+      },
+      "configuration check failed");
+}
+
+// Fast DDS profiles checked in a child process, so this process's profile registry stays clean
+// for the participant it creates later. Returns "" or what is wrong. Fast DDS's own XML parser
+// messages (on stderr) are dropped: the error names the file.
+std::string check_dds_profiles(const std::string& file, const std::set<std::string>& profiles) {
+  const auto out = run_in_child(
+      [&] {
+        std::string err;
+        auto* factory = dds::fdds::DomainParticipantFactory::get_instance();
+        if (!fs::exists(file)) {
+          err = "DDS profiles file not found: " + file;
+        } else if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) {
+          err = file + ": Fast DDS cannot load these profiles (malformed XML or a bad value)";
+        } else {
+          for (const auto& name : profiles) {
+            dds::fdds::DomainParticipantQos qos;
+            if (factory->get_participant_qos_from_profile(name, qos) != ReturnCode_t::RETCODE_OK) {
+              err += (err.empty() ? "" : "; ") + file + ": no participant profile '" + name + "'";
+            }
+          }
+        }
+        std::fflush(stdout);
+        std::fflush(stderr);
+        // The verdict follows a marker; the rest is Fast DDS's own log (written by its thread).
+        const auto line = "\nverdict: " + err + "\n";
+        if (!err.empty() && ::write(2, line.data(), line.size()) < 0) ::_exit(2);
+        ::_exit(err.empty() ? 0 : 1);
+      },
+      "cannot check the DDS profiles of " + file);
+  const auto at = out.rfind("verdict: ");
+  if (at == std::string::npos) return out;
+  const auto verdict = out.substr(at + 9);
+  return verdict.substr(0, verdict.find('\n'));
 }
 
 void add_target_options(cli::ArgParser& args) {
@@ -78,70 +128,236 @@ dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::st
   return o;
 }
 
+// A program name as execvp finds it ("" if not found).
+std::string find_program(const std::string& name) {
+  if (name.find('/') != std::string::npos) return ::access(name.c_str(), X_OK) == 0 ? name : "";
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  std::size_t pos = 0;
+  while (pos <= dirs.size()) {
+    const auto end = std::min(dirs.find(':', pos), dirs.size());
+    const auto candidate = (end > pos ? dirs.substr(pos, end - pos) : std::string(".")) + "/" + name;
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate;
+    pos = end + 1;
+  }
+  return "";
+}
+
+// A private folder removed when the launcher ends (generated profiles live there).
+class TempFolder {
+ public:
+  TempFolder() {
+    std::string pattern = (fs::temp_directory_path() / "rehab-launch-XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("cannot create a folder in " + pattern);
+    path_ = pattern;
+  }
+  ~TempFolder() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempFolder(const TempFolder&) = delete;
+  TempFolder& operator=(const TempFolder&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+// What one host of a deployment runs: its services with every ${NAME} expanded, its bed and the
+// DDS profiles file (generated from the deployment's when that has variables).
+struct HostPlan {
+  const launch::HostEntry* host = nullptr;
+  std::vector<launch::ServiceEntry> services;
+  launch::ChildOptions child;
+  std::string launcher_profile;  // the launcher's own participant (session driving)
+  std::string profiles_origin;   // the template a generated profiles file came from
+};
+
+struct LaunchSettings {
+  std::optional<int> domain;
+  std::optional<std::string> bed;
+  std::string profiles_override;  // --dds-profiles
+  std::string security_dir;       // --security
+};
+
+HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, const LaunchSettings& settings,
+                   const std::string& work_dir) {
+  HostPlan plan;
+  plan.host = &h;
+  const std::string bed = settings.bed ? *settings.bed : (h.bed.empty() ? d.bed : h.bed);
+  const int domain = settings.domain ? *settings.domain : d.domain;
+  const std::string profile = h.dds_profile.empty() ? d.dds_profile : h.dds_profile;
+  launch::Variables builtin{{"REHAB_BIN", bin_dir()},
+                            {"REHAB_DOMAIN", std::to_string(domain)},
+                            {"REHAB_BED", bed},
+                            {"REHAB_HOST", h.name},
+                            {"REHAB_DEPLOY_DIR", fs::absolute(d.file).parent_path().string()}};
+  auto vars = launch::host_variables(d, h, builtin);
+  const std::string where = d.file + ": host " + h.name;
+  std::string profiles_file;
+  if (!settings.security_dir.empty()) {
+    profiles_file = (fs::absolute(settings.security_dir) / "profiles.xml").string();
+  } else if (!settings.profiles_override.empty()) {
+    profiles_file = settings.profiles_override;
+  } else if (!d.dds_profiles.empty()) {
+    const auto text = launch::expand(config::read_text_file(d.dds_profiles), vars, where + ": " + d.dds_profiles);
+    profiles_file = work_dir + "/" + h.name + "-profiles.xml";
+    plan.profiles_origin = d.dds_profiles;
+    std::FILE* f = std::fopen(profiles_file.c_str(), "w");
+    if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fclose(f) != 0) {
+      throw std::runtime_error("cannot write " + profiles_file);
+    }
+  }
+  vars["REHAB_DDS_PROFILES"] = profiles_file.empty() ? dds::default_profiles_file() : profiles_file;
+  plan.child = launch::ChildOptions{bin_dir(), bed, domain, profile, profiles_file};
+  // With DDS Security every participant is an identity of the clinic CA: a service runs as its
+  // executable's identity, a command as its service name's, the launcher as the therapist.
+  const bool secure = !settings.security_dir.empty();
+  plan.launcher_profile = secure ? "therapist" : profile;
+  for (auto e : h.services) {
+    if (secure) e.dds_profile = e.executable.empty() ? e.name : e.executable;
+    vars["REHAB_DDS_PROFILE"] = e.dds_profile.empty() ? profile : e.dds_profile;
+    const auto swhere = where + ": service " + e.name;
+    for (auto& a : e.command) a = launch::expand(a, vars, swhere);
+    for (auto& a : e.args) a = launch::expand(a, vars, swhere);
+    plan.services.push_back(std::move(e));
+  }
+  return plan;
+}
+
+// Every executable, program, configuration and DDS profile of one host; true when all are fine.
+bool check_host(const HostPlan& plan, const std::string& file, bool drives_session) {
+  bool ok = true;
+  launch::Supervisor probe(plan.services, plan.child);
+  std::set<std::string> profiles;
+  if (drives_session) profiles.insert(plan.launcher_profile);
+  for (const auto& s : plan.services) {
+    if (!s.command.empty()) {
+      if (find_program(s.command[0]).empty()) {
+        std::fprintf(stderr, "rehab launch: %s: host %s: service %s: program '%s' not found\n", file.c_str(),
+                     plan.host->name.c_str(), s.name.c_str(), s.command[0].c_str());
+        ok = false;
+      }
+      continue;
+    }
+    profiles.insert(s.dds_profile.empty() ? plan.child.dds_profile : s.dds_profile);
+    const auto exe = plan.child.bin_dir + "/" + s.executable;
+    if (!fs::exists(exe)) {
+      std::fprintf(stderr, "rehab launch: %s: service %s: executable %s not found (build the project)\n",
+                   file.c_str(), s.name.c_str(), exe.c_str());
+      ok = false;
+      continue;
+    }
+    const auto err = check_config(probe.argv_for(s));
+    if (!err.empty()) {
+      std::fprintf(stderr, "rehab launch: host %s: service %s: %s\n", plan.host->name.c_str(), s.name.c_str(),
+                   err.c_str());
+      ok = false;
+    }
+  }
+  if (!profiles.empty()) {
+    const auto file_used = plan.child.dds_profiles_file.empty() ? dds::default_profiles_file()
+                                                                : plan.child.dds_profiles_file;
+    const auto err = check_dds_profiles(file_used, profiles);
+    if (!err.empty()) {
+      const auto origin = plan.profiles_origin.empty() ? std::string()
+                                                       : " (generated from " + plan.profiles_origin +
+                                                             " with this host's variables)";
+      std::fprintf(stderr, "rehab launch: %s: host %s: %s%s\n", file.c_str(), plan.host->name.c_str(), err.c_str(),
+                   origin.c_str());
+      ok = false;
+    }
+  }
+  return ok;
+}
+
+bool runs_coordinator(const launch::HostEntry& h) {
+  for (const auto& s : h.services) {
+    if (s.executable == "aan_coordinator") return true;
+  }
+  return false;
+}
+
 int cmd_launch(int argc, char** argv) {
   cli::ArgParser args("rehab launch",
                       "Start the services of a deployment that belong to this host, supervise them,\n"
                       "and stop them in order on Ctrl-C / SIGTERM (actuator bridges last, after they\n"
                       "commanded their safe state). With a session in the deployment, start it, show\n"
-                      "progress and a per-repetition summary at the end.");
+                      "progress and a per-repetition summary at the end. ${NAME} in commands, args and\n"
+                      "the deployment's DDS profiles is replaced by the deployment's or host's\n"
+                      "\"variables\" (an environment variable of the same name overrides them) or by\n"
+                      "REHAB_BIN, REHAB_DOMAIN, REHAB_BED, REHAB_HOST, REHAB_DEPLOY_DIR,\n"
+                      "REHAB_DDS_PROFILES, REHAB_DDS_PROFILE.");
   args.positional("DEPLOYMENT", "deployment file (JSON), e.g. deploy/single_host.json");
   args.option("--host", "NAME", "the deployment host to run (default: matched by host name)");
   args.option("--domain", "N", "override the deployment's DDS domain");
-  args.option("--bed", "ID", "override the deployment's bed id");
-  args.option("--dds-profiles", "FILE", "Fast DDS XML profiles for every service");
+  args.option("--bed", "ID", "override the host's bed id");
+  args.option("--dds-profiles", "FILE", "Fast DDS XML profiles for every service (instead of the deployment's)");
+  args.option("--security", "DIR",
+              "DDS Security: DIR from scripts/make-security.sh; every participant runs as its identity");
   args.flag("--no-session", "only run the services: do not start or wait for a session");
-  args.flag("--check", "validate the deployment and every service configuration, then exit");
+  args.flag("--check",
+            "validate the deployment, every service configuration and DDS profile of every host\n"
+            "(of --host only, when given), then exit");
   if (!args.parse(argc, argv)) return 0;
   auto d = launch::load_deployment(args.get("DEPLOYMENT"));
+  LaunchSettings settings;
   if (args.has("--domain")) d.domain = args.get_int("--domain", 0, 232);
-  if (args.has("--bed")) d.bed = args.get("--bed");
+  if (args.has("--bed")) settings.bed = args.get("--bed");
+  settings.profiles_override = args.get("--dds-profiles");
+  if (args.has("--security")) {
+    settings.security_dir = args.get("--security");
+    if (!settings.profiles_override.empty()) throw cli::UsageError("--security and --dds-profiles exclude each other");
+    if (!fs::is_regular_file(fs::path(settings.security_dir) / "profiles.xml")) {
+      throw cli::UsageError("--security " + settings.security_dir +
+                            ": no profiles.xml there (create it with scripts/make-security.sh)");
+    }
+  }
+  TempFolder work;
+  if (args.get_flag("--check") && !args.has("--host")) {
+    bool ok = true;
+    for (const auto& h : d.hosts) {
+      const auto plan = plan_host(d, h, settings, work.path());
+      const bool host_ok = check_host(plan, d.file, runs_coordinator(h) && d.autostart_session);
+      if (host_ok) {
+        std::printf("%s: host %s ok (%zu services, bed %s, profile %s)\n", d.file.c_str(), h.name.c_str(),
+                    h.services.size(), plan.child.bed.c_str(), plan.child.dds_profile.c_str());
+      }
+      ok = ok && host_ok;
+    }
+    return ok ? 0 : 3;
+  }
   const std::string host = args.has("--host") ? args.get("--host") : host_name();
   const auto* h = launch::select_host(d, host);
   if (h == nullptr) {
     throw cli::UsageError(d.file + ": no host entry named or matching '" + host + "' (use --host)");
   }
-  launch::ChildOptions opts{bin_dir(), d.bed, d.domain, d.dds_profile, args.get("--dds-profiles")};
-  launch::Supervisor supervisor(h->services, opts);
+  const auto plan = plan_host(d, *h, settings, work.path());
+  const auto& opts = plan.child;
   // Every configuration is validated before any process starts.
-  bool config_ok = true;
-  for (const auto& s : h->services) {
-    const auto exe = opts.bin_dir + "/" + s.executable;
-    if (!fs::exists(exe)) {
-      std::fprintf(stderr, "rehab launch: %s: service %s: executable %s not found (build the project)\n",
-                   d.file.c_str(), s.name.c_str(), exe.c_str());
-      config_ok = false;
-      continue;
-    }
-    const auto err = check_config(supervisor.argv_for(s));
-    if (!err.empty()) {
-      std::fprintf(stderr, "rehab launch: service %s: %s\n", s.name.c_str(), err.c_str());
-      config_ok = false;
-    }
-  }
-  if (!config_ok) return 3;
+  if (!check_host(plan, d.file, runs_coordinator(*h) && d.autostart_session)) return 3;
   if (args.get_flag("--check")) {
     std::printf("%s: ok (host %s, %zu services)\n", d.file.c_str(), h->name.c_str(), h->services.size());
     return 0;
   }
-  bool runs_coordinator = false;
+  launch::Supervisor supervisor(plan.services, opts);
   std::set<std::string> required;
   for (const auto& s : h->services) {
-    if (s.executable == "aan_coordinator") runs_coordinator = true;
-    if (s.required) required.insert(s.executable);
+    if (s.required && !s.executable.empty()) required.insert(s.executable);
   }
-  const bool drive_session = runs_coordinator && d.autostart_session && !args.get_flag("--no-session");
+  const bool drive_session = runs_coordinator(*h) && d.autostart_session && !args.get_flag("--no-session");
 
   node::install_signal_handlers();
-  print_line("launch", "deployment '" + d.name + "', host " + h->name + ", bed " + d.bed + ", domain " +
-                           std::to_string(d.domain));
+  print_line("launch", "deployment '" + d.name + "', host " + h->name + ", bed " + opts.bed + ", domain " +
+                           std::to_string(opts.domain));
   std::unique_ptr<launch::SessionWatcher> watcher;
   if (drive_session) {
     dds::ParticipantOptions po;
-    po.domain_id = d.domain;
-    po.bed_id = d.bed;
-    po.profiles_file = args.get("--dds-profiles");
-    po.profile = d.dds_profile;
-    po.name = "rehab-launch@" + d.bed;
+    po.domain_id = opts.domain;
+    po.bed_id = opts.bed;
+    po.profiles_file = opts.dds_profiles_file;
+    po.profile = plan.launcher_profile;
+    po.name = "rehab-launch@" + opts.bed;
     watcher = std::make_unique<launch::SessionWatcher>(po, false, true);
   }
   supervisor.start_all();

@@ -86,8 +86,8 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
         std::lock_guard<std::mutex> lock(mutex_);
         if (t.repetition() > 0) script_[t.repetition()] = t.behaviour();
       }}, all_beds);
-  control_writer_ = participant_.make_writer<msg::SessionControl>(topics::kSessionControl);
-  estop_writer_ = participant_.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+  // The writers are created on the first command: a watching station stays read-only, which DDS
+  // Security's permissions for the monitoring role require (it may not even create a writer).
 }
 
 void SessionWatcher::on_state(const msg::SessionState& s) {
@@ -149,6 +149,7 @@ void wait_for_discovery(const W& writer) {
 }  // namespace
 
 bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
+  if (!control_writer_) control_writer_ = participant_.make_writer<msg::SessionControl>(topics::kSessionControl);
   wait_for_discovery(*control_writer_);
   msg::SessionControl c;
   c.command(command);
@@ -163,6 +164,7 @@ bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMo
 }
 
 bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::string& report) {
+  if (!estop_writer_) estop_writer_ = participant_.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
   // Write only once the estop readers of both actuator bridges have matched (the participants
   // that publish their status): a fresh process discovers its peers one by one, and a stop
   // written before a bridge matched would reach it only with discovery's delay. At most 3 s.
