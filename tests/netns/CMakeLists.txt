@@ -1,0 +1,22 @@
+# Tests across network namespaces (root): hosts board, pc and monitor joined by veth pairs to a
+# bridge in a namespace of their own; every test creates and removes its own.
+add_executable(netns_probe netns_probe.cpp)
+target_link_libraries(netns_probe PRIVATE rehab_common rehab_warnings)
+
+find_program(REHAB_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+set(_netns_driver ${CMAKE_CURRENT_SOURCE_DIR}/netns_test.py)
+set(_netns_args ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+add_test(NAME netns.session_three_hosts COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test session)
+add_test(NAME netns.link_cut_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut down)
+add_test(NAME netns.link_loss_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut netem)
+foreach(check unauthenticated monitor bed)
+  add_test(NAME netns.security_${check}
+           COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test security --checks ${check})
+endforeach()
+# A benchmark: prints the command hop's latency with security off and on; fails only when it
+# cannot measure.
+add_test(NAME netns.security_latency
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/security_latency.py ${_netns_args} --count 1000 --rounds 1)
+set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.link_loss_failsafe
+                     netns.security_unauthenticated netns.security_monitor netns.security_bed netns.security_latency
+                     PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)

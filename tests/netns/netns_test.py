@@ -1,0 +1,382 @@
+#!/usr/bin/env python3
+"""Multi-host tests in network namespaces (root). Three hosts — board (sensor gateway, both
+bridges, simulated patient and devices), pc (feature service, fuzzy inference, recorder,
+coordinator) and monitor — each a network namespace of its own, joined by veth pairs to a bridge
+in a fourth namespace; each host runs `rehab launch deploy/board_pc.json --host NAME` (a copy with
+absolute paths and a scripted patient). Traffic flows only between these namespaces.
+
+  --test session    one four-repetition session across the hosts: it finishes, each repetition
+                    ends in the support level its script provokes (Vol, FES Trig, FES Auto,
+                    FES & Mech), the monitor host saw the session finish.
+  --test link-cut   during FES the board is cut off (its switch port down, or --cut netem: 100 %
+                    loss both ways): measured from the samples' source timestamps on the board
+                    (fault_observer runs there), the stimulator is at 0 and the robot holds within
+                    100 ms of the last command the board received, and nothing unsafe follows.
+  --test security   the session with DDS Security (scripts/make-security.sh): with --checks
+                    unauthenticated  a participant without an identity receives nothing, matches
+                                     nothing and its commands (arm + stimulation on channel 3,
+                                     robot assist, an engaged E-stop, STOP) have no effect;
+                    monitor          the monitoring identity reads every stream but cannot create
+                                     a writer of any command stream;
+                    bed              a participant of bed 2 receives nothing of bed 1 and may not
+                                     subscribe to every bed.
+
+usage: netns_test.py BIN SRC --test session|link-cut|security [--cut down|netem]
+                     [--checks unauthenticated,monitor,bed] [--keep]
+"""
+import argparse
+import os
+import random
+import shutil
+import subprocess
+import sys
+import time
+
+from netns import (NetnsError, Network, last_json, make_cross_host_deployment, new_folder, require_root, start,
+                   wait_for)
+import rehab_it
+import bridge_failsafe_test as failsafe
+
+SCRIPT = ["voluntary", "trigger_then_relax", "relaxed", "weak"]
+CHECKS = ("unauthenticated", "monitor", "bed")
+
+
+class TestFailure(Exception):
+    pass
+
+
+class LoadArtefact(Exception):
+    """The bridges failed safe on their own (a command stream paused for 50 ms on this loaded
+    machine) and the session faulted: the right reaction, but not the situation under test; the
+    run is repeated."""
+
+
+def spontaneous_failsafe(outs):
+    """The board's bridges stopped on a missed command deadline or lost liveliness although
+    nothing was injected, and the session faulted because of it."""
+    board = outs["board"].text()
+    stopped = [l for l in board.splitlines() if "safe state: command deadline missed" in l or
+               "output off: command deadline missed" in l]
+    if stopped and "session faulted" in outs["pc"].text():
+        return stopped[0].strip()
+    return None
+
+
+def with_retries(run, attempts):
+    for attempt in range(1, attempts + 1):
+        try:
+            return run(attempt)
+        except LoadArtefact as e:
+            print("attempt %d: repeated: %s" % (attempt, e))
+    raise TestFailure("every attempt (%d) was disturbed by a spontaneous fail-safe (machine load)" % attempts)
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description="Multi-host tests in network namespaces (needs root).")
+    p.add_argument("bin", help="build folder with the executables (BUILD/bin)")
+    p.add_argument("src", help="source tree")
+    p.add_argument("--test", required=True, choices=["session", "link-cut", "security"])
+    p.add_argument("--cut", choices=["down", "netem"], default="down", help="link-cut: how the board is cut off")
+    p.add_argument("--checks", default=",".join(CHECKS), help="security: which checks (default: all)")
+    p.add_argument("--bound-ms", type=float, default=100.0, help="link-cut: the bridges' bound (default 100 ms)")
+    p.add_argument("--attempts", type=int, default=3,
+                   help="runs tried (a run the machine's load disturbed, or that missed FES at the cut, is repeated)")
+    p.add_argument("--keep", action="store_true", help="keep the log folder of a passing run")
+    a = p.parse_args()
+    a.checks = [c for c in a.checks.split(",") if c]
+    for c in a.checks:
+        if c not in CHECKS:
+            p.error("--checks: '%s' is not one of %s" % (c, ", ".join(CHECKS)))
+    for exe in ("rehab", "netns_probe", "fault_observer"):
+        if not os.access(os.path.join(a.bin, exe), os.X_OK):
+            p.error("%s has no executable %s (build the project)" % (a.bin, exe))
+    return a
+
+
+def launch(net, host, dep, domain, bed, folder, extra=()):
+    argv = [os.path.join(rehab_it.BIN, "rehab"), "launch", dep, "--host", host, "--domain", str(domain), "--bed", bed]
+    return start(net, host, argv + list(extra), folder, "launch-" + host)
+
+
+def start_hosts(net, dep, domain, bed, folder, extra=(), with_monitor=True):
+    """board and monitor first; pc (which drives the session) once the board's services run."""
+    board = launch(net, "board", dep, domain, bed, folder, extra)
+    outs = {"board": board}
+    if with_monitor:
+        outs["monitor"] = launch(net, "monitor", dep, domain, bed, folder, extra)
+    wait_for(lambda: all(board.saw("started %s " % s) for s in ("plant_simulator", "robot_bridge",
+                                                                 "stimulator_bridge", "sensor_gateway")),
+             60, "the board's services to start", [board])
+    outs["pc"] = launch(net, "pc", dep, domain, bed, folder, extra)
+    return outs
+
+
+def stop_all(outs):
+    return {h: o.finish() for h, o in outs.items()}
+
+
+def check_session_result(outs, rcs, script, bed):
+    pc = outs["pc"].text()
+    if rcs["pc"] != 0 and spontaneous_failsafe(outs):
+        raise LoadArtefact("bridge failed safe on its own: " + spontaneous_failsafe(outs))
+    if rcs["pc"] != 0:
+        raise TestFailure("the pc's launcher exited with %s:\n%s" % (rcs["pc"], pc[-3000:]))
+    recording = rehab_it.recording_path(pc)
+    if not recording or not os.path.exists(recording):
+        raise TestFailure("no recording named in the pc's output")
+    finals = rehab_it.final_states(recording)
+    for i, behaviour in enumerate(script, start=1):
+        if finals.get(i) != rehab_it.EXPECTED_STATE[behaviour]:
+            raise TestFailure("repetition %d (%s): final state %s, expected %s" %
+                              (i, behaviour, finals.get(i), rehab_it.EXPECTED_STATE[behaviour]))
+        print("ok: repetition %d %-18s -> %s" % (i, behaviour, finals[i]))
+    if "monitor" in outs:
+        if not any(("session %s" % bed) in l and " finished " in l + " " for l in outs["monitor"].text().splitlines()):
+            raise TestFailure("the monitor host never showed bed %s's session finished" % bed)
+        print("ok: the monitor host followed the session to 'finished'")
+    for host in ("board", "monitor"):
+        if host in rcs and rcs[host] != 0:
+            raise TestFailure("the %s's launcher exited with %s" % (host, rcs[host]))
+    return recording
+
+
+# --- session -------------------------------------------------------------------------------------
+
+def test_session(args):
+    with_retries(lambda attempt: session_once(args, attempt), args.attempts)
+
+
+def session_once(args, attempt):
+    folder = new_folder("session")
+    domain, bed = rehab_it.unique_domain_and_bed(attempt)
+    dep = make_cross_host_deployment(rehab_it.SRC, folder, SCRIPT, os.path.join(rehab_it.HERE, "short_session.json"))
+    net = Network(["board", "pc", "monitor"])
+    try:
+        outs = start_hosts(net, dep, domain, bed, folder)
+        wait_for(lambda: outs["pc"].proc.poll() is not None, 240, "the session to finish", [outs["board"]])
+        rcs = stop_all(outs)
+        print("UDP drops per host: %s" % net.udp_drops())
+        check_session_result(outs, rcs, SCRIPT, bed)
+    finally:
+        net.remove()
+    if not args.keep:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+# --- link cut ------------------------------------------------------------------------------------
+
+def link_cut_once(args, attempt, rng):
+    folder = new_folder("cut")
+    domain, bed = rehab_it.unique_domain_and_bed(10 + attempt)
+    session = os.path.join(rehab_it.SRC, "deploy", "sessions", "knee_extension_aan.json")
+    dep = make_cross_host_deployment(rehab_it.SRC, folder, ["relaxed"], session, wait_limit_s=1.0,
+                                     exit_when_finished=False, repetitions=3)
+    net = Network(["board", "pc", "monitor"])
+    result = {"folder": folder}
+    try:
+        obs_file = os.path.join(folder, "observer.jsonl")
+        observer = net.run("board", [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
+                                     "--out", obs_file, "--dds-profile", "rehab_participant_udp"],
+                           stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
+        log = failsafe.ObserverLog(obs_file)
+        outs = start_hosts(net, dep, domain, bed, folder)
+
+        def ready():
+            log.poll()
+            for topic in ("robot_status", "stim_status"):
+                sts = log.of(topic)
+                armed_at = failsafe.first(range(len(sts)), lambda i: sts[i]["armed"])
+                if armed_at is not None and failsafe.first(sts[armed_at:], lambda s: not s["armed"]) is not None:
+                    raise failsafe.InvalidRun("%s disarmed on its own before the cut" % topic)
+            return failsafe.fes_on(log)
+        wait_for(ready, 120, "FES on with the robot armed (observer on the board)", list(outs.values()))
+        time.sleep(rng.uniform(0.2, 0.8))
+        log.poll()
+        if not failsafe.fes_on(log):
+            raise failsafe.InvalidRun("FES ended before the cut")
+        t_fault = time.time_ns()
+        net.cut("board", args.cut)
+        time.sleep(2.5)
+        log.poll()
+        t_term = time.time_ns()
+        fargs = argparse.Namespace(bound_ms=args.bound_ms, fault="kill")
+        result.update(failsafe.analyse(log, fargs, t_fault, None, t_term, outs["board"].text().splitlines()))
+        result["coordinator_saw"] = [l for l in outs["pc"].text().splitlines() if "safety" in l or "faulted" in l][:5]
+        stop_all(outs)
+        observer.terminate()
+        observer.wait(timeout=15)
+    finally:
+        net.remove()
+    return result
+
+
+def test_link_cut(args):
+    rng = random.Random()
+    for attempt in range(1, args.attempts + 1):
+        try:
+            r = link_cut_once(args, attempt, rng)
+        except failsafe.InvalidRun as e:
+            print("attempt %d: repeated (%s)" % (attempt, e))
+            continue
+        print("board cut off (%s) during FES; the last command the board received from the pc is stamped %+.1f ms "
+              "from the moment the cut was issued (it takes effect once `ip`/`tc` has run)" %
+              (args.cut, -r.get("fault_after_last_command_ms", float("nan"))))
+        print("  stimulator at 0 after %s ms (%s), robot %s after %s ms (%s); bound %.0f ms" %
+              (failsafe.fmt(r.get("stim_zero_ms")), r.get("stim_reason", "-"), r.get("robot_mode", "-"),
+               failsafe.fmt(r.get("robot_hold_ms")), r.get("robot_reason", "-"), args.bound_ms))
+        print("  unsafe statuses after the safe state: %d" % (r.get("stim_unsafe_statuses", 0) +
+                                                              r.get("robot_unsafe_statuses", 0)))
+        for line in r["coordinator_saw"]:
+            print("  pc: " + line)
+        if r["failures"]:
+            raise TestFailure("; ".join(r["failures"]) + " (logs in %s)" % r["folder"])
+        if not args.keep:
+            shutil.rmtree(r["folder"], ignore_errors=True)
+        return
+    raise TestFailure("no attempt caught FES at the cut")
+
+
+# --- security ------------------------------------------------------------------------------------
+
+def probe(net, folder, name, mode, domain, bed, profiles, profile, *extra):
+    argv = [os.path.join(rehab_it.BIN, "netns_probe"), mode, "--domain", str(domain), "--bed", bed,
+            "--dds-profile", profile] + (["--dds-profiles", profiles] if profiles else []) + list(extra)
+    return start(net, "monitor", argv, folder, name)
+
+
+def test_security(args):
+    with_retries(lambda attempt: security_once(args, attempt), args.attempts)
+
+
+def security_once(args, attempt):
+    folder = new_folder("security")
+    domain, bed = rehab_it.unique_domain_and_bed(20 + attempt)
+    bed2 = bed + "_b2"
+    sec = os.path.join(folder, "security")
+    mk = subprocess.run([os.path.join(rehab_it.SRC, "scripts", "make-security.sh"), sec, "--bed-monitor", bed2],
+                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if mk.returncode != 0:
+        raise TestFailure("make-security.sh failed: " + mk.stdout)
+    secure_xml = os.path.join(sec, "profiles.xml")
+    dep = make_cross_host_deployment(rehab_it.SRC, folder, SCRIPT, os.path.join(rehab_it.HERE, "short_session.json"),
+                                     monitor=False)
+    net = Network(["board", "pc", "monitor"])
+    try:
+        obs_file = os.path.join(folder, "observer.jsonl")
+        observer = net.run("board", [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
+                                     "--out", obs_file, "--dds-profiles", secure_xml, "--dds-profile", "monitor"],
+                           stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
+        outs = start_hosts(net, dep, domain, bed, folder, ["--security", sec], with_monitor=False)
+        wait_for(lambda: outs["pc"].saw("starting the session"), 120, "the secure session to start",
+                 list(outs.values()))
+        probes = {}
+        plain = ("", "rehab_participant_udp")
+        probes["monitor_listen"] = probe(net, folder, "monitor_listen", "listen", domain, bed, secure_xml, "monitor",
+                                         "--all-beds", "--duration", "10")
+        if "unauthenticated" in args.checks:
+            probes["intruder_listen"] = probe(net, folder, "intruder_listen", "listen", domain, bed, *plain,
+                                              "--all-beds", "--duration", "10")
+            probes["intruder_command"] = probe(net, folder, "intruder_command", "command", domain, bed, *plain,
+                                               "--duration", "10", "--intruder-channel", "3")
+        if "monitor" in args.checks:
+            probes["monitor_command"] = probe(net, folder, "monitor_command", "command", domain, bed, secure_xml,
+                                              "monitor", "--duration", "3")
+        if "bed" in args.checks:
+            probes["bed2_listen"] = probe(net, folder, "bed2_listen", "listen", domain, bed2, secure_xml,
+                                          "monitor_" + bed2, "--duration", "10")
+            probes["bed2_all_beds"] = probe(net, folder, "bed2_all_beds", "listen", domain, bed2, secure_xml,
+                                            "monitor_" + bed2, "--all-beds", "--duration", "3")
+        results = {}
+        for name, o in probes.items():
+            o.proc.wait(timeout=120)
+            o.finish()
+            results[name] = last_json(o)
+        wait_for(lambda: outs["pc"].proc.poll() is not None, 300, "the secure session to finish", [outs["board"]])
+        rcs = stop_all(outs)
+        observer.terminate()
+        observer.wait(timeout=15)
+        check_session_result(outs, rcs, SCRIPT, bed)
+        print("ok: the session ran across the hosts with DDS Security on (every participant authenticated)")
+        check_security(args, results, obs_file, bed)
+    finally:
+        net.remove()
+    if not args.keep:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def check_security(args, results, obs_file, bed):
+    failures = []
+    mon = results["monitor_listen"]["streams"]
+    # Positive control: the data was there for an authorised reader in the same namespace.
+    for topic in ("rehab/emg/frames", "rehab/pain/estimate", "rehab/stim/command", "rehab/stim/status",
+                  "rehab/session/state"):
+        if mon[topic]["samples"] == 0:
+            failures.append("the authorised monitor received no %s (the checks below would prove nothing)" % topic)
+    print("monitor identity received: " + ", ".join("%s %d" % (t, s["samples"]) for t, s in sorted(mon.items())))
+    if "unauthenticated" in args.checks:
+        got = results["intruder_listen"]["streams"]
+        for topic, s in got.items():
+            if s["samples"] or s["matched"]:
+                failures.append("unauthenticated participant: %s matched %d writers, received %d samples" %
+                                (topic, s["matched"], s["samples"]))
+        cmd = results["intruder_command"]["streams"]
+        for topic, s in cmd.items():
+            if s["matched"]:
+                failures.append("unauthenticated participant: its %s writer matched %d readers" % (topic, s["matched"]))
+        wrote = sum(s["samples"] for s in cmd.values())
+        log = failsafe.ObserverLog(obs_file)
+        log.poll()
+        on_ch3 = [s for s in log.of("stim_status") if len(s["outputs"]) > 3 and s["outputs"][3] > 0]
+        if on_ch3:
+            failures.append("the stimulator drove channel 3 (the intruder's) in %d statuses" % len(on_ch3))
+        estops = log.of("estop")
+        if estops:
+            failures.append("an emergency stop reached the board: %s" % estops[:1])
+        statuses = len(log.of("stim_status"))
+        if statuses == 0:
+            failures.append("the board's observer logged no stimulator status (cannot judge the intruder's effect)")
+        print("ok: unauthenticated participant: 0 samples and 0 matches on %d streams; wrote %d commands, none "
+              "matched; channel 3 never on in %d stimulator statuses; no E-stop; the session finished" %
+              (len(got), wrote, statuses) if not failures else "unauthenticated participant: see failures")
+    if "monitor" in args.checks:
+        cmd = results["monitor_command"]["streams"]
+        for topic, s in cmd.items():
+            if s["created"]:
+                failures.append("the monitoring identity could create a %s writer (matched %d)" % (topic, s["matched"]))
+        print("monitor identity, command writers: " + "; ".join("%s: %s" % (t, "created" if s["created"] else
+                                                                           "refused (%s)" % s["error"])
+                                                              for t, s in sorted(cmd.items())))
+    if "bed" in args.checks:
+        own = results["bed2_listen"]["streams"]
+        for topic, s in own.items():
+            if not s["created"]:
+                failures.append("bed 2's participant could not subscribe to its own bed's %s: %s" % (topic, s["error"]))
+            if s["samples"] or bed in s["beds"]:
+                failures.append("bed 2's participant received %d samples of %s (beds %s)" % (s["samples"], topic, s["beds"]))
+        allb = results["bed2_all_beds"]["streams"]
+        for topic, s in allb.items():
+            if s["created"] or s["samples"]:
+                failures.append("bed 2's participant could subscribe to every bed's %s (%d samples)" % (topic, s["samples"]))
+        if bed not in mon["rehab/emg/frames"]["beds"]:
+            failures.append("the monitor saw no EMG of bed %s" % bed)
+        print("bed 2 participant: own partition %d streams, 0 samples of bed 1; every-bed subscription refused on %d "
+              "of %d streams" % (len(own), sum(1 for s in allb.values() if not s["created"]), len(allb)))
+    if failures:
+        raise TestFailure("\n  ".join(failures))
+
+
+def main():
+    sys.stdout.reconfigure(line_buffering=True)
+    require_root("netns_test.py")
+    args = parse_args()
+    try:
+        {"session": test_session, "link-cut": test_link_cut, "security": test_security}[args.test](args)
+    except (TestFailure, NetnsError, failsafe.TestFailure) as e:
+        print("FAIL: %s" % e)
+        return 1
+    print("PASS")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
