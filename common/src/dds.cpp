@@ -130,7 +130,9 @@ void Participant::remove_writer(fdds::DataWriter* w) {
 }
 
 void Participant::remove_reader(fdds::DataReader* r) {
-  subscriber_->delete_datareader(r);
+  // Its own subscriber: an every-bed reader belongs to all_subscriber_, and deleting it through
+  // the bed's subscriber fails, leaving a reader whose listener is gone.
+  const_cast<fdds::Subscriber*>(r->get_subscriber())->delete_datareader(r);
   readers_.erase(std::remove(readers_.begin(), readers_.end(), r), readers_.end());
 }
 

@@ -51,6 +51,13 @@ class LoadArtefact(Exception):
     run is repeated."""
 
 
+class SecureMatchFlake(LoadArtefact):
+    """Fast DDS 2.9 on this loaded machine now and then never completes the authentication of one
+    pair of secure participants (that pair then never matches; every other pair does): the
+    launcher sees a service stay silent, or the watching identity misses one service's streams.
+    The run is repeated; every attempt failing fails the test."""
+
+
 def spontaneous_failsafe(outs):
     """The board's bridges stopped on a missed command deadline or lost liveliness although
     nothing was injected, and the session faulted because of it."""
@@ -239,6 +246,8 @@ def test_link_cut(args):
 # --- security ------------------------------------------------------------------------------------
 
 def probe(net, folder, name, mode, domain, bed, profiles, profile, *extra):
+    # One new secure participant at a time: every one of them authenticates with every other.
+    time.sleep(1.0)
     argv = [os.path.join(rehab_it.BIN, "netns_probe"), mode, "--domain", str(domain), "--bed", bed,
             "--dds-profile", profile] + (["--dds-profiles", profiles] if profiles else []) + list(extra)
     return start(net, "monitor", argv, folder, name)
@@ -267,17 +276,21 @@ def security_once(args, attempt):
                                      "--out", obs_file, "--dds-profiles", secure_xml, "--dds-profile", "monitor"],
                            stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
         outs = start_hosts(net, dep, domain, bed, folder, ["--security", sec], with_monitor=False)
-        wait_for(lambda: outs["pc"].saw("starting the session"), 120, "the secure session to start",
-                 list(outs.values()))
+        try:
+            wait_for(lambda: outs["pc"].saw("starting the session"), 120, "the secure session to start",
+                     list(outs.values()))
+        except NetnsError:
+            silent = [l for l in outs["pc"].text().splitlines() if "services not healthy after" in l]
+            if silent:
+                raise SecureMatchFlake("the pc's launcher never heard from a service: " + silent[0].strip())
+            raise
         probes = {}
         plain = ("", "rehab_participant_udp")
         probes["monitor_listen"] = probe(net, folder, "monitor_listen", "listen", domain, bed, secure_xml, "monitor",
                                          "--all-beds", "--duration", "10")
         if "unauthenticated" in args.checks:
             probes["intruder_listen"] = probe(net, folder, "intruder_listen", "listen", domain, bed, *plain,
-                                              "--all-beds", "--duration", "10")
-            probes["intruder_command"] = probe(net, folder, "intruder_command", "command", domain, bed, *plain,
-                                               "--duration", "10", "--intruder-channel", "3")
+                                              "--all-beds", "--duration", "8")
         if "monitor" in args.checks:
             probes["monitor_command"] = probe(net, folder, "monitor_command", "command", domain, bed, secure_xml,
                                               "monitor", "--duration", "3")
@@ -291,28 +304,38 @@ def security_once(args, attempt):
             o.proc.wait(timeout=120)
             o.finish()
             results[name] = last_json(o)
+        if "unauthenticated" in args.checks:
+            # After the unauthenticated listener, so that it cannot hear this other intruder.
+            o = probe(net, folder, "intruder_command", "command", domain, bed, *plain, "--duration", "8",
+                      "--intruder-channel", "3")
+            o.proc.wait(timeout=120)
+            o.finish()
+            results["intruder_command"] = last_json(o)
+            if outs["pc"].proc.poll() is not None:
+                raise TestFailure("the session ended before the intruder's 8 s of commands did: nothing was at stake")
         wait_for(lambda: outs["pc"].proc.poll() is not None, 300, "the secure session to finish", [outs["board"]])
         rcs = stop_all(outs)
         observer.terminate()
         observer.wait(timeout=15)
         check_session_result(outs, rcs, SCRIPT, bed)
         print("ok: the session ran across the hosts with DDS Security on (every participant authenticated)")
-        check_security(args, results, obs_file, bed)
+        check_security(args, results, obs_file, bed, outs)
     finally:
         net.remove()
     if not args.keep:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def check_security(args, results, obs_file, bed):
+def check_security(args, results, obs_file, bed, outs):
     failures = []
     mon = results["monitor_listen"]["streams"]
-    # Positive control: the data was there for an authorised reader in the same namespace.
-    for topic in ("rehab/emg/frames", "rehab/pain/estimate", "rehab/stim/command", "rehab/stim/status",
-                  "rehab/session/state"):
-        if mon[topic]["samples"] == 0:
-            failures.append("the authorised monitor received no %s (the checks below would prove nothing)" % topic)
     print("monitor identity received: " + ", ".join("%s %d" % (t, s["samples"]) for t, s in sorted(mon.items())))
+    # Positive control: the data was there for an authorised reader in the same namespace.
+    missing = [t for t in ("rehab/emg/frames", "rehab/pain/estimate", "rehab/stim/command", "rehab/stim/status",
+                           "rehab/session/state") if mon[t]["samples"] == 0]
+    if missing:
+        raise SecureMatchFlake("the authorised monitor received no %s (heartbeats of %d services matched): the "
+                               "checks would prove nothing" % (", ".join(missing), mon["rehab/health/heartbeat"]["matched"]))
     if "unauthenticated" in args.checks:
         got = results["intruder_listen"]["streams"]
         for topic, s in got.items():

@@ -365,6 +365,8 @@ int cmd_launch(int argc, char** argv) {
   bool started = false;
   std::string failed;
   const auto startup_deadline = SteadyClock::now() + std::chrono::duration<double>(d.startup_timeout_s);
+  constexpr auto kSettle = std::chrono::seconds(2);
+  auto healthy_since = SteadyClock::time_point::max();
   while (!node::shutdown_requested()) {
     supervisor.poll(50);
     if (supervisor.required_service_failed(failed)) {
@@ -375,7 +377,12 @@ int cmd_launch(int argc, char** argv) {
     if (!watcher) continue;
     if (!started) {
       std::string missing;
-      if (watcher->wait_for_services(required, std::chrono::milliseconds(0), missing)) {
+      // Healthy for a while, not once: discovery (with DDS Security, the handshakes of every pair
+      // of participants, which load the CPU) settles before therapy starts.
+      const bool healthy = watcher->wait_for_services(required, std::chrono::milliseconds(0), missing);
+      if (!healthy) healthy_since = SteadyClock::time_point::max();
+      else if (healthy_since == SteadyClock::time_point::max()) healthy_since = SteadyClock::now();
+      if (healthy && SteadyClock::now() - healthy_since >= kSettle) {
         print_line("launch", "all services healthy; starting the session");
         if (!watcher->send(msg::CMD_START)) print_line("launch", "warning: START not acknowledged");
         started = true;

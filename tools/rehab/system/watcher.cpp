@@ -117,7 +117,9 @@ bool SessionWatcher::wait_for_services(const std::set<std::string>& services,
       std::lock_guard<std::mutex> lock(mutex_);
       for (const auto& s : services) {
         auto it = health_.find(participant_.bed_id() + "/" + s);
-        if (it == health_.end() || (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED)) {
+        // Healthy means a recent heartbeat (the coordinator's watchdog allows 500 ms) saying so.
+        if (it == health_.end() || (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED) ||
+            SteadyClock::now() - it->second.last_seen > std::chrono::milliseconds(500)) {
           missing += (missing.empty() ? "" : ", ") + s;
         }
       }
