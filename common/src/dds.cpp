@@ -112,6 +112,7 @@ Participant::~Participant() {
   if (participant_ == nullptr) return;
   participant_->delete_contained_entities();
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  participant_ = nullptr;
 }
 
 fdds::Subscriber* Participant::all_beds_subscriber() {
@@ -125,14 +126,19 @@ fdds::Subscriber* Participant::all_beds_subscriber() {
 }
 
 void Participant::remove_writer(fdds::DataWriter* w) {
+  if (participant_ == nullptr) return;
   publisher_->delete_datawriter(w);
   writers_.erase(std::remove(writers_.begin(), writers_.end(), w), writers_.end());
 }
 
 void Participant::remove_reader(fdds::DataReader* r) {
-  // Its own subscriber: an every-bed reader belongs to all_subscriber_, and deleting it through
-  // the bed's subscriber fails, leaving a reader whose listener is gone.
-  const_cast<fdds::Subscriber*>(r->get_subscriber())->delete_datareader(r);
+  // A reader that outlives its participant was deleted with it (and r is gone).
+  if (participant_ == nullptr) return;
+  // Through its own subscriber: an every-bed reader belongs to all_subscriber_, and deleting it
+  // through the bed's subscriber fails, leaving a reader whose listener is gone.
+  const bool every_bed = std::find(all_readers_.begin(), all_readers_.end(), r) != all_readers_.end();
+  (every_bed ? all_subscriber_ : subscriber_)->delete_datareader(r);
+  all_readers_.erase(std::remove(all_readers_.begin(), all_readers_.end(), r), all_readers_.end());
   readers_.erase(std::remove(readers_.begin(), readers_.end(), r), readers_.end());
 }
 

@@ -264,6 +264,7 @@ class Participant {
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
     r->owner_ = this;
     readers_.push_back(r->reader_);
+    if (all_beds) all_readers_.push_back(r->reader_);
     return r;
   }
 
@@ -304,6 +305,7 @@ class Participant {
   std::map<std::string, fdds::Topic*> topics_;
   std::vector<fdds::DataWriter*> writers_;
   std::vector<fdds::DataReader*> readers_;
+  std::vector<fdds::DataReader*> all_readers_;  // those of all_subscriber_
 };
 
 template <class T>
