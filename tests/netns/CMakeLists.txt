@@ -20,3 +20,6 @@ add_test(NAME netns.security_latency
 set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.link_loss_failsafe
                      netns.security_unauthenticated netns.security_monitor netns.security_bed netns.security_latency
                      PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
+# deploy/clinic.json: a discovery server on the station, two beds on hosts of their own.
+add_test(NAME netns.clinic_discovery_server COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test clinic)
+set_tests_properties(netns.clinic_discovery_server PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)

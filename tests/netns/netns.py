@@ -204,8 +204,8 @@ class Output:
         return self.proc.returncode
 
 
-def start(net, host, argv, folder, name):
-    p = net.run(host, argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+def start(net, host, argv, folder, name, env=None):
+    p = net.run(host, argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, env=env)
     return Output(p, os.path.join(folder, name + ".log"))
 
 
@@ -274,6 +274,43 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
         with open(os.path.join(folder, name), "w") as f:
             json.dump(content, f, indent=1)
     return os.path.join(folder, "deployment.json")
+
+
+def make_clinic_deployment(src, folder, script, session_file, beds):
+    """deploy/clinic.json with absolute paths in `folder`, the station and one host per bed in
+    `beds`, every bed running `session_file` with the simulated patient scripted and recording
+    into a folder of its own."""
+    deploy = os.path.join(src, "deploy")
+    load = lambda rel: json.load(open(os.path.join(deploy, rel)))
+    dep = load("clinic.json")
+    dep["dds_profiles"] = os.path.join(deploy, "dds", "discovery_server.xml")
+    template = [h for h in dep["hosts"] if h["name"] == "bed1"][0]
+    hosts = [h for h in dep["hosts"] if h["name"] == "station"]
+    sim = load("sim/knee_extension_patient.json")
+    sim["script"] = script
+    json.dump(sim, open(os.path.join(folder, "sim.json"), "w"))
+    coord = load("coordinator/main.json")
+    coord["session"] = session_file
+    json.dump(coord, open(os.path.join(folder, "coordinator.json"), "w"))
+    for bed in beds:
+        rec = load("recorder/all_topics.json")
+        rec["output_dir"] = os.path.join(folder, bed)
+        os.makedirs(rec["output_dir"], exist_ok=True)
+        rec["metadata_files"] = [session_file]
+        json.dump(rec, open(os.path.join(folder, "recorder-%s.json" % bed), "w"))
+        local = {"plant_simulator": "sim.json", "aan_coordinator": "coordinator.json",
+                 "session_recorder": "recorder-%s.json" % bed}
+        h = json.loads(json.dumps(template))
+        h.update({"name": bed, "match": [bed], "bed": bed})
+        for sv in h["services"]:
+            sv["config"] = os.path.join(folder, local[sv["name"]]) if sv["name"] in local else \
+                os.path.join(deploy, sv["config"])
+        hosts.append(h)
+    dep["hosts"] = hosts
+    dep["session"]["exit_when_finished"] = True
+    path = os.path.join(folder, "clinic.json")
+    json.dump(dep, open(path, "w"), indent=1)
+    return path
 
 
 def new_folder(tag):

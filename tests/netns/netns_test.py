@@ -32,8 +32,8 @@ import subprocess
 import sys
 import time
 
-from netns import (NetnsError, Network, last_json, make_cross_host_deployment, new_folder, require_root, start,
-                   wait_for)
+from netns import (NetnsError, Network, last_json, make_clinic_deployment, make_cross_host_deployment, new_folder,
+                   require_root, start, wait_for)
 import rehab_it
 import bridge_failsafe_test as failsafe
 
@@ -82,7 +82,7 @@ def parse_args():
     p = argparse.ArgumentParser(description="Multi-host tests in network namespaces (needs root).")
     p.add_argument("bin", help="build folder with the executables (BUILD/bin)")
     p.add_argument("src", help="source tree")
-    p.add_argument("--test", required=True, choices=["session", "link-cut", "security"])
+    p.add_argument("--test", required=True, choices=["session", "link-cut", "security", "clinic"])
     p.add_argument("--cut", choices=["down", "netem"], default="down", help="link-cut: how the board is cut off")
     p.add_argument("--checks", default=",".join(CHECKS), help="security: which checks (default: all)")
     p.add_argument("--bound-ms", type=float, default=100.0, help="link-cut: the bridges' bound (default 100 ms)")
@@ -164,6 +164,66 @@ def session_once(args, attempt):
         rcs = stop_all(outs)
         print("UDP drops per host: %s" % net.udp_drops())
         check_session_result(outs, rcs, SCRIPT, bed)
+    finally:
+        net.remove()
+    if not args.keep:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+# --- clinic --------------------------------------------------------------------------------------
+
+def test_clinic(args):
+    with_retries(lambda attempt: clinic_once(args, attempt), args.attempts)
+
+
+def clinic_once(args, attempt):
+    """deploy/clinic.json: the station runs the Discovery Server and `rehab monitor --all`; two beds,
+    each on a host of its own, find each other only through the server (no multicast discovery)."""
+    folder = new_folder("clinic")
+    domain, tag = rehab_it.unique_domain_and_bed(30 + attempt)
+    beds = [tag + "_a", tag + "_b"]
+    dep = make_clinic_deployment(rehab_it.SRC, folder, SCRIPT, os.path.join(rehab_it.HERE, "short_session.json"), beds)
+    net = Network(["station"] + beds)
+    env = dict(os.environ, REHAB_DS_ADDRESS=net.address("station"), REHAB_DS_PORT=str(20000 + os.getpid() % 20000))
+    try:
+        rehab = os.path.join(rehab_it.BIN, "rehab")
+        outs = {"station": start(net, "station", [rehab, "launch", dep, "--host", "station", "--domain", str(domain)],
+                                 folder, "launch-station", env=env)}
+        wait_for(lambda: outs["station"].saw("started monitor "), 30, "the station", [outs["station"]])
+        for bed in beds:
+            outs[bed] = start(net, bed, [rehab, "launch", dep, "--host", bed, "--domain", str(domain)], folder,
+                              "launch-" + bed, env=env)
+        wait_for(lambda: all(outs[b].proc.poll() is not None for b in beds), 300, "both beds' sessions to finish",
+                 [outs["station"]])
+        rcs = stop_all(outs)
+        for bed in beds:
+            text = outs[bed].text()
+            if rcs[bed] != 0:
+                fake = {"board": outs[bed], "pc": outs[bed]}
+                if spontaneous_failsafe(fake):
+                    raise LoadArtefact("bed %s: %s" % (bed, spontaneous_failsafe(fake)))
+                raise TestFailure("bed %s's launcher exited with %s:\n%s" % (bed, rcs[bed], text[-2000:]))
+            recording = rehab_it.recording_path(text)
+            # The support levels themselves are the session test's subject; here every repetition
+            # must have run to an outcome.
+            finals = rehab_it.final_states(recording)
+            if sorted(finals) != list(range(1, len(SCRIPT) + 1)):
+                raise TestFailure("bed %s: outcomes of repetitions %s, expected 1-%d" % (bed, sorted(finals), len(SCRIPT)))
+            # Each bed's recorder subscribes to its own partition: nothing of the other bed.
+            other = [b for b in beds if b != bed][0]
+            for topic in ("rehab/emg/frames", "rehab/stim/command", "rehab/session/state"):
+                ids = {m["bed_id"] for m in rehab_it.export(recording, topic)}
+                if ids != {bed}:
+                    raise TestFailure("bed %s's recording of %s holds beds %s" % (bed, topic, sorted(ids)))
+            print("ok: bed %s finished (%s); its recording holds only its own bed (not %s)" %
+                  (bed, ", ".join(finals[i] for i in sorted(finals)), other))
+        station = outs["station"].text()
+        for bed in beds:
+            if not any(("session %s" % bed) in l and " finished " in l + " " for l in station.splitlines()):
+                raise TestFailure("the station's monitor never showed bed %s finished" % bed)
+        if "fast-discovery-server" not in open(dep).read() or not outs["station"].saw("started discovery_server "):
+            raise TestFailure("the station did not run the discovery server")
+        print("ok: the station's monitor followed both beds to 'finished' through the discovery server")
     finally:
         net.remove()
     if not args.keep:
@@ -393,7 +453,8 @@ def main():
     require_root("netns_test.py")
     args = parse_args()
     try:
-        {"session": test_session, "link-cut": test_link_cut, "security": test_security}[args.test](args)
+        {"session": test_session, "link-cut": test_link_cut, "security": test_security,
+         "clinic": test_clinic}[args.test](args)
     except (TestFailure, NetnsError, failsafe.TestFailure) as e:
         print("FAIL: %s" % e)
         return 1

@@ -1,0 +1,129 @@
+#!/usr/bin/env python3
+"""Load run (not in CI): several beds and a monitor across network namespaces for minutes, and no
+deadline missed on any command stream.
+
+Hosts board, pc and monitor (tests/netns/netns.py). Every bed is a board/pc pair of launchers
+(`rehab launch <board_pc copy> --host board|pc --bed B`), all on one DDS domain, kept apart by
+their partitions; each runs a long AAN session with the simulated patient cycling through every
+support level. Once every bed's session runs, `netns_probe health` on the monitor host watches every
+bed for --minutes: its own readers of both command streams (deadline 50 ms, per bed), and every
+service's heartbeat (its cumulative deadline-miss count). Passes when, over the window, no deadline
+was missed on any command stream (at the monitor, and at either bridge of any bed), no command
+sequence number was skipped, and no session faulted.
+
+usage: load_run.py BIN SRC [--beds 4] [--minutes 10] [--json FILE] [--keep]
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+
+from netns import (NetnsError, Network, last_json, make_cross_host_deployment, new_folder, require_root, start,
+                   wait_for)
+import rehab_it
+
+PHASE_FAULTED, PHASE_ESTOPPED = 4, 5
+
+
+def main():
+    sys.stdout.reconfigure(line_buffering=True)
+    require_root("load_run.py")
+    p = argparse.ArgumentParser(description="Beds and a monitor across namespaces; no command deadline missed.")
+    p.add_argument("bin")
+    p.add_argument("src")
+    p.add_argument("--beds", type=int, default=4)
+    p.add_argument("--minutes", type=float, default=10)
+    p.add_argument("--json", metavar="FILE")
+    p.add_argument("--keep", action="store_true")
+    a = p.parse_args()
+    if not 1 <= a.beds <= 8 or not 0.5 <= a.minutes <= 600:
+        p.error("--beds in [1, 8], --minutes in [0.5, 600]")
+    folder = new_folder("load")
+    domain = 100 + os.getpid() % 100
+    beds = ["load%d_%d" % (os.getpid(), i) for i in range(1, a.beds + 1)]
+    # A session longer than the window: repetitions cycle through the four support levels.
+    script = ["voluntary", "trigger_then_relax", "relaxed", "weak"] * 10
+    session = os.path.join(rehab_it.SRC, "deploy", "sessions", "knee_extension_aan.json")
+    dep = make_cross_host_deployment(rehab_it.SRC, folder, script, session, monitor=False, exit_when_finished=False,
+                                     repetitions=400)
+    d = json.load(open(dep))
+    d["session"]["startup_timeout_s"] = 120
+    json.dump(d, open(dep, "w"), indent=1)
+    net = Network(["board", "pc", "monitor"])
+    outs = {}
+    failures = []
+    try:
+        rehab = os.path.join(rehab_it.BIN, "rehab")
+        # One bed after the other: all of them starting at once overload a small machine.
+        for bed in beds:
+            board = outs["board-" + bed] = start(net, "board", [rehab, "launch", dep, "--host", "board", "--domain",
+                                                                str(domain), "--bed", bed], folder, "board-" + bed)
+            wait_for(lambda: board.saw("started sensor_gateway "), 120, "bed %s's board services" % bed, [board])
+            pc = outs["pc-" + bed] = start(net, "pc", [rehab, "launch", dep, "--host", "pc", "--domain", str(domain),
+                                                       "--bed", bed], folder, "pc-" + bed)
+            wait_for(lambda: pc.saw("starting the session"), 180, "bed %s's session to start" % bed, list(outs.values()))
+        print("%d beds running across board and pc; watching from the monitor host for %.1f min" % (a.beds, a.minutes))
+        t0 = time.time()
+        health = start(net, "monitor", [os.path.join(rehab_it.BIN, "netns_probe"), "health", "--domain", str(domain),
+                                        "--bed", "monitor", "--dds-profile", "rehab_participant_udp",
+                                        "--duration", str(a.minutes * 60)], folder, "health")
+        health.proc.wait(timeout=a.minutes * 60 + 120)
+        health.finish()
+        result = last_json(health)
+        result["wall_s"] = time.time() - t0
+        result["load_avg_1min"] = os.getloadavg()[0]
+        for name, o in outs.items():
+            if o.proc.poll() is not None:
+                failures.append("launcher %s exited early (%s)" % (name, o.proc.returncode))
+    finally:
+        for o in outs.values():
+            o.finish()
+        net.remove()
+    mon = result["monitor"]
+    for k, v in mon.items():
+        if v:
+            failures.append("monitor: %s = %d" % (k, v))
+    for bed in beds:
+        b = result["beds"].get(bed)
+        if not b or not b["stim_commands"] or not b["robot_commands"]:
+            failures.append("bed %s: no commands seen by the monitor" % bed)
+            continue
+        if PHASE_FAULTED in b["phases"] or PHASE_ESTOPPED in b["phases"]:
+            failures.append("bed %s: session faulted or E-stopped" % bed)
+        for svc in ("robot_bridge", "stimulator_bridge", "aan_coordinator"):
+            s = result["services"].get(bed + "/" + svc)
+            if not s:
+                failures.append("bed %s: no heartbeat of %s" % (bed, svc))
+                continue
+            delta = s["deadline_misses_at_end"] - s["deadline_misses_at_start"]
+            if delta:
+                failures.append("bed %s: %s counted %d deadline misses during the window" % (bed, svc, delta))
+        print("bed %-16s stim commands %7d  robot commands %7d  bridge deadline misses in window: robot %d, stim %d" %
+              (bed, b["stim_commands"], b["robot_commands"],
+               *(result["services"].get(bed + "/" + s, {}).get("deadline_misses_at_end", 0) -
+                 result["services"].get(bed + "/" + s, {}).get("deadline_misses_at_start", 0)
+                 for s in ("robot_bridge", "stimulator_bridge"))))
+    print("monitor readers over the network: stim deadline misses %d, robot %d, sequence gaps stim %d, robot %d; "
+          "load average %.2f" % (mon["stim_command_deadline_misses"], mon["robot_command_deadline_misses"],
+                                 mon["stim_command_gaps"], mon["robot_command_gaps"], result["load_avg_1min"]))
+    if a.json:
+        result["failures"] = failures
+        with open(a.json, "w") as f:
+            json.dump(result, f, indent=1)
+    if failures:
+        print("FAIL:\n  " + "\n  ".join(failures) + "\n(logs in %s)" % folder)
+        return 1
+    if not a.keep:
+        shutil.rmtree(folder, ignore_errors=True)
+    print("PASS")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except NetnsError as e:
+        print("FAIL: %s" % e)
+        sys.exit(1)
