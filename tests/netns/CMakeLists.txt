@@ -8,7 +8,8 @@ set(_netns_driver ${CMAKE_CURRENT_SOURCE_DIR}/netns_test.py)
 set(_netns_args ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
 add_test(NAME netns.session_three_hosts COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test session)
 add_test(NAME netns.link_cut_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut down)
-add_test(NAME netns.link_loss_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut netem)
+# The link stays up and the bridge drops every frame (this kernel has no sch_netem for `--cut netem`).
+add_test(NAME netns.link_block_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut block)
 foreach(check unauthenticated monitor bed)
   add_test(NAME netns.security_${check}
            COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test security --checks ${check})
@@ -17,7 +18,7 @@ endforeach()
 # cannot measure.
 add_test(NAME netns.security_latency
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/security_latency.py ${_netns_args} --count 1000 --rounds 1)
-set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.link_loss_failsafe
+set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.link_block_failsafe
                      netns.security_unauthenticated netns.security_monitor netns.security_bed netns.security_latency
                      PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
 # deploy/clinic.json: a discovery server on the station, two beds on hosts of their own.

@@ -127,10 +127,14 @@ class Network:
         return p
 
     def cut(self, host, how):
-        """Cuts `host` off the network: its switch port down, or 100 % loss both ways (netem)."""
+        """Cuts `host` off the network: its switch port down; or the link left up and every frame
+        dropped — by the bridge (port state disabled, `block`) or by 100 % loss both ways (`netem`,
+        where the kernel has sch_netem)."""
         port = self.hosts[host]["switch_port"]
         if how == "down":
             sh("ip", "netns", "exec", self.switch, "ip", "link", "set", port, "down")
+        elif how == "block":
+            sh("ip", "netns", "exec", self.switch, "bridge", "link", "set", "dev", port, "state", "0")
         elif how == "netem":
             sh("ip", "netns", "exec", self.switch, "tc", "qdisc", "add", "dev", port, "root", "netem", "loss", "100%")
             sh("ip", "netns", "exec", self.hosts[host]["ns"], "tc", "qdisc", "add", "dev", "eth0", "root", "netem",
