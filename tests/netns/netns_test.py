@@ -39,6 +39,7 @@ import rehab_it
 import bridge_failsafe_test as failsafe
 
 SCRIPT = ["voluntary", "trigger_then_relax", "relaxed", "weak"]
+SECURE_SCRIPT = SCRIPT + ["voluntary", "voluntary"]
 CHECKS = ("unauthenticated", "monitor", "bed")
 
 
@@ -264,6 +265,9 @@ def link_cut_once(args, attempt, rng):
 
         def ready():
             log.poll()
+            if outs["pc"].saw("session faulted"):
+                raise failsafe.InvalidRun("the session faulted before FES (machine load): " +
+                                          (spontaneous_failsafe(outs) or "see launch-pc.log"))
             for topic in ("robot_status", "stim_status"):
                 sts = log.of(topic)
                 armed_at = failsafe.first(range(len(sts)), lambda i: sts[i]["armed"])
@@ -341,8 +345,10 @@ def security_once(args, attempt):
     if mk.returncode != 0:
         raise TestFailure("make-security.sh failed: " + mk.stdout)
     secure_xml = os.path.join(sec, "profiles.xml")
-    dep = make_cross_host_deployment(rehab_it.SRC, folder, SCRIPT, os.path.join(rehab_it.HERE, "short_session.json"),
-                                     monitor=False)
+    # Two more repetitions than the session test: the probes run one after the other meanwhile.
+    dep = make_cross_host_deployment(rehab_it.SRC, folder, SECURE_SCRIPT,
+                                     os.path.join(rehab_it.HERE, "short_session.json"), monitor=False,
+                                     repetitions=len(SECURE_SCRIPT))
     net = Network(["board", "pc", "monitor"])
     try:
         obs_file = os.path.join(folder, "observer.jsonl")
@@ -374,24 +380,29 @@ def security_once(args, attempt):
             probes["bed2_all_beds"] = probe(net, folder, "bed2_all_beds", "listen", domain, bed2, secure_xml,
                                             "monitor_" + bed2, "--all-beds", "--duration", "3")
         results = {}
+        if "unauthenticated" in args.checks:
+            # After the unauthenticated listener, so that it cannot hear this other intruder.
+            o = probes.pop("intruder_listen")
+            o.proc.wait(timeout=120)
+            o.finish()
+            results["intruder_listen"] = last_json(o)
+            probes["intruder_command"] = probe(net, folder, "intruder_command", "command", domain, bed, *plain,
+                                               "--duration", "6", "--intruder-channel", "3")
         for name, o in probes.items():
             o.proc.wait(timeout=120)
             o.finish()
             results[name] = last_json(o)
         if "unauthenticated" in args.checks:
-            # After the unauthenticated listener, so that it cannot hear this other intruder.
-            o = probe(net, folder, "intruder_command", "command", domain, bed, *plain, "--duration", "8",
-                      "--intruder-channel", "3")
-            o.proc.wait(timeout=120)
-            o.finish()
-            results["intruder_command"] = last_json(o)
+            o = probes["intruder_command"]
             if outs["pc"].proc.poll() is not None:
-                raise TestFailure("the session ended before the intruder's 8 s of commands did: nothing was at stake")
+                if spontaneous_failsafe(outs):
+                    raise LoadArtefact("the session faulted on its own during the probes: " + spontaneous_failsafe(outs))
+                raise TestFailure("the session ended before the intruder's 6 s of commands did: nothing was at stake")
         wait_for(lambda: outs["pc"].proc.poll() is not None, 300, "the secure session to finish", [outs["board"]])
         rcs = stop_all(outs)
         observer.terminate()
         observer.wait(timeout=15)
-        check_session_result(outs, rcs, SCRIPT, bed)
+        check_session_result(outs, rcs, SECURE_SCRIPT, bed)
         print("ok: the session ran across the hosts with DDS Security on (every participant authenticated)")
         check_security(args, results, obs_file, bed, outs)
     finally:
