@@ -6,7 +6,7 @@ target_link_libraries(rehab_config PUBLIC nlohmann_json::nlohmann_json PRIVATE r
 # rehab_common: the DDS runtime (participant, topic contracts, typed writers/readers) and what every
 # service process shares (logging, signals, loop timing, heartbeat).
 if(TARGET rehab_idl)
-  add_library(rehab_common STATIC src/topics.cpp src/dds.cpp src/node.cpp)
+  add_library(rehab_common STATIC src/topics.cpp src/dds.cpp src/node.cpp src/fault_hook.cpp)
   target_include_directories(rehab_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(rehab_common PUBLIC rehab_config rehab_idl spdlog::spdlog Threads::Threads
                         PRIVATE rehab_warnings)

@@ -124,14 +124,31 @@ fdds::Subscriber* Participant::all_beds_subscriber() {
   return all_subscriber_;
 }
 
-void Participant::remove_writer(fdds::DataWriter* w) {
+void Participant::remove_writer(fdds::DataWriter* w, const StreamCounters* c) {
   publisher_->delete_datawriter(w);
+  std::lock_guard<std::mutex> lock(mutex_);
   writers_.erase(std::remove(writers_.begin(), writers_.end(), w), writers_.end());
+  retire(c);
 }
 
-void Participant::remove_reader(fdds::DataReader* r) {
-  subscriber_->delete_datareader(r);
+void Participant::remove_reader(fdds::DataReader* r, const StreamCounters* c) {
+  const_cast<fdds::Subscriber*>(r->get_subscriber())->delete_datareader(r);
+  std::lock_guard<std::mutex> lock(mutex_);
   readers_.erase(std::remove(readers_.begin(), readers_.end(), r), readers_.end());
+  retire(c);
+}
+
+// With mutex_ held: the stream's misses stay in the participant's total after it is deleted.
+void Participant::retire(const StreamCounters* c) {
+  retired_deadline_misses_ += c->deadline_misses.load();
+  streams_.erase(std::remove(streams_.begin(), streams_.end(), c), streams_.end());
+}
+
+std::uint32_t Participant::deadline_misses() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::uint32_t n = retired_deadline_misses_;
+  for (const auto* c : streams_) n += c->deadline_misses.load();
+  return n;
 }
 
 }  // namespace rehab::dds

@@ -1,5 +1,7 @@
 #include "rehab/common/node.hpp"
 
+#include "rehab/common/fault_hook.hpp"
+
 #include <sched.h>
 #include <sys/mman.h>
 #include <unistd.h>
@@ -33,6 +35,9 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.flag("--check-config", "validate the configuration, print the result and exit (no DDS)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority for time-critical processes (0: off)",
               std::string("0"));
+  args.option("--fault-hook", "SPEC",
+              "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
+              "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
 }
 
 bool check_only(const cli::ArgParser& args, const std::string& file) {
@@ -51,6 +56,11 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args, const st
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--dds-profile");
   o.name = service + "@" + o.bed_id;
+  if (const auto hook = args.get("--fault-hook"); !hook.empty()) {
+    const auto spec = fault::parse_spec(hook);
+    fault::install(spec);
+    spdlog::warn("{}: fault hook installed: {} ({})", service, hook, spec.armed ? "armed" : "disarmed until SIGUSR1");
+  }
   return o;
 }
 
@@ -114,7 +124,8 @@ double PeriodicLoop::take_max_period_ms() {
   return m;
 }
 
-HealthReporter::HealthReporter(dds::Participant& participant, std::string service) {
+HealthReporter::HealthReporter(dds::Participant& participant, std::string service)
+    : participant_(participant) {
   writer_ = participant.make_writer<msg::Heartbeat>(topics::kHeartbeat);
   sample_.service(std::move(service));
   sample_.pid(static_cast<std::uint32_t>(::getpid()));
@@ -130,8 +141,7 @@ void HealthReporter::set_state(msg::HealthState state, const std::string& detail
 }
 
 void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms,
-                             std::uint32_t loop_overruns, std::uint32_t deadline_misses,
-                             std::uint64_t samples_lost) {
+                             std::uint32_t loop_overruns, std::uint64_t samples_lost) {
   {
     std::lock_guard<std::mutex> lock(detail_mutex_);
     sample_.state(state_.load());
@@ -141,7 +151,7 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
   sample_.loop_count(loop_count);
   sample_.loop_period_max_ms(loop_period_max_ms);
   sample_.loop_overruns(loop_overruns);
-  sample_.deadline_misses(deadline_misses);
+  sample_.deadline_misses(participant_.deadline_misses());
   sample_.samples_lost(samples_lost);
   writer_->write(sample_);
 }

@@ -157,8 +157,8 @@ int run(int argc, char** argv) {
 
   std::mutex mutex;
   session::SessionInputs inputs;
-  bool robot_armed = false;
-  bool was_armed_once = false;
+  bool robot_armed = false, stim_armed = false;
+  bool was_armed_once = false, stim_was_armed_once = false;
   double arm_until = -1;
   std::map<std::string, std::pair<SteadyClock::time_point, msg::HealthState>> services;
   std::string watchdog_reason;
@@ -186,6 +186,11 @@ int run(int argc, char** argv) {
         inputs.robot_at_start = s.at_start();
         inputs.robot_holding = s.mode() == msg::ROBOT_HOLD || s.mode() == msg::ROBOT_SAFE;
         robot_armed = s.armed();
+      }});
+  auto stim_status_reader = participant.make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        stim_armed = s.armed();
       }});
   auto pain_reader = participant.make_reader<msg::PainEstimate>(
       topics::kPainEstimate, {[&](const msg::PainEstimate& p, const auto&) {
@@ -250,7 +255,6 @@ int run(int argc, char** argv) {
     if (heartbeat_due) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
       health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     robot_writer->counters().deadline_misses + stim_writer->counters().deadline_misses,
                      joint_reader->sequence_gaps() + trigger_reader->sequence_gaps());
     }
     std::lock_guard<std::mutex> lock(mutex);
@@ -278,9 +282,15 @@ int run(int argc, char** argv) {
       if (lost.empty() && was_armed_once && !robot_armed && t > arm_until + 0.2) {
         lost = "robot bridge disarmed itself";
       }
+      // So must a stimulator that switched off on its own (e.g. a device fault): FES would be
+      // believed on while there is none.
+      if (lost.empty() && stim_was_armed_once && !stim_armed && t > arm_until + 0.2) {
+        lost = "stimulator bridge disarmed itself";
+      }
     }
     if (robot_armed) was_armed_once = true;
-    if (!session_active) was_armed_once = false;
+    if (stim_armed) stim_was_armed_once = true;
+    if (!session_active) was_armed_once = stim_was_armed_once = false;
     inputs.watchdog_fault = !lost.empty();
     if (!lost.empty() && lost != watchdog_reason) {
       log->error("watchdog: {} — safety stop", lost);

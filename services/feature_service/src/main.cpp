@@ -89,8 +89,7 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(mutex);
       p = processor.processed();
     }
-    health.publish(p, 0, 0, frame_reader->counters().deadline_misses,
-                   frame_reader->sequence_gaps());
+    health.publish(p, 0, 0, frame_reader->sequence_gaps());
   }
   std::lock_guard<std::mutex> lock(mutex);
   log->info("stopped after {} frames ({} rejected)", processor.processed(), processor.rejected());

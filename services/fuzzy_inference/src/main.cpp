@@ -155,7 +155,7 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(mutex);
       n = estimates;
     }
-    health.publish(n, 0, 0, features_reader->counters().deadline_misses, features_reader->sequence_gaps());
+    health.publish(n, 0, 0, features_reader->sequence_gaps());
   }
   log->info("stopped after {} estimates", estimates);
   return 0;

@@ -134,6 +134,9 @@ int run(int argc, char** argv) {
       sensors.velocity()[i] = readings[i].velocity;
       sensors.motor_current_a()[i] = readings[i].motor_current_a;
     }
+    // The fault tests' device fault: the drive reports one (the robot bridge must go SAFE).
+    sensors.fault(fault::device_fault_armed());
+    sensors.fault_reason(sensors.fault() ? "drive fault (fault hook)" : "");
     sensors.source_timestamp_ns(0);
     sensor_writer->write(sensors);
 
@@ -150,7 +153,6 @@ int run(int argc, char** argv) {
     if (now >= next_heartbeat) {
       next_heartbeat = now + topics::kHeartbeatPeriod;
       health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     drive_reader->counters().deadline_misses + stim_reader->counters().deadline_misses,
                      drive_reader->sequence_gaps() + stim_reader->sequence_gaps());
     }
   }

@@ -50,6 +50,7 @@ int run(int argc, char** argv) {
         msg::SafetyEvent ev;
         ev.kind(msg::SAFETY_DEADLINE_MISSED);
         if (last_reason.rfind("emergency", 0) == 0) ev.kind(msg::SAFETY_EMERGENCY_STOP);
+        if (last_reason.find("out of envelope") != std::string::npos) ev.kind(msg::SAFETY_ENVELOPE_VIOLATION);
         if (last_reason.rfind("device", 0) == 0 || last_reason.find("torque") != std::string::npos) {
           ev.kind(msg::SAFETY_DEVICE_FAULT);
         }
@@ -124,6 +125,12 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(mutex);
       have_reading = device->read(reading);
       apply_now();
+      // A device fault is in the heartbeat too: the watchdog treats it as a safety stop.
+      const bool device_fault = have_reading && reading.fault;
+      if (device_fault != (health.state() == msg::HEALTH_FAULT)) {
+        health.set_state(device_fault ? msg::HEALTH_FAULT : msg::HEALTH_OK,
+                         device_fault ? "device fault: " + reading.fault_reason : "");
+      }
       status.mode(core.mode());
       status.armed(core.armed());
       status.at_start(have_reading && core.at_start(reading));
@@ -156,8 +163,7 @@ int run(int argc, char** argv) {
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     command_reader->counters().deadline_misses, command_reader->sequence_gaps());
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(), command_reader->sequence_gaps());
     }
   }
   // Leave the robot holding, explicitly — not merely by going quiet.

@@ -12,6 +12,7 @@ SimulatedRobotDevice::SimulatedRobotDevice(dds::Participant& participant) {
         latest_.motor_current_a = s.motor_current_a();
         latest_.fault = s.fault();
         latest_.fault_reason = s.fault_reason();
+        latest_time_ = SteadyClock::now();
         have_ = true;
       }});
 }
@@ -30,6 +31,19 @@ bool SimulatedRobotDevice::read(DeviceReading& out) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (!have_) return false;
   out = latest_;
+  // A drive whose encoders go quiet is faulted (as a real drive's fieldbus watchdog reports it):
+  // without this the bridge would keep commanding on the last, stale reading.
+  const auto age = SteadyClock::now() - latest_time_;
+  if (age > kSensorTimeout) {
+    out.fault = true;
+    out.fault_reason = "no encoder data for " +
+                       std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(age).count()) +
+                       " ms (device link lost)";
+  }
+  if (fault::device_fault_armed()) {
+    out.fault = true;
+    out.fault_reason = "drive fault reported by the simulated device (fault hook)";
+  }
   return true;
 }
 

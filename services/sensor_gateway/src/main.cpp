@@ -146,7 +146,7 @@ int run(int argc, char** argv) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
       const auto h = monitor.assess(gw.counters(), *source, last_rejection);
       health.set_state(h.degraded ? msg::HEALTH_DEGRADED : msg::HEALTH_OK, h.detail);
-      health.publish(gw.counters().frames, 0, 0, 0, gw.counters().missing_samples);
+      health.publish(gw.counters().frames, 0, 0, gw.counters().missing_samples);
     }
   }
   log->info("stopped after {} frames ({} gaps, {} rejected blocks, {} clipped samples){}{}",

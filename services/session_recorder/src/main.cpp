@@ -169,7 +169,7 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(event_mutex);
       if (!loss_detail.empty()) health.set_state(msg::HEALTH_DEGRADED, loss_detail);
     }
-    health.publish(st.messages_durable, 0, 0, 0, st.total_lost());
+    health.publish(st.messages_durable, 0, 0, st.total_lost());
   }
   // Delete the readers first so nothing is pushed while the queue drains.
   recorders.clear();

@@ -64,6 +64,7 @@ int run(int argc, char** argv) {
         log->warn("output off: {}", last_reason);
         msg::SafetyEvent ev;
         ev.kind(last_reason.rfind("emergency", 0) == 0 ? msg::SAFETY_EMERGENCY_STOP
+                : last_reason.rfind("device", 0) == 0 ? msg::SAFETY_DEVICE_FAULT
                 : last_reason.find("envelope") != std::string::npos ? msg::SAFETY_ENVELOPE_VIOLATION
                                                                     : msg::SAFETY_DEADLINE_MISSED);
         ev.source("stimulator_bridge");
@@ -125,12 +126,19 @@ int run(int argc, char** argv) {
     loop.wait();
     {
       std::lock_guard<std::mutex> lock(mutex);
+      std::string fault_reason;
+      const bool device_fault = device->fault(fault_reason);
+      core.set_device_fault(device_fault, fault_reason);
+      // The heartbeat says so too: the watchdog treats a reported fault as a safety stop.
+      if (device_fault != (health.state() == msg::HEALTH_FAULT)) {
+        health.set_state(device_fault ? msg::HEALTH_FAULT : msg::HEALTH_OK,
+                         device_fault ? "device fault: " + fault_reason : "");
+      }
       apply_now();
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     command_reader->counters().deadline_misses, command_reader->sequence_gaps());
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(), command_reader->sequence_gaps());
     }
   }
   {

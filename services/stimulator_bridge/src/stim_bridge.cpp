@@ -107,6 +107,10 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
     why = "emergency stop engaged";
     return false;
   }
+  if (device_fault_) {
+    why = "device fault";
+    return false;
+  }
   if (!armed_) {
     if (!c.arm()) {
       why = "disarmed: command without arm request";
@@ -142,6 +146,11 @@ void StimBridgeCore::on_emergency_stop(bool engaged, const std::string& reason) 
 
 void StimBridgeCore::on_command_stream_lost(const std::string& reason) {
   if (armed_) all_off(reason);
+}
+
+void StimBridgeCore::set_device_fault(bool fault, const std::string& reason) {
+  if (fault) all_off("device fault: " + reason);
+  device_fault_ = fault;
 }
 
 const std::vector<ChannelOutput>& StimBridgeCore::update(double now_s) {

@@ -18,6 +18,13 @@ void SimulatedStimulator::apply(const std::vector<ChannelOutput>& outputs) {
   writer_->write(sample_);
 }
 
+// The simulated output stage has no failure of its own; the fault tests make it report one.
+bool SimulatedStimulator::fault(std::string& reason) {
+  if (!fault::device_fault_armed()) return false;
+  reason = "output stage fault reported by the simulated device (fault hook)";
+  return true;
+}
+
 std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant) {
   if (backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
   throw std::invalid_argument("unknown stimulator backend '" + backend + "'");

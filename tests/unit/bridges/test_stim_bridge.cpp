@@ -425,3 +425,21 @@ TEST(StimBridge, TherapyAmplitudeRampsToo) {
 }
 
 }  // namespace
+
+TEST(StimBridge, DeviceFaultSwitchesOffAndBlocksArmingWhileItLasts) {
+  double t = 0;
+  auto core = ramped_core(30, &t);
+  core.set_device_fault(true, "output stage fault");
+  EXPECT_FALSE(core.armed());
+  EXPECT_TRUE(all_zero(core.update(t)));
+  EXPECT_EQ(core.safe_reason(), "device fault: output stage fault");
+  std::string why;
+  EXPECT_FALSE(core.on_command(fes(30, true), t + 0.02, why));
+  EXPECT_EQ(why, "device fault");
+  EXPECT_TRUE(all_zero(core.update(t + 0.02)));
+  // Once the device no longer reports it, an explicit arm is needed again.
+  core.set_device_fault(false, "");
+  EXPECT_FALSE(core.on_command(fes(30), t + 0.04, why));
+  EXPECT_TRUE(core.on_command(fes(30, true), t + 0.06, why)) << why;
+  EXPECT_TRUE(core.armed());
+}

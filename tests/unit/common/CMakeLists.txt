@@ -7,3 +7,10 @@ target_link_libraries(test_common PRIVATE rehab_config GTest::gtest_main rehab_w
 target_compile_definitions(test_common PRIVATE
   COMMON_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 gtest_discover_tests(test_common TEST_PREFIX "common." DISCOVERY_TIMEOUT 30)
+
+# The fault hook (rehab_common, needs the generated types).
+if(TARGET rehab_common)
+  add_executable(test_fault_hook test_fault_hook.cpp)
+  target_link_libraries(test_fault_hook PRIVATE rehab_common GTest::gtest_main rehab_warnings)
+  gtest_discover_tests(test_fault_hook TEST_PREFIX "common." DISCOVERY_TIMEOUT 30)
+endif()

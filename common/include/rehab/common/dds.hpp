@@ -23,6 +23,7 @@
 #include <thread>
 #include <vector>
 
+#include "rehab/common/fault_hook.hpp"
 #include "rehab/common/time.hpp"
 #include "rehab/common/topics.hpp"
 #include "rehab/common/types.hpp"
@@ -70,11 +71,13 @@ class Writer {
     std::function<void()> on_deadline_missed{};
   };
 
-  // Fills bed_id, sequence_number and (when 0) source_timestamp_ns, then writes.
+  // Fills bed_id, sequence_number and (when 0) source_timestamp_ns, then writes (through the
+  // fault hook when one is installed, selects this topic and is armed: fault_hook.hpp).
   bool write(T& sample) {
     sample.bed_id(bed_id_);
     sample.sequence_number(++sequence_);
     if (sample.source_timestamp_ns() == 0) sample.source_timestamp_ns(now_ns());
+    if (hooked_ && fault::armed()) return write_through_hook(sample);
     const bool ok = writer_->write(&sample);
     if (ok) counters_.samples.fetch_add(1, std::memory_order_relaxed);
     return ok;
@@ -134,7 +137,29 @@ class Writer {
   };
 
   Writer(const topics::TopicSpec& spec, std::string bed, Callbacks cb)
-      : spec_(&spec), bed_id_(std::move(bed)), callbacks_(std::move(cb)), listener_(this) {}
+      : spec_(&spec), bed_id_(std::move(bed)), callbacks_(std::move(cb)), listener_(this),
+        hooked_(fault::selects(spec.name)) {}
+
+  bool write_through_hook(const T& sample) {
+    T copy = sample;
+    const auto& hook = fault::spec();
+    if (hook.kind == fault::Kind::kCorrupt) {
+      fault::corrupt(copy, hook.corruption);
+      const bool ok = writer_->write(&copy);
+      if (ok) counters_.samples.fetch_add(1, std::memory_order_relaxed);
+      return ok;
+    }
+    // Published later with the original write time as the DDS source timestamp.
+    const std::int64_t written_ns = now_ns();
+    fault::post_delayed(this, SteadyClock::now() + hook.delay, [this, copy, written_ns]() mutable {
+      const eprosima::fastrtps::Time_t stamp(static_cast<std::int32_t>(written_ns / 1000000000),
+                                             static_cast<std::uint32_t>(written_ns % 1000000000));
+      if (writer_->write_w_timestamp(&copy, fdds::HANDLE_NIL, stamp) == ReturnCode_t::RETCODE_OK) {
+        counters_.samples.fetch_add(1, std::memory_order_relaxed);
+      }
+    });
+    return true;
+  }
 
   Participant* owner_ = nullptr;
   const topics::TopicSpec* spec_;
@@ -144,6 +169,7 @@ class Writer {
   fdds::DataWriter* writer_ = nullptr;
   std::uint64_t sequence_ = 0;
   StreamCounters counters_;
+  const bool hooked_;
   mutable std::mutex matched_mutex_;
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, int> matched_participants_;  // reader count per participant
 };
@@ -247,7 +273,11 @@ class Participant {
                                                fdds::StatusMask::all());
     if (w->writer_ == nullptr) throw DdsError(std::string("cannot create writer on ") + spec.name);
     w->owner_ = this;
-    writers_.push_back(w->writer_);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      writers_.push_back(w->writer_);
+      streams_.push_back(&w->counters_);
+    }
     return w;
   }
 
@@ -263,11 +293,18 @@ class Participant {
                                                fdds::StatusMask::all());
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
     r->owner_ = this;
-    readers_.push_back(r->reader_);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      readers_.push_back(r->reader_);
+      streams_.push_back(&r->counters_);
+    }
     return r;
   }
 
   const ParticipantOptions& options() const { return options_; }
+  // Deadline-missed events of every writer and reader this participant has had (offered and
+  // requested, cumulative, including deleted ones): what the heartbeat reports.
+  std::uint32_t deadline_misses() const;
   const std::string& bed_id() const { return options_.bed_id; }
   fdds::DomainParticipant* native() { return participant_; }
 
@@ -292,28 +329,32 @@ class Participant {
   friend class Writer;
   template <class T>
   friend class Reader;
-  void remove_writer(fdds::DataWriter* w);
-  void remove_reader(fdds::DataReader* r);
+  void remove_writer(fdds::DataWriter* w, const StreamCounters* c);
+  void remove_reader(fdds::DataReader* r, const StreamCounters* c);
+  void retire(const StreamCounters* c);
 
   ParticipantOptions options_;
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
   fdds::Subscriber* all_subscriber_ = nullptr;
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::map<std::string, fdds::Topic*> topics_;
   std::vector<fdds::DataWriter*> writers_;
   std::vector<fdds::DataReader*> readers_;
+  std::vector<const StreamCounters*> streams_;
+  std::uint32_t retired_deadline_misses_ = 0;
 };
 
 template <class T>
 Writer<T>::~Writer() {
-  if (owner_ != nullptr && writer_ != nullptr) owner_->remove_writer(writer_);
+  fault::cancel_delayed(this);
+  if (owner_ != nullptr && writer_ != nullptr) owner_->remove_writer(writer_, &counters_);
 }
 
 template <class T>
 Reader<T>::~Reader() {
-  if (owner_ != nullptr && reader_ != nullptr) owner_->remove_reader(reader_);
+  if (owner_ != nullptr && reader_ != nullptr) owner_->remove_reader(reader_, &counters_);
 }
 
 template <class T>

@@ -14,10 +14,12 @@
 
 namespace rehab::node {
 
-// Adds --config, --bed, --domain, --dds-profiles, --dds-profile, --log-level.
+// Adds --config, --bed, --domain, --dds-profiles, --dds-profile, --log-level, --check-config,
+// --rt-priority and --fault-hook (fault_hook.hpp; installed by participant_options()).
 void add_service_options(cli::ArgParser& args, bool config_required);
 // True when --check-config was given: the caller has loaded and validated its config and exits 0.
 bool check_only(const cli::ArgParser& args, const std::string& config_file);
+// Also installs the fault hook when --fault-hook was given (before any writer exists).
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service);
 
 // One named logger per service, to stdout; the launcher prefixes lines with the service name.
@@ -58,11 +60,13 @@ class HealthReporter {
   HealthReporter(dds::Participant& participant, std::string service);
   void set_state(msg::HealthState state, const std::string& detail = "");
   msg::HealthState state() const { return state_; }
-  // Publishes one heartbeat with the given counters; call every topics::kHeartbeatPeriod.
+  // Publishes one heartbeat with the given counters and the deadline misses of every stream the
+  // participant reads or writes; call every topics::kHeartbeatPeriod.
   void publish(std::uint64_t loop_count, double loop_period_max_ms, std::uint32_t loop_overruns,
-               std::uint32_t deadline_misses, std::uint64_t samples_lost);
+               std::uint64_t samples_lost);
 
  private:
+  dds::Participant& participant_;
   std::unique_ptr<dds::Writer<msg::Heartbeat>> writer_;
   msg::Heartbeat sample_;
   std::atomic<msg::HealthState> state_{msg::HEALTH_STARTING};

@@ -20,6 +20,9 @@ class RobotDevice {
 
 class SimulatedRobotDevice : public RobotDevice {
  public:
+  // Encoder silence after which the simulated drive reports a fault (the plant sends every 20 ms
+  // or faster).
+  static constexpr std::chrono::milliseconds kSensorTimeout{100};
   explicit SimulatedRobotDevice(dds::Participant& participant);
   void apply(const DriveSetpoint& setpoint) override;
   bool read(DeviceReading& out) override;
@@ -27,6 +30,7 @@ class SimulatedRobotDevice : public RobotDevice {
  private:
   std::mutex mutex_;
   DeviceReading latest_;
+  SteadyClock::time_point latest_time_{};
   bool have_ = false;
   sim::SimRobotDrive drive_;
   std::unique_ptr<dds::Writer<sim::SimRobotDrive>> writer_;

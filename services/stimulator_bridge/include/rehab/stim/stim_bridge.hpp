@@ -7,6 +7,7 @@
 //    ceiling, frequency or pulse width outside the profile, NaN) → all outputs 0, disarmed;
 //  - no valid command for command_timeout, the commander's liveliness lost, an emergency stop
 //    (latched until reset) → all outputs 0 at once, disarmed;
+//  - a device fault → all outputs 0 at once, disarmed, and no arming while the fault lasts;
 //  - amplitude rises at most ramp_rate per second and falls (or switches off) immediately.
 #pragma once
 
@@ -57,6 +58,8 @@ class StimBridgeCore {
   bool on_command(const msg::StimulationCommand& command, double now_s, std::string& why);
   void on_emergency_stop(bool engaged, const std::string& reason);
   void on_command_stream_lost(const std::string& reason);
+  // The device's fault report, every cycle: while `fault`, outputs stay 0 and arming is refused.
+  void set_device_fault(bool fault, const std::string& reason);
   // Advances the ramp to now and returns the output of every channel.
   const std::vector<ChannelOutput>& update(double now_s);
 
@@ -75,6 +78,7 @@ class StimBridgeCore {
   StimBridgeConfig cfg_;
   bool armed_ = false;
   bool estop_ = false;
+  bool device_fault_ = false;
   double last_command_time_ = -1e9;
   double last_update_time_ = 0;
   msg::StimMode mode_ = msg::STIM_OFF;

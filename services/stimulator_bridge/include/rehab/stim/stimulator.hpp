@@ -15,12 +15,15 @@ class Stimulator {
  public:
   virtual ~Stimulator() = default;
   virtual void apply(const std::vector<ChannelOutput>& outputs) = 0;
+  // True while the device reports a fault (output stage, electrode, link), with the reason.
+  virtual bool fault(std::string& reason) = 0;
 };
 
 class SimulatedStimulator : public Stimulator {
  public:
   explicit SimulatedStimulator(dds::Participant& participant);
   void apply(const std::vector<ChannelOutput>& outputs) override;
+  bool fault(std::string& reason) override;
 
  private:
   std::unique_ptr<dds::Writer<sim::SimStimOutput>> writer_;
