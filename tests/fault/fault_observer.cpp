@@ -11,11 +11,16 @@
 //   {"topic":"stim_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"STIM_FES","arm":false,"amplitudes":[0,30],"repetition":1}
 //   {"topic":"robot_cmd","rx_ns":…,"src_ns":…,"seq":…,"mode":"ROBOT_RESIST","arm":false,"repetition":1}
 //   {"topic":"estop","rx_ns":…,"src_ns":…,"seq":…,"engaged":true,"issuer":"…"}
+//   {"topic":"safety","rx_ns":…,"src_ns":…,"seq":…,"kind":5,"source":"robot_bridge","subject":"…","reason":"…"}
+//   {"topic":"session","rx_ns":…,"src_ns":…,"seq":…,"phase":4,"repetition":2,"reason":"…"}
+//   {"topic":"heartbeat","rx_ns":…,"src_ns":…,"seq":…,"service":"…","state":1,"pid":…,"deadline_misses":…,"samples_lost":…}
+// Non-finite numbers are written NaN / Infinity / -Infinity (as Python's json reads them).
 //   {"topic":"event","rx_ns":…,"stream":"robot_cmd","kind":"matched"|"liveliness"|"deadline","count":…}
 #include <time.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -82,6 +87,12 @@ class LineLog {
       std::fwrite(log_.buffer_, 1, used_ + 2, log_.out_);
       // Flushed per line: the test driver reads the log while the deployment runs.
       std::fflush(log_.out_);
+    }
+    // A number; non-finite values as Python's json module writes and reads them.
+    Line& number(double v) {
+      if (std::isnan(v)) return append("NaN");
+      if (std::isinf(v)) return append(v > 0 ? "Infinity" : "-Infinity");
+      return format("%.17g", v);
     }
     Line& append(const char* text) {
       const std::size_t n = std::strlen(text);
@@ -164,7 +175,8 @@ typename dds::Reader<T>::Callbacks callbacks(
 int run(int argc, char** argv) {
   cli::ArgParser args(
       "fault_observer",
-      "Log every robot/stimulator command and status sample of one bed as JSON lines\n"
+      "Log every robot/stimulator command and status, safety event, session state and\n"
+      "heartbeat sample of one bed as JSON lines\n"
       "with its receive time (CLOCK_REALTIME ns). Stops on SIGTERM/SIGINT or after\n"
       "--duration.");
   args.required("--domain", "N", "DDS domain id");
@@ -203,7 +215,8 @@ int run(int argc, char** argv) {
             l.format(",\"mode\":\"%s\",\"armed\":%s,\"outputs\":[", stim_mode_name(s.mode()),
                      s.armed() ? "true" : "false");
             for (std::size_t i = 0; i < s.outputs().size(); ++i) {
-              l.format(i == 0 ? "%.17g" : ",%.17g", s.outputs()[i].amplitude());
+              if (i > 0) l.append(",");
+              l.number(s.outputs()[i].amplitude());
             }
             l.format("],\"last_cmd\":%llu",
                      static_cast<unsigned long long>(s.last_command_sequence()));
@@ -229,16 +242,30 @@ int run(int argc, char** argv) {
             l.format(",\"mode\":\"%s\",\"arm\":%s,\"amplitudes\":[", stim_mode_name(c.mode()),
                      c.arm() ? "true" : "false");
             // Indexed by channel so the driver compares command and output channel by channel.
+            // Channels beyond the 8 any device has are listed apart ("bad_channels").
             std::uint16_t max_channel = 0;
-            for (const auto& ch : c.channels()) max_channel = std::max(max_channel, ch.channel());
+            bool bad_channel = false;
+            for (const auto& ch : c.channels()) {
+              if (ch.channel() < 8) max_channel = std::max(max_channel, ch.channel());
+              bad_channel = bad_channel || ch.channel() >= 8;
+            }
             for (std::uint16_t i = 0; !c.channels().empty() && i <= max_channel; ++i) {
               double a = 0;
               for (const auto& ch : c.channels()) {
                 if (ch.channel() == i) a = ch.amplitude();
               }
-              l.format(i == 0 ? "%.17g" : ",%.17g", a);
+              if (i > 0) l.append(",");
+              l.number(a);
             }
-            l.format("],\"repetition\":%u", static_cast<unsigned>(c.repetition()));
+            l.append("],\"finite\":");
+            bool finite = true;
+            for (const auto& ch : c.channels()) {
+              finite = finite && std::isfinite(ch.amplitude()) && std::isfinite(ch.frequency_hz()) &&
+                       std::isfinite(ch.pulse_width_us());
+            }
+            l.append(finite ? "true" : "false");
+            l.format(",\"bad_channels\":%s,\"repetition\":%u", bad_channel ? "true" : "false",
+                     static_cast<unsigned>(c.repetition()));
           }));
   auto robot_cmd = participant.make_reader<msg::RobotCommand>(
       topics::kRobotCommand,
@@ -248,6 +275,13 @@ int run(int argc, char** argv) {
             head(l, "robot_cmd", rx, c.source_timestamp_ns(), c.sequence_number());
             l.format(",\"mode\":\"%s\",\"arm\":%s,\"repetition\":%u", robot_mode_name(c.mode()),
                      c.arm() ? "true" : "false", static_cast<unsigned>(c.repetition()));
+            l.append(",\"targets\":[");
+            for (std::size_t i = 0; i < c.target_position().size(); ++i) {
+              if (i > 0) l.append(",");
+              l.number(c.target_position()[i]);
+            }
+            l.append("],\"speed\":");
+            l.number(c.speed_fraction());
           }));
   auto estop = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop,
@@ -256,6 +290,56 @@ int run(int argc, char** argv) {
         head(l, "estop", rx, e.source_timestamp_ns(), e.sequence_number());
         l.format(",\"engaged\":%s", e.engaged() ? "true" : "false");
         l.string("issuer", e.issuer());
+      }));
+  // The device links: what the bridges actually apply (never touched by the fault hook).
+  auto dev_stim = participant.make_reader<sim::SimStimOutput>(
+      topics::kSimStimOutput,
+      callbacks<sim::SimStimOutput>(log, "dev_stim", [&](const sim::SimStimOutput& o, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "dev_stim", rx, o.source_timestamp_ns(), o.sequence_number());
+        l.append(",\"amplitudes\":[");
+        for (std::size_t i = 0; i < o.amplitude().size(); ++i) {
+          if (i > 0) l.append(",");
+          l.number(o.amplitude()[i]);
+        }
+        l.append("]");
+      }));
+  auto dev_drive = participant.make_reader<sim::SimRobotDrive>(
+      topics::kSimRobotDrive,
+      callbacks<sim::SimRobotDrive>(log, "dev_drive", [&](const sim::SimRobotDrive& d, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "dev_drive", rx, d.source_timestamp_ns(), d.sequence_number());
+        l.format(",\"mode\":\"%s\"", robot_mode_name(d.mode()));
+      }));
+  auto safety = participant.make_reader<msg::SafetyEvent>(
+      topics::kSafetyEvents,
+      callbacks<msg::SafetyEvent>(log, "safety", [&](const msg::SafetyEvent& e, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "safety", rx, e.source_timestamp_ns(), e.sequence_number());
+        l.format(",\"kind\":%d", static_cast<int>(e.kind()));
+        l.string("source", e.source());
+        l.string("subject", e.subject());
+        l.string("reason", e.reason());
+      }));
+  auto session = participant.make_reader<msg::SessionState>(
+      topics::kSessionState,
+      callbacks<msg::SessionState>(log, "session", [&](const msg::SessionState& st, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "session", rx, st.source_timestamp_ns(), st.sequence_number());
+        l.format(",\"phase\":%d,\"repetition\":%u", static_cast<int>(st.phase()),
+                 static_cast<unsigned>(st.repetition()));
+        l.string("reason", st.reason());
+      }));
+  auto heartbeat = participant.make_reader<msg::Heartbeat>(
+      topics::kHeartbeat,
+      callbacks<msg::Heartbeat>(log, "heartbeat", [&](const msg::Heartbeat& h, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "heartbeat", rx, h.source_timestamp_ns(), h.sequence_number());
+        l.string("service", h.service());
+        l.format(",\"state\":%d,\"pid\":%u,\"deadline_misses\":%u,\"samples_lost\":%llu",
+                 static_cast<int>(h.state()), static_cast<unsigned>(h.pid()),
+                 static_cast<unsigned>(h.deadline_misses()), static_cast<unsigned long long>(h.samples_lost()));
+        l.string("detail", h.detail());
       }));
   event(log, "observer", "started", 0);
 
@@ -266,6 +350,11 @@ int run(int argc, char** argv) {
   }
   event(log, "observer", "stopping", 0);
   // The readers go before the participant and the file (their callbacks write to it).
+  heartbeat.reset();
+  dev_drive.reset();
+  dev_stim.reset();
+  session.reset();
+  safety.reset();
   estop.reset();
   robot_cmd.reset();
   stim_cmd.reset();
