@@ -75,6 +75,15 @@ fdds::DataReaderQos reader_qos(const topics::QosContract& c) {
   return qos;
 }
 
+fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c) {
+  fdds::DataReaderQos qos = reader_qos(c);
+  qos.history().depth = std::max(c.history_depth, 1000);
+  qos.resource_limits().max_samples_per_instance = qos.history().depth;
+  qos.resource_limits().max_samples = 16 * qos.history().depth;
+  qos.lifespan().duration = eprosima::fastrtps::c_TimeInfinite;
+  return qos;
+}
+
 Participant::Participant(const ParticipantOptions& options) : options_(options) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   const std::string file = options_.profiles_file.empty() ? default_profiles_file() : options_.profiles_file;
@@ -132,7 +141,9 @@ void Participant::remove_writer(fdds::DataWriter* w, const StreamCounters* c) {
 }
 
 void Participant::remove_reader(fdds::DataReader* r, const StreamCounters* c) {
-  const_cast<fdds::Subscriber*>(r->get_subscriber())->delete_datareader(r);
+  if (subscriber_->delete_datareader(r) != ReturnCode_t::RETCODE_OK && all_subscriber_ != nullptr) {
+    all_subscriber_->delete_datareader(r);  // a reader of every bed
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   readers_.erase(std::remove(readers_.begin(), readers_.end(), r), readers_.end());
   retire(c);
@@ -142,6 +153,22 @@ void Participant::remove_reader(fdds::DataReader* r, const StreamCounters* c) {
 void Participant::retire(const StreamCounters* c) {
   retired_deadline_misses_ += c->deadline_misses.load();
   streams_.erase(std::remove(streams_.begin(), streams_.end(), c), streams_.end());
+}
+
+std::chrono::milliseconds Participant::participant_lease() const {
+  const auto d = participant_->get_qos().wire_protocol().builtin.discovery_config.leaseDuration;
+  return std::chrono::milliseconds(static_cast<std::int64_t>(d.seconds) * 1000 + d.nanosec / 1000000);
+}
+
+void Participant::reannounce_endpoints() {
+  // A topic of its own (type Heartbeat), so the probe matches nothing of the system.
+  static const topics::TopicSpec kProbe{"rehab/internal/discovery_probe", "rehab::msg::Heartbeat", "safety",
+                                        topics::kHeartbeat.qos, "discovery probe after a freeze"};
+  auto* topic = topic_for<msg::Heartbeat>(kProbe);
+  auto* w = publisher_->create_datawriter(topic, writer_qos(kProbe.qos));
+  auto* r = subscriber_->create_datareader(topic, reader_qos(kProbe.qos));
+  if (w != nullptr) publisher_->delete_datawriter(w);
+  if (r != nullptr) subscriber_->delete_datareader(r);
 }
 
 std::uint32_t Participant::deadline_misses() const {

@@ -154,6 +154,18 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
   sample_.deadline_misses(participant_.deadline_misses());
   sample_.samples_lost(samples_lost);
   writer_->write(sample_);
+  const auto now = SteadyClock::now();
+  if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease()) {
+    // Peers rediscover us from our next announcements (every 250 ms); probe after that, twice.
+    spdlog::warn("{}: no heartbeat for {} ms (process frozen?): re-announcing endpoints", sample_.service(),
+                 std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count());
+    reannounce_at_ = {now + std::chrono::milliseconds(500), now + std::chrono::milliseconds(1500)};
+  }
+  last_publish_ = now;
+  while (!reannounce_at_.empty() && now >= reannounce_at_.front()) {
+    participant_.reannounce_endpoints();
+    reannounce_at_.erase(reannounce_at_.begin());
+  }
 }
 
 }  // namespace rehab::node

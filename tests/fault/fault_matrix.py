@@ -97,8 +97,8 @@ def parse_args(argv):
     p.add_argument("--hold-s", type=float, default=1.0, help="how long a hook fault stays armed (default 1 s)")
     p.add_argument("--after-s", type=float, default=1.5, help="observation after the fault ends (default 1.5 s)")
     p.add_argument("--bound-ms", type=float, default=100.0, help="safety bound asserted (default 100 ms)")
-    p.add_argument("--healthy-timeout-s", type=float, default=20.0,
-                   help="how long to wait for every required service to be healthy before resuming (default 20 s)")
+    p.add_argument("--healthy-timeout-s", type=float, default=12.0,
+                   help="how long to wait for every required service to be healthy before resuming (default 12 s)")
     p.add_argument("--seed", type=int, default=None, help="seed of the random fault instants")
     p.add_argument("--json", metavar="FILE", help="write the matrix as JSON")
     p.add_argument("--keep", action="store_true", help="keep every cell's folder (logs, recordings)")
@@ -168,7 +168,7 @@ def ms(a_ns, b_ns):
 def log_time_ns(line, ref_ns):
     """The spdlog time (HH:MM:SS.mmm, local time) of a service's log line as CLOCK_REALTIME ns,
     taking the date from `ref_ns` (a run never spans midnight by more than its own length)."""
-    m = re.search(r"\] (\d\d):(\d\d):(\d\d)\.(\d\d\d) ", line)
+    m = re.search(r"\]\s+(\d\d):(\d\d):(\d\d)\.(\d\d\d) ", line)
     if not m:
         return None
     ref = time.localtime(ref_ns / 1e9)
@@ -276,7 +276,7 @@ def run_cell(args, service, fault, index, rng):
         cell.setdefault("failures", []).append("processes left after the launcher stopped: %s" % cell["processes_left"])
     if cell.get("shm_left"):
         cell.setdefault("failures", []).append("shared-memory files left: %s" % cell["shm_left"])
-    if not args.keep and not cell.get("failures"):
+    if not args.keep and not cell.get("failures") and not str(cell.get("resumed", "")).startswith("no"):
         shutil.rmtree(tmp, ignore_errors=True)
     return cell
 
@@ -307,22 +307,26 @@ def resume(args, log, launch, domain, bed, required, service, fault, t_fault, t_
         return r
     r["resume_needed"] = True
     r["t_resume_cmd_ns"] = time.time_ns()
-    steps = []
+    steps = r["resume_steps"] = []
+
+    def command(action, accepted, timeout_s):
+        # As a therapist would: press again when nothing happened (a command from a fresh CLI
+        # process can miss a reader that has not matched it yet on a loaded machine).
+        for _ in range(3):
+            rc, out = rehab_session(args, action, domain, bed)
+            steps.append("%s: rc %d %s" % (action, rc, out.splitlines()[-1] if out else ""))
+            if wait_for(accepted, timeout_s, launch, log.poll):
+                return True
+        return False
     if phase in ("faulted", "estopped"):
-        rc, out = rehab_session(args, "reset", domain, bed)
-        steps.append("reset rc %d" % rc)
-        if not wait_for(lambda: session_phase(log) == "paused", 5, launch, log.poll):
+        if not command("reset", lambda: session_phase(log) == "paused", 3):
             r["resumed"] = "no: reset not accepted (phase %s; %s)" % (session_phase(log), last_reason(log))
             return r
     elif phase != "paused":
         r["resumed"] = "no: session in phase %s (%s)" % (phase, last_reason(log))
         return r
     t_res = time.time_ns()
-    rc, out = rehab_session(args, "resume", domain, bed)
-    steps.append("resume rc %d" % rc)
-    ok = wait_for(lambda: session_phase(log) in ("running", "returning") and both_armed_after(log, t_res),
-                  10, launch, log.poll)
-    r["resume_steps"] = steps
+    ok = command("resume", lambda: session_phase(log) in ("running", "returning") and both_armed_after(log, t_res), 4)
     if ok:
         r["resumed"] = "yes"
         r["resumed_after_cmd_ms"] = ms(t_res, time.time_ns())

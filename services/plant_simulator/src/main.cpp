@@ -9,7 +9,9 @@ namespace rehab {
 namespace {
 
 // A real drive and stimulator stop on their own when their host link goes quiet; so does the model.
-constexpr auto kLinkTimeout = std::chrono::milliseconds(100);
+// 50 ms (5 of the bridges' 10 ms updates): with a bridge that dies, the output stops within the
+// 100 ms the system allows from any fault.
+constexpr auto kLinkTimeout = std::chrono::milliseconds(50);
 
 plant::DriveMode to_drive_mode(msg::RobotMode m) {
   switch (m) {

@@ -95,6 +95,12 @@ int run(int argc, char** argv) {
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "sensor_gateway"));
+  // The simulated source's reader must go before the participant (the source is declared above it
+  // because a recorded file is opened before the participant exists).
+  struct ReleaseSourceFirst {
+    std::unique_ptr<gateway::EmgSource>& source;
+    ~ReleaseSourceFirst() { source.reset(); }
+  } release_source_first{source};
   node::HealthReporter health(participant, "sensor_gateway");
   auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
   if (!source) source = std::make_unique<SimulatedEmgSource>(participant);

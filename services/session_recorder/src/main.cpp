@@ -64,7 +64,8 @@ class TopicRecorder : public TopicRecorderBase {
   TopicRecorder(dds::Participant& p, const topics::TopicSpec& spec, mcap::RecordingQueue& queue,
                 std::uint16_t channel, bool all_beds)
       : queue_(queue), channel_(channel) {
-    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto&) { record(s); }}, all_beds);
+    // Archive QoS: a recorder that falls behind must not drop what it has not taken yet.
+    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto&) { record(s); }}, all_beds, true);
   }
   std::uint64_t received() const override { return reader_->counters().samples.load(); }
 

@@ -50,6 +50,9 @@ std::string default_profiles_file();
 
 fdds::DataWriterQos writer_qos(const topics::QosContract& c);
 fdds::DataReaderQos reader_qos(const topics::QosContract& c);
+// For a reader that keeps everything (the recorder): the contract, but a deep history and no
+// lifespan, so a reader that falls behind (a loaded host) still gets every sample the writer has.
+fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c);
 
 class Participant;
 
@@ -282,14 +285,17 @@ class Participant {
   }
 
   // Readers see only this participant's bed unless all_beds is set: each bed is a DDS partition
-  // ("bed:<id>"), so another bed's samples never reach this process at all.
+  // ("bed:<id>"), so another bed's samples never reach this process at all. `archive`: see
+  // archive_reader_qos().
   template <class T>
   std::unique_ptr<Reader<T>> make_reader(const topics::TopicSpec& spec,
-                                         typename Reader<T>::Callbacks cb, bool all_beds = false) {
+                                         typename Reader<T>::Callbacks cb, bool all_beds = false,
+                                         bool archive = false) {
     std::unique_ptr<Reader<T>> r(new Reader<T>(spec, std::move(cb)));
     auto* topic = topic_for<T>(spec);
     auto* subscriber = all_beds ? all_beds_subscriber() : subscriber_;
-    r->reader_ = subscriber->create_datareader(topic, reader_qos(spec.qos), &r->listener_,
+    r->reader_ = subscriber->create_datareader(topic, archive ? archive_reader_qos(spec.qos) : reader_qos(spec.qos),
+                                               &r->listener_,
                                                fdds::StatusMask::all());
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
     r->owner_ = this;
@@ -305,6 +311,14 @@ class Participant {
   // Deadline-missed events of every writer and reader this participant has had (offered and
   // requested, cumulative, including deleted ones): what the heartbeat reports.
   std::uint32_t deadline_misses() const;
+  // The participant lease of the profile in use (how long a silent participant stays known).
+  std::chrono::milliseconds participant_lease() const;
+  // After this process was frozen longer than the participant lease, a peer may have dropped it
+  // and rediscovered it while this side kept the peer: Fast DDS 2.9 then never re-sends this
+  // side's endpoints (its discovery writers saw them acknowledged) and the pair stays unmatched.
+  // Creating and deleting a probe writer and reader adds changes to both discovery writers, whose
+  // heartbeats make such a peer request every endpoint again.
+  void reannounce_endpoints();
   const std::string& bed_id() const { return options_.bed_id; }
   fdds::DomainParticipant* native() { return participant_; }
 

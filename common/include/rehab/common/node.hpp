@@ -8,6 +8,7 @@
 #include <chrono>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "rehab/common/cli.hpp"
 #include "rehab/common/dds.hpp"
@@ -68,6 +69,10 @@ class HealthReporter {
  private:
   dds::Participant& participant_;
   std::unique_ptr<dds::Writer<msg::Heartbeat>> writer_;
+  // Freeze detection: heartbeats are due every 100 ms; a gap longer than the participant lease
+  // means peers may have dropped this process (see Participant::reannounce_endpoints).
+  SteadyClock::time_point last_publish_{};
+  std::vector<SteadyClock::time_point> reannounce_at_;
   msg::Heartbeat sample_;
   std::atomic<msg::HealthState> state_{msg::HEALTH_STARTING};
   std::mutex detail_mutex_;
