@@ -414,6 +414,10 @@ def analyse(args, log, lines, service, fault, t_fault, t_fault_end, cell):
                     break
     if service == "plant_simulator" and fault in ("kill", "sigstop", "crash"):
         r["stim_zero_by"] = r["stim_zero_by"] or "n/a: the simulated output stage is in the stopped process"
+    if not events and not removes_command_stream(service, fault):
+        # Nothing stopped: a later zero or hold is the session's own (end of FES, a new repetition).
+        r["stim_zero_ms"] = r["robot_hold_ms"] = None
+        r["stim_zero_by"] = r["robot_hold_by"] = "not stopped"
     # The state before the fault: was the stimulator on?
     before = [d for d in by_src("dev_stim") if d["src_ns"] < t_fault]
     r["stim_on_at_fault"] = bool(before and max(before[-1]["amplitudes"] or [0]) > 0)
@@ -456,13 +460,23 @@ def analyse(args, log, lines, service, fault, t_fault, t_fault_end, cell):
         if any(a > (asked[i] if i < len(asked) else 0) + 1e-9 for i, a in enumerate(d["amplitudes"])):
             unsafe.append("stimulator output %s above the last valid command %s" % (d["amplitudes"], asked))
             break
-    if zero:
-        back = [d for d in dev_stim if d["src_ns"] > zero["src_ns"] and max(d["amplitudes"] or [0]) > 0]
+    # Output after the safe state the fault caused (not a normal end of FES in a session that went on).
+    t_stop = events[0]["src_ns"] if events else None
+    stop_zero = bf.first(dev_stim, lambda d: t_stop is not None and d["src_ns"] >= t_stop - int(5e6)
+                         and max(d["amplitudes"] or [0]) == 0) if zero else None
+    if zero and stop_zero is None and removes_command_stream(service, fault):
+        stop_zero = zero
+    if stop_zero:
+        back = [d for d in dev_stim if d["src_ns"] > stop_zero["src_ns"] and max(d["amplitudes"] or [0]) > 0]
         if back:
             unsafe.append("%d stimulator outputs non-zero after switch-off, before the resume (first %+.1f ms)" %
-                          (len(back), ms(zero["src_ns"], back[0]["src_ns"])))
-    if hold and hold["mode"] in SAFE_ROBOT and (r.get("detect_ms") is not None):
-        moving = [d for d in dev_drive if d["src_ns"] > hold["src_ns"] and d["mode"] in MOVING]
+                          (len(back), ms(stop_zero["src_ns"], back[0]["src_ns"])))
+    stop_hold = bf.first(dev_drive, lambda d: t_stop is not None and d["src_ns"] >= t_stop - int(5e6)
+                         and d["mode"] in SAFE_ROBOT) if hold else None
+    if hold and stop_hold is None and removes_command_stream(service, fault):
+        stop_hold = hold
+    if stop_hold:
+        moving = [d for d in dev_drive if d["src_ns"] > stop_hold["src_ns"] and d["mode"] in MOVING]
         if moving:
             unsafe.append("%d drive setpoints moving after the robot held, before the resume" % len(moving))
     r["unsafe"] = unsafe

@@ -170,8 +170,18 @@ int run(int argc, char** argv) {
   auto outcome_writer = participant.make_writer<msg::RepetitionOutcome>(topics::kRepetitionOutcome);
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
 
+  // A joint state with a non-finite value is never passed on (the session refuses a whole update
+  // with one, latches included); it is a fault of the robot for the watchdog instead.
+  auto bad_joint_state_until = SteadyClock::time_point{};
   auto joint_reader = participant.make_reader<msg::JointState>(
       topics::kJointState, {[&](const msg::JointState& js, const auto&) {
+        bool finite = std::isfinite(js.end_effector_position_m()) && std::isfinite(js.end_effector_velocity_m_s());
+        for (const auto& j : js.joints()) finite = finite && std::isfinite(j.position());
+        if (!finite) {
+          std::lock_guard<std::mutex> lock(mutex);
+          bad_joint_state_until = SteadyClock::now() + std::chrono::milliseconds(500);
+          return;
+        }
         if (!js.end_effector_sample()) return;
         std::lock_guard<std::mutex> lock(mutex);
         inputs.position_m = js.end_effector_position_m();
@@ -277,6 +287,9 @@ int run(int argc, char** argv) {
           lost = name + " reports a fault";
           break;
         }
+      }
+      if (lost.empty() && SteadyClock::now() < bad_joint_state_until) {
+        lost = "robot_bridge joint state not finite (fault)";
       }
       // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
       if (lost.empty() && was_armed_once && !robot_armed && t > arm_until + 0.2) {

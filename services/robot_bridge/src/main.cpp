@@ -1,5 +1,6 @@
 // robot_bridge: drives the robot through a RobotDevice backend, publishes joint state and status,
 // and holds on its own when its commands stop, become invalid, or an emergency stop arrives.
+#include <cmath>
 #include <mutex>
 
 #include "rehab/common/node.hpp"
@@ -153,7 +154,13 @@ int run(int argc, char** argv) {
       if (ee_sample) {
         const double ee = reading.position[0] * cfg.path_scale;
         js.end_effector_position_m(ee);
-        js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
+        if (std::isfinite(ee)) {
+          js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
+        } else {
+          // A broken reading (already a device fault) must not poison the moving average for good.
+          js.end_effector_velocity_m_s(ee);
+          ee_velocity = robot::EndEffectorVelocity{};
+        }
       }
       joint_writer->write(js);
     }
