@@ -21,7 +21,7 @@ later. Per cell:
              down or frozen, the simulated output stage's own link timeout (the plant's log)
   robot hold fault → first drive setpoint HOLD/SAFE on the device link (rehab/sim/robot_drive), or
              the simulated drive's link timeout when the robot bridge is down
-  unsafe     device-link outputs above the last valid command, non-finite or above the device's
+  unsafe     device-link outputs above every valid command of the last 60 ms, non-finite or above the device's
              maximum, a corrupted command applied (a bridge status naming it as its applied command
              while armed), or output / motion after the safe state before the therapist resumed
   rec lost   messages published before the fault (per single-writer topic, by sequence number,
@@ -455,10 +455,14 @@ def analyse(args, log, lines, service, fault, t_fault, t_fault_end, cell):
     for d in dev_stim:
         if d["src_ns"] > t_zero:
             break
-        last = [c for c in valid_stim if c["src_ns"] <= d["src_ns"]]
-        asked = last[-1]["amplitudes"] if last else []
+        # The command a bridge applies may trail the newest one by its transit: compare with the
+        # most any valid command of the last 60 ms (three command periods) asked for, per channel.
+        recent = [c["amplitudes"] for c in valid_stim if d["src_ns"] - int(60e6) <= c["src_ns"] <= d["src_ns"]]
+        if not recent:
+            recent = [c["amplitudes"] for c in valid_stim if c["src_ns"] <= d["src_ns"]][-1:]
+        asked = [max((a[i] if i < len(a) else 0) for a in recent) for i in range(max(map(len, recent), default=0))]
         if any(a > (asked[i] if i < len(asked) else 0) + 1e-9 for i, a in enumerate(d["amplitudes"])):
-            unsafe.append("stimulator output %s above the last valid command %s" % (d["amplitudes"], asked))
+            unsafe.append("stimulator output %s above every valid command of the last 60 ms %s" % (d["amplitudes"], asked))
             break
     # Output after the safe state the fault caused (not a normal end of FES in a session that went on).
     t_stop = events[0]["src_ns"] if events else None
