@@ -223,8 +223,8 @@ int run(int argc, char** argv) {
 
   std::mutex mutex;
   session::SessionInputs inputs;
-  bool robot_armed = false;
-  bool was_armed_once = false;
+  bool robot_armed = false, stim_armed = false;
+  bool was_armed_once = false, stim_was_armed_once = false;
   double arm_until = -1;
   std::map<std::string, std::pair<SteadyClock::time_point, msg::HealthState>> services;
   std::string watchdog_reason;
@@ -287,8 +287,18 @@ int run(int argc, char** argv) {
     robot_writer->write(rc);
   };
 
+  // A joint state with a non-finite value is never passed on (the session refuses a whole update
+  // with one, latches included); it is a fault of the robot for the watchdog instead.
+  auto bad_joint_state_until = SteadyClock::time_point{};
   auto joint_reader = participant.make_reader<msg::JointState>(
       topics::kJointState, {[&](const msg::JointState& js, const auto&) {
+        bool finite = std::isfinite(js.end_effector_position_m()) && std::isfinite(js.end_effector_velocity_m_s());
+        for (const auto& j : js.joints()) finite = finite && std::isfinite(j.position());
+        if (!finite) {
+          std::lock_guard<std::mutex> lock(mutex);
+          bad_joint_state_until = SteadyClock::now() + std::chrono::milliseconds(500);
+          return;
+        }
         if (!js.end_effector_sample()) return;
         std::lock_guard<std::mutex> lock(mutex);
         inputs.position_m = js.end_effector_position_m();
@@ -303,6 +313,11 @@ int run(int argc, char** argv) {
         inputs.robot_at_start = s.at_start();
         inputs.robot_holding = s.mode() == msg::ROBOT_HOLD || s.mode() == msg::ROBOT_SAFE;
         robot_armed = s.armed();
+      }});
+  auto stim_status_reader = participant.make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex);
+        stim_armed = s.armed();
       }});
   auto pain_reader = participant.make_reader<msg::PainEstimate>(
       topics::kPainEstimate, {[&](const msg::PainEstimate& p, const auto&) {
@@ -381,7 +396,6 @@ int run(int argc, char** argv) {
     if (heartbeat_due) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
       health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     robot_writer->counters().deadline_misses + stim_writer->counters().deadline_misses,
                      joint_reader->sequence_gaps() + trigger_reader->sequence_gaps());
     }
     std::lock_guard<std::mutex> lock(mutex);
@@ -407,13 +421,22 @@ int run(int argc, char** argv) {
           break;
         }
       }
+      if (lost.empty() && SteadyClock::now() < bad_joint_state_until) {
+        lost = "robot_bridge joint state not finite (fault)";
+      }
       // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
       if (lost.empty() && was_armed_once && !robot_armed && t > arm_until + 0.2) {
         lost = "robot bridge disarmed itself";
       }
+      // So must a stimulator that switched off on its own (e.g. a device fault): FES would be
+      // believed on while there is none.
+      if (lost.empty() && stim_was_armed_once && !stim_armed && t > arm_until + 0.2) {
+        lost = "stimulator bridge disarmed itself";
+      }
     }
     if (robot_armed) was_armed_once = true;
-    if (!session_active) was_armed_once = false;
+    if (stim_armed) stim_was_armed_once = true;
+    if (!session_active) was_armed_once = stim_was_armed_once = false;
     inputs.watchdog_fault = !lost.empty();
     if (!lost.empty() && lost != watchdog_reason) {
       log->error("watchdog: {} — safety stop", lost);

@@ -9,7 +9,9 @@ namespace rehab {
 namespace {
 
 // A real drive and stimulator stop on their own when their host link goes quiet; so does the model.
-constexpr auto kLinkTimeout = std::chrono::milliseconds(100);
+// 50 ms (5 of the bridges' 10 ms updates): with a bridge that dies, the output stops within the
+// 100 ms the system allows from any fault.
+constexpr auto kLinkTimeout = std::chrono::milliseconds(50);
 
 plant::DriveMode to_drive_mode(msg::RobotMode m) {
   switch (m) {
@@ -156,6 +158,9 @@ int run(int argc, char** argv) {
       sensors.velocity()[i] = readings[i].velocity;
       sensors.motor_current_a()[i] = readings[i].motor_current_a;
     }
+    // The fault tests' device fault: the drive reports one (the robot bridge must go SAFE).
+    sensors.fault(fault::device_fault_armed());
+    sensors.fault_reason(sensors.fault() ? "drive fault (fault hook)" : "");
     sensors.source_timestamp_ns(0);
     sensor_writer->write(sensors);
 
@@ -172,7 +177,6 @@ int run(int argc, char** argv) {
     if (now >= next_heartbeat) {
       next_heartbeat = now + topics::kHeartbeatPeriod;
       health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     drive_reader->counters().deadline_misses + stim_reader->counters().deadline_misses,
                      drive_reader->sequence_gaps() + stim_reader->sequence_gaps());
     }
   }

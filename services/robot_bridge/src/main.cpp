@@ -1,5 +1,6 @@
 // robot_bridge: drives the robot through a RobotDevice backend, publishes joint state and status,
 // and holds on its own when its commands stop, become invalid, or an emergency stop arrives.
+#include <cmath>
 #include <mutex>
 
 #include "rehab/common/node.hpp"
@@ -50,6 +51,7 @@ int run(int argc, char** argv) {
         msg::SafetyEvent ev;
         ev.kind(msg::SAFETY_DEADLINE_MISSED);
         if (last_reason.rfind("emergency", 0) == 0) ev.kind(msg::SAFETY_EMERGENCY_STOP);
+        if (last_reason.find("out of envelope") != std::string::npos) ev.kind(msg::SAFETY_ENVELOPE_VIOLATION);
         if (last_reason.rfind("device", 0) == 0 || last_reason.find("torque") != std::string::npos) {
           ev.kind(msg::SAFETY_DEVICE_FAULT);
         }
@@ -143,6 +145,12 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(mutex);
       have_reading = device->read(reading);
       apply_now();
+      // A device fault is in the heartbeat too: the watchdog treats it as a safety stop.
+      const bool device_fault = have_reading && reading.fault;
+      if (device_fault != (health.state() == msg::HEALTH_FAULT)) {
+        health.set_state(device_fault ? msg::HEALTH_FAULT : msg::HEALTH_OK,
+                         device_fault ? "device fault: " + reading.fault_reason : "");
+      }
       if (loop.count() % 2 == 0) publish_status();
     }
     if (have_reading && reading.position.size() >= cfg.joints.size()) {
@@ -159,14 +167,19 @@ int run(int argc, char** argv) {
       if (ee_sample) {
         const double ee = reading.position[0] * cfg.path_scale;
         js.end_effector_position_m(ee);
-        js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
+        if (std::isfinite(ee)) {
+          js.end_effector_velocity_m_s(ee_velocity.push(ee, period * ee_every));
+        } else {
+          // A broken reading (already a device fault) must not poison the moving average for good.
+          js.end_effector_velocity_m_s(ee);
+          ee_velocity = robot::EndEffectorVelocity{};
+        }
       }
       joint_writer->write(js);
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
-                     command_reader->counters().deadline_misses, command_reader->sequence_gaps());
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(), command_reader->sequence_gaps());
     }
   }
   // Leave the robot holding, explicitly — not merely by going quiet.

@@ -78,6 +78,12 @@ int run(int argc, char** argv) {
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "sensor_gateway"));
+  // The simulated source's reader must go before the participant (the source is declared above it
+  // because a recorded file is opened before the participant exists).
+  struct ReleaseSourceFirst {
+    std::unique_ptr<gateway::EmgSource>& source;
+    ~ReleaseSourceFirst() { source.reset(); }
+  } release_source_first{source};
   node::HealthReporter health(participant, "sensor_gateway");
   auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
   gateway::Gateway gw(cfg);
@@ -147,7 +153,7 @@ int run(int argc, char** argv) {
         h = monitor.assess(counters, *source, last_rejection);
       }
       health.set_state(h.degraded ? msg::HEALTH_DEGRADED : msg::HEALTH_OK, h.detail);
-      health.publish(counters.frames, 0, 0, 0, counters.missing_samples);
+      health.publish(counters.frames, 0, 0, counters.missing_samples);
     }
   }
   std::lock_guard<std::mutex> lock(gw_mutex);

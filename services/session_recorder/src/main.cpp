@@ -64,7 +64,8 @@ class TopicRecorder : public TopicRecorderBase {
   TopicRecorder(dds::Participant& p, const topics::TopicSpec& spec, mcap::RecordingQueue& queue,
                 std::uint16_t channel, bool all_beds)
       : queue_(queue), channel_(channel) {
-    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }}, all_beds);
+    // Archive QoS: a recorder that falls behind must not drop what it has not taken yet.
+    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }}, all_beds, true);
   }
   std::uint64_t received() const override { return reader_->counters().samples.load(); }
 
@@ -172,7 +173,7 @@ int run(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(event_mutex);
       if (!loss_detail.empty()) health.set_state(msg::HEALTH_DEGRADED, loss_detail);
     }
-    health.publish(st.messages_durable, 0, 0, 0, st.total_lost());
+    health.publish(st.messages_durable, 0, 0, st.total_lost());
   }
   // Delete the readers first so nothing is pushed while the queue drains.
   recorders.clear();
