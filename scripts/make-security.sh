@@ -139,6 +139,9 @@ rule_xml() {  # publish|subscribe partition topics...
 }
 
 HB="rehab/health/heartbeat"
+# A process frozen longer than its lease re-announces its endpoints through this topic (writer and
+# reader of its own; nothing else uses it).
+PROBE="rehab/internal/discovery_probe"
 ALL="rehab/*/*"
 PROFILES_ALL=""
 
@@ -232,21 +235,21 @@ EOF
 EOF
 }
 
-identity plant_simulator "rehab/sim/emg rehab/sim/robot_sensors rehab/sim/truth $HB" \
-  "rehab/sim/robot_drive rehab/sim/stim_output"
-identity sensor_gateway "rehab/emg/frames rehab/safety/events $HB" "rehab/sim/emg"
-identity feature_service "rehab/emg/features rehab/emg/triggers $HB" \
-  "rehab/emg/frames rehab/session/events rehab/session/state"
-identity fuzzy_inference "rehab/pain/estimate $HB" \
-  "rehab/emg/features rehab/robot/joint_state rehab/session/events"
+identity plant_simulator "rehab/sim/emg rehab/sim/robot_sensors rehab/sim/truth $HB $PROBE" \
+  "rehab/sim/robot_drive rehab/sim/stim_output rehab/session/state $PROBE"
+identity sensor_gateway "rehab/emg/frames rehab/safety/events $HB $PROBE" "rehab/sim/emg $PROBE"
+identity feature_service "rehab/emg/features rehab/emg/triggers rehab/emg/rest_calibration $HB $PROBE" \
+  "rehab/emg/frames rehab/session/events rehab/session/state rehab/calibration/rest_request $PROBE"
+identity fuzzy_inference "rehab/pain/estimate $HB $PROBE" \
+  "rehab/emg/features rehab/robot/joint_state rehab/session/events $PROBE"
 identity aan_coordinator \
-  "rehab/robot/command rehab/stim/command rehab/session/state rehab/session/events rehab/session/outcome rehab/safety/events rehab/safety/estop $HB" \
-  "rehab/robot/joint_state rehab/robot/status rehab/stim/status rehab/pain/estimate rehab/emg/triggers rehab/safety/estop rehab/session/control $HB"
-identity robot_bridge "rehab/robot/joint_state rehab/robot/status rehab/safety/events rehab/sim/robot_drive $HB" \
-  "rehab/robot/command rehab/safety/estop rehab/sim/robot_sensors"
-identity stimulator_bridge "rehab/stim/status rehab/safety/events rehab/sim/stim_output $HB" \
-  "rehab/stim/command rehab/safety/estop"
-identity session_recorder "$HB" "$ALL"
+  "rehab/robot/command rehab/stim/command rehab/session/state rehab/session/events rehab/session/outcome rehab/safety/events rehab/safety/estop rehab/calibration/rest_request rehab/session/calibration $HB $PROBE" \
+  "rehab/robot/joint_state rehab/robot/status rehab/stim/status rehab/pain/estimate rehab/emg/triggers rehab/emg/rest_calibration rehab/safety/estop rehab/session/control $HB $PROBE"
+identity robot_bridge "rehab/robot/joint_state rehab/robot/status rehab/safety/events rehab/sim/robot_drive $HB $PROBE" \
+  "rehab/robot/command rehab/safety/estop rehab/sim/robot_sensors $PROBE"
+identity stimulator_bridge "rehab/stim/status rehab/safety/events rehab/sim/stim_output $HB $PROBE" \
+  "rehab/stim/command rehab/safety/estop rehab/session/calibration $PROBE"
+identity session_recorder "$HB $PROBE" "$ALL"
 identity therapist "rehab/session/control rehab/safety/estop" "$ALL"
 identity monitor "" "$ALL"
 for bed in $BED_MONITORS; do
