@@ -65,8 +65,10 @@ def spontaneous_failsafe(outs):
     nothing was injected, and the session faulted because of it."""
     board = outs["board"].text()
     pc = outs["pc"].text()
+    # The DDS deadline or the bridge's own 50 ms command timeout, whichever saw the pause first.
     stopped = [l for l in board.splitlines() if "safe state: command deadline missed" in l or
-               "output off: command deadline missed" in l]
+               "output off: command deadline missed" in l or
+               ("safe state: no valid command for" in l or "output off: no valid command for" in l)]
     # The coordinator's watchdog stopping on a service whose heartbeat paused 500 ms is the same
     # kind of disturbance (nothing was killed or cut here).
     stopped += [l for l in pc.splitlines() if "error watchdog:" in l and "no heartbeat for" in l]

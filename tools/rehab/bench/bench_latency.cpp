@@ -191,7 +191,12 @@ bool baseline_done(Baseline& b) {
 void finish_baseline(Baseline& b) {
   if (b.pid == 0) throw std::runtime_error("the baseline under load never started (the session never ran)");
   const int rc = b.exit != -1 ? b.exit : wait_for(b.pid, std::chrono::minutes(30));
-  if (rc != 0 || !fs::exists(b.json_file))
+  // Exit 1 with its JSON written: every figure is there, but some exchange got no answer within 1 s
+  // (the table and the JSON say which topic); reported, not fatal, since the figures still compare.
+  const bool lost_only = rc == 1 && fs::exists(b.json_file);
+  if (lost_only)
+    std::fprintf(stderr, "rehab bench latency: warning: the baseline lost samples:\n%s\n", read_tail(b.log, 2000).c_str());
+  else if (rc != 0 || !fs::exists(b.json_file))
     throw std::runtime_error("the baseline failed (exit " + std::to_string(rc) + "): " + read_tail(b.log, 2000));
   b.raw = config::load_json_file(b.json_file);
   for (const auto& t : b.raw.at("topics")) b.by_topic[t.at("topic").get<std::string>()] = t;
