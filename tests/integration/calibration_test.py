@@ -36,11 +36,6 @@ def session_file(folder, repetitions, start, step, tolerance, timeout_s):
     return path
 
 
-def host_stall_ms(recording):
-    """The longest loop period any process reported (heartbeats)."""
-    return max((m["loop_period_max_ms"] for m in it.export(recording, "rehab/health/heartbeat")), default=0.0)
-
-
 def launch(script, session, offset, tag, expected, attempts=3):
     """Runs the deployment until its output holds `expected`. This machine is shared: when the whole
     host stalls for ~100 ms (CPU quota), the bridges rightly miss their 50 ms command deadline and the
@@ -58,7 +53,7 @@ def launch(script, session, offset, tag, expected, attempts=3):
         recording = it.recording_path(proc.stdout)
         if not recording:
             it.fail("no recording path printed (log: %s)" % os.path.join(tmp, "launch.log"))
-        stall = host_stall_ms(recording) if expected not in proc.stdout else 0.0
+        stall = it.host_stall_ms(recording) if expected not in proc.stdout else 0.0
         if stall >= 60.0 and run < attempts:
             print("note: run %d did not reach '%s' during a host stall (a loop period of %.0f ms); "
                   "running again" % (run, expected, stall))

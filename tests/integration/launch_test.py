@@ -137,8 +137,7 @@ def ctrl_c():
     print("PASS")
 
 
-def two_sessions():
-    scripts = {"A": ["voluntary", "relaxed", "voluntary"], "B": ["relaxed", "voluntary", "relaxed"]}
+def run_two_sessions(scripts, attempt):
     session = json.load(open(os.path.join(it.HERE, "short_session.json")))
     session["repetitions"] = 3
     runs = {}
@@ -150,19 +149,42 @@ def two_sessions():
         coord["session"] = sfile
         json.dump(coord, open(os.path.join(tmp, "coordinator.json"), "w"))
         runs[k] = (tmp, dep_file)
-    domain, _ = it.unique_domain_and_bed()
+    domain, _ = it.unique_domain_and_bed(10 * attempt)
     procs = {}
     for k, (tmp, dep_file) in runs.items():
-        bed = "bed%s_%d" % (k, os.getpid())
+        bed = "bed%s_%d_%d" % (k, os.getpid(), attempt)
         procs[k] = (bed, subprocess.Popen([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     outputs = {k: p.communicate(timeout=240)[0] for k, (bed, p) in procs.items()}
+    results = {}
     for k, (bed, p) in procs.items():
         open(os.path.join(runs[k][0], "launch.log"), "w").write(outputs[k])
-        if p.returncode != 0 or "session finished" not in outputs[k]:
-            it.fail("session %s (bed %s) did not finish (exit %d):\n%s" % (k, bed, p.returncode,
-                                                                        "\n".join(outputs[k].splitlines()[-30:])))
-        rec = it.recording_path(outputs[k])
+        results[k] = (bed, p.returncode, outputs[k], it.recording_path(outputs[k]))
+    return results
+
+
+def two_sessions(attempts=3):
+    """Two beds on one domain, at once. On this shared 2-core host both sessions' 16 processes may
+    stall together long enough for a bridge to miss its 50 ms command deadline, and the watchdog
+    then rightly faults a session: such a run is repeated (at most `attempts` runs), but only with
+    that evidence in the failed session's own heartbeats (a loop period of 60 ms or more)."""
+    scripts = {"A": ["voluntary", "relaxed", "voluntary"], "B": ["relaxed", "voluntary", "relaxed"]}
+    for attempt in range(1, attempts + 1):
+        results = run_two_sessions(scripts, attempt)
+        failed = {k: r for k, r in results.items() if r[1] != 0 or "session finished" not in r[2]}
+        if not failed:
+            break
+        stalls = {k: it.host_stall_ms(r[3]) for k, r in failed.items()}
+        for k, (bed, rc, out, rec) in failed.items():
+            reasons = [l for l in out.splitlines() if l.startswith(("[safety]", "[health]")) or "faulted" in l]
+            print("session %s (bed %s) did not finish (exit %d, longest loop period %.0f ms):\n  %s" %
+                  (k, bed, rc, stalls[k], "\n  ".join(reasons[-8:])))
+        if attempt < attempts and all(v >= 60.0 for v in stalls.values()):
+            print("note: run %d was disturbed by host stalls; running again" % attempt)
+            continue
+        k, (bed, rc, out, rec) = sorted(failed.items())[0]
+        it.fail("session %s (bed %s) did not finish (exit %d):\n%s" % (k, bed, rc, "\n".join(out.splitlines()[-30:])))
+    for k, (bed, rc, out, rec) in sorted(results.items()):
         it.check_final_states(rec, scripts[k])
         for topic in ("rehab/session/state", "rehab/health/heartbeat", "rehab/robot/joint_state", "rehab/emg/frames"):
             beds = {m["bed_id"] for m in it.export(rec, topic)}

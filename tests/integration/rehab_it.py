@@ -117,6 +117,15 @@ def check_final_states(recording, script):
         print("ok: repetition %d %-18s -> %s" % (i, behaviour, got))
 
 
+def host_stall_ms(recording):
+    """The longest loop period any process of a recording reported in its heartbeats: evidence that
+    the shared host stalled (a 20 ms loop seen at 60 ms or more is late enough to miss a 50 ms
+    deadline, and the watchdog rightly faults the session)."""
+    if not recording or not os.path.exists(recording):
+        return 0.0
+    return max((m["loop_period_max_ms"] for m in export(recording, "rehab/health/heartbeat")), default=0.0)
+
+
 def shm_files():
     return set(os.listdir("/dev/shm"))
 

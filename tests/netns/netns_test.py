@@ -231,13 +231,16 @@ def clinic_once(args, attempt):
                     raise TestFailure("bed %s's recording of %s holds beds %s" % (bed, topic, sorted(ids)))
             print("ok: bed %s finished (%s); its recording holds only its own bed (not %s)" %
                   (bed, ", ".join(finals[i] for i in sorted(finals)), other))
-        # `rehab monitor --all` prints a state when it differs from the previous one of any bed, so
-        # one bed's "finished" may be hidden by the other's; the last repetition shows it followed both.
+        # `rehab monitor --all` prints a bed's state whenever it differs from that bed's previous one:
+        # the station must have followed each bed to its last repetition and to its end.
         station = outs["station"].text()
         last = "rep  %d/%d" % (len(SCRIPT), len(SCRIPT))
         for bed in beds:
-            if not any(("session %s]" % bed) in l and last in l for l in station.splitlines()):
+            mine = [l for l in station.splitlines() if ("session %s]" % bed) in l]
+            if not any(last in l for l in mine):
                 raise TestFailure("the station's monitor never showed bed %s in its last repetition" % bed)
+            if not any("finished" in l for l in mine):
+                raise TestFailure("the station's monitor never showed bed %s finished" % bed)
         if "fast-discovery-server" not in open(dep).read() or not outs["station"].saw("started discovery_server "):
             raise TestFailure("the station did not run the discovery server")
         print("ok: the station's monitor followed both beds to their last repetition through the discovery server")

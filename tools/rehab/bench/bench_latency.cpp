@@ -314,6 +314,9 @@ int run_latency(int argc, char** argv) {
   args.option("--estops", "N", "emergency stop / reset cycles", std::string("100"));
   args.option("--deployment", "FILE", "deployment to start", std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
+  args.option("--baseline-domain", "N", "DDS domain of the baseline (default: the session's + 1). Apart from\n"
+              "the session's, so that the baseline's participants coming and going never enter the\n"
+              "services' discovery");
   args.option("--bed", "ID", "bed id (default: bench<pid>)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority of the baseline's processes (0: normal); the\n"
               "default deployment runs the EMG chain at 15", std::string("15"));
@@ -327,6 +330,9 @@ int run_latency(int argc, char** argv) {
   const int timeout_s = args.get_int("--timeout-s", 10, 86400);
   const int rt_priority = args.get_int("--rt-priority", 0, 99);
   const int domain = args.has("--domain") ? args.get_int("--domain", 0, 232) : 100 + static_cast<int>(::getpid() % 100);
+  const int baseline_domain = args.has("--baseline-domain") ? args.get_int("--baseline-domain", 0, 232)
+                                  : (domain < 232 ? domain + 1 : domain - 1);
+  if (baseline_domain == domain) throw cli::UsageError("--baseline-domain: must differ from the session's domain " + std::to_string(domain));
   const std::string bed = args.has("--bed") ? args.get("--bed") : "bench" + std::to_string(::getpid());
   const auto deployment = args.get("--deployment");
   if (!fs::exists(deployment)) throw cli::UsageError("--deployment: file not found: " + deployment);
@@ -345,9 +351,10 @@ int run_latency(int argc, char** argv) {
   fs::create_directories(dir);
 
   // 1. Baseline, alone on this side of the machine.
-  std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic)...\n", baseline_samples);
+  std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n", baseline_samples,
+               baseline_domain);
   const auto topics_arg = baseline_topics(bed);
-  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, domain, dir, "quiet", rt_priority);
+  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority);
   finish_baseline(quiet);
   std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
   // ... and again while our system runs, so that it meets the same load as our hops.
@@ -381,7 +388,7 @@ int run_latency(int argc, char** argv) {
         // Started once the system is up (its first session state), so that the baseline's own
         // discovery happens before the session runs and its exchanges while it runs.
         if (obs.state_seen_ && loaded.pid == 0)
-          loaded = start_baseline(pingpong, topics_arg, baseline_samples, domain, dir, "loaded", rt_priority);
+          loaded = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority);
         n_pain = obs.pain_.size();
         n_feat = obs.feats_.size();
         n_frames = obs.frames_.size();
@@ -550,7 +557,7 @@ int run_latency(int argc, char** argv) {
                 "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with the baseline\n"
                 "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
                 e2s.p99 / 1000, es.p99 / 1000);
-    out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain},         {"bed", bed},
+    out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain}, {"baseline_domain", baseline_domain}, {"bed", bed},
            {"deployment", deployment},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
            {"hops", jhops},                      {"complete", rc == 0}};
   } catch (...) {

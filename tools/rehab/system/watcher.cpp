@@ -94,10 +94,14 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
 
 void SessionWatcher::on_state(const msg::SessionState& s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  const bool changed = !have_state_ || s.repetition() != last_repetition_ || s.aan_state() != last_aan_ ||
-                       s.phase() != state_.phase();
+  // A station watching several beds compares each state with the previous one of the same bed:
+  // one bed's change must not hide (or stand for) another's.
+  auto previous = last_printed_.find(s.bed_id());
+  const bool changed = previous == last_printed_.end() || s.repetition() != previous->second.repetition ||
+                       s.aan_state() != previous->second.aan || s.phase() != previous->second.phase;
   have_state_ = true;
   state_ = s;
+  last_printed_[s.bed_id()] = PrintedState{s.repetition(), s.aan_state(), s.phase()};
   if (changed && print_events_) {
     char line[200];
     std::snprintf(line, sizeof(line), "%-10s rep %2u/%-2u  %-10s  pos %5.1f mm  v %6.1f mm/s  pain %s",
@@ -106,8 +110,6 @@ void SessionWatcher::on_state(const msg::SessionState& s) {
                   s.pain() < 0 ? "-" : std::to_string(std::lround(s.pain() * 10) / 10.0).substr(0, 4).c_str());
     print_line(all_beds_ ? "session " + s.bed_id() : "session", line);
   }
-  last_repetition_ = s.repetition();
-  last_aan_ = s.aan_state();
 }
 
 bool SessionWatcher::wait_for_services(const std::set<std::string>& services,

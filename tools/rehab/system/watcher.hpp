@@ -52,8 +52,12 @@ class SessionWatcher {
   mutable std::mutex mutex_;
   bool have_state_ = false;
   msg::SessionState state_;
-  std::uint32_t last_repetition_ = 0;
-  msg::AanState last_aan_ = msg::AAN_NONE;
+  struct PrintedState {
+    std::uint32_t repetition;
+    msg::AanState aan;
+    msg::SessionPhase phase;
+  };
+  std::map<std::string, PrintedState> last_printed_;  // per bed: what was last shown of it
   std::map<std::string, ServiceHealth> health_;
   std::vector<msg::RepetitionOutcome> outcomes_;
   std::string recording_path_;
