@@ -52,9 +52,18 @@ std::string ArgParser::help() const {
     for (const auto& [n, h] : positional_specs_) os << "  " << n << "\n      " << h << "\n";
   }
   os << "options:\n";
+  // A help text of several lines keeps its indentation on every line.
+  const auto indented = [](const std::string& text) {
+    std::string out;
+    for (const char c : text) {
+      out += c;
+      if (c == '\n') out += "      ";
+    }
+    return out;
+  };
   for (const auto& name : order_) {
     const auto& s = specs_.at(name);
-    os << "  " << name << (s.is_flag ? "" : " " + s.value_name) << "\n      " << s.help;
+    os << "  " << name << (s.is_flag ? "" : " " + s.value_name) << "\n      " << indented(s.help);
     if (s.required) os << " (required)";
     if (s.default_value) os << " (default: " << *s.default_value << ")";
     os << "\n";

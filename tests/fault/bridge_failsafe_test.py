@@ -95,6 +95,7 @@ def make_deployment(src, tmp, wait_limit_s):
     files["sim.json"] = sim
     coord = load("coordinator/main.json")
     coord["session"] = os.path.join(tmp, "session.json")
+    coord["checkpoint_dir"] = tmp
     files["coordinator.json"] = coord
     rec = load("recorder/all_topics.json")
     rec["output_dir"] = tmp

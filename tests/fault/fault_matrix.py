@@ -28,12 +28,14 @@ later. Per cell:
              the observer's log for the tail) that no recording holds
   resume     once every required service reports healthy again: `rehab session reset` (if the
              session is latched) and `rehab session resume`; yes when the session runs again with
-             both bridges armed, else why not
+             both bridges armed and the repetition index not gone back, else why not
 
 Asserted (exit 1 otherwise): stimulator at 0 and robot holding within --bound-ms (100 ms) for faults
 that remove a valid command stream (every fault of the coordinator; kill, SIGSTOP, crash and device
 fault of a bridge for its own actuator); no unsafe output in any cell; no recorded message from
-before the fault lost (except what a killed recorder still held in memory: reported, see README).
+before the fault lost (except what a killed recorder still held in memory: reported, see README);
+a session resumed after every crash (the launcher restarts the service; a restarted coordinator
+continues from its checkpoint).
 Measured from source timestamps (one host, CLOCK_REALTIME).
 
 usage: fault_matrix.py --bin BUILD/bin --src SOURCE [--services a,b] [--faults x,y] [--cells s:f,...]
@@ -65,7 +67,7 @@ BRIDGES = ("robot_bridge", "stimulator_bridge")
 # The reduced matrix of ctest: every fault kind and every service at least once.
 REDUCED = ["session_recorder:kill", "fuzzy_inference:sigstop", "sensor_gateway:crash", "aan_coordinator:delay",
            "feature_service:corrupt-nan", "plant_simulator:corrupt-range", "robot_bridge:device-fault",
-           "stimulator_bridge:device-fault"]
+           "stimulator_bridge:device-fault", "aan_coordinator:crash"]
 PHASES = ["idle", "running", "returning", "paused", "faulted", "estopped", "finished", "stopped"]
 SAFETY_KINDS = ["service_lost", "service_fault", "deadline_missed", "liveliness_lost", "envelope_violation",
                 "device_fault", "emergency_stop", "cleared"]
@@ -272,6 +274,11 @@ def run_cell(args, service, fault, index, rng):
     if "t_fault_ns" in cell:
         cell.update(recorder_loss(args, tmp, log, cell["t_fault_ns"], service, fault))
         cell["failures"] = cell.get("failures", []) + cell.pop("rec_failures", [])
+    # A crashed service is restarted by the launcher: the session must then be resumable (for the
+    # coordinator: from its checkpoint, at the repetition it had reached).
+    if fault == "crash" and "t_fault_ns" in cell and str(cell.get("resumed", "")).startswith("no"):
+        cell.setdefault("failures", []).append("not resumed after the launcher restarted %s: %s" %
+                                               (service, cell["resumed"]))
     if cell.get("processes_left"):
         cell.setdefault("failures", []).append("processes left after the launcher stopped: %s" % cell["processes_left"])
     if cell.get("shm_left"):
@@ -330,6 +337,15 @@ def resume(args, log, launch, domain, bed, required, service, fault, t_fault, t_
     if ok:
         r["resumed"] = "yes"
         r["resumed_after_cmd_ms"] = ms(t_res, time.time_ns())
+        # The same session goes on: its repetition index never goes back (a restarted coordinator
+        # continues from its checkpoint; the interrupted repetition is repeated).
+        before = [st["repetition"] for st in log.of("session") if st["src_ns"] < t_fault]
+        after = [st["repetition"] for st in log.of("session") if st["src_ns"] >= t_res]
+        if before and after:
+            r["repetition_at_fault"], r["repetition_after_resume"] = before[-1], after[-1]
+            if after[-1] < before[-1]:
+                r["resumed"] = "no: the session went back from repetition %d to %d (progress lost)" % (
+                    before[-1], after[-1])
     else:
         r["resumed"] = "no: after resume phase %s, bridges armed: stim %s robot %s (%s)" % (
             session_phase(log), armed_after(log, "stim_status", t_res), armed_after(log, "robot_status", t_res),

@@ -24,6 +24,12 @@ foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference
            COMMAND sh -c "\"$0\" --no-such-flag; test $? -eq 2" ${CMAKE_BINARY_DIR}/bin/${exe})
 endforeach()
 
+# A crashed coordinator, restarted by the launcher, continues its session from its checkpoint.
+add_test(NAME integration.coordinator_restart_checkpoint
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+set_tests_properties(integration.coordinator_restart_checkpoint PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+
 add_test(NAME integration.recorder_kill_recover
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_kill_test.py
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})

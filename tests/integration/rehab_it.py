@@ -33,6 +33,7 @@ def make_deployment(script, session_file=None, tag=""):
     json.dump(sim, open(os.path.join(tmp, "sim.json"), "w"))
     coord = json.load(open(os.path.join(DEPLOY, "coordinator/main.json")))
     coord["session"] = session_file or os.path.join(HERE, "short_session.json")
+    coord["checkpoint_dir"] = tmp
     json.dump(coord, open(os.path.join(tmp, "coordinator.json"), "w"))
     rec = json.load(open(os.path.join(DEPLOY, "recorder/all_topics.json")))
     rec["output_dir"] = tmp

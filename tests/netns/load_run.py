@@ -27,6 +27,19 @@ import rehab_it
 PHASE_FAULTED, PHASE_ESTOPPED = 4, 5
 
 
+def window_misses(recording, window_ns):
+    """Per service of a bed's recording: the rise of its cumulative deadline-miss count between the
+    first and last heartbeat stamped inside the window."""
+    if not recording or not os.path.exists(recording):
+        return {}
+    first, last = {}, {}
+    for m in rehab_it.export(recording, "rehab/health/heartbeat"):
+        if window_ns[0] <= m["source_timestamp_ns"] <= window_ns[1]:
+            first.setdefault(m["service"], m["deadline_misses"])
+            last[m["service"]] = m["deadline_misses"]
+    return {svc: last[svc] - first[svc] for svc in last}
+
+
 def main():
     sys.stdout.reconfigure(line_buffering=True)
     require_root("load_run.py")
@@ -66,10 +79,12 @@ def main():
             wait_for(lambda: pc.saw("starting the session"), 180, "bed %s's session to start" % bed, list(outs.values()))
         print("%d beds running across board and pc; watching from the monitor host for %.1f min" % (a.beds, a.minutes))
         t0 = time.time()
+        window_ns = [time.time_ns() + 3 * 10**9, None]  # the probe counts from 3 s after its start
         health = start(net, "monitor", [os.path.join(rehab_it.BIN, "netns_probe"), "health", "--domain", str(domain),
                                         "--bed", "monitor", "--dds-profile", "rehab_participant_udp",
                                         "--duration", str(a.minutes * 60)], folder, "health")
         health.proc.wait(timeout=a.minutes * 60 + 120)
+        window_ns[1] = time.time_ns()
         health.finish()
         result = last_json(health)
         result["wall_s"] = time.time() - t0
@@ -92,19 +107,27 @@ def main():
             continue
         if PHASE_FAULTED in b["phases"] or PHASE_ESTOPPED in b["phases"]:
             failures.append("bed %s: session faulted or E-stopped" % bed)
+        # Each service's cumulative deadline-miss count over the window: from the bed's recording
+        # (every heartbeat of the bed, recorded on its pc), else from what the monitor received.
+        recorded = window_misses(rehab_it.recording_path(outs["pc-" + bed].text()), window_ns)
+        counts = {}
         for svc in ("robot_bridge", "stimulator_bridge", "aan_coordinator"):
             s = result["services"].get(bed + "/" + svc)
-            if not s:
-                failures.append("bed %s: no heartbeat of %s" % (bed, svc))
+            if svc in recorded:
+                counts[svc] = recorded[svc]
+            elif s:
+                counts[svc] = s["deadline_misses_at_end"] - s["deadline_misses_at_start"]
+            else:
+                failures.append("bed %s: no heartbeat of %s in the window (neither recorded nor at the monitor)" %
+                                (bed, svc))
                 continue
-            delta = s["deadline_misses_at_end"] - s["deadline_misses_at_start"]
-            if delta:
-                failures.append("bed %s: %s counted %d deadline misses during the window" % (bed, svc, delta))
-        print("bed %-16s stim commands %7d  robot commands %7d  bridge deadline misses in window: robot %d, stim %d" %
+            if counts[svc]:
+                failures.append("bed %s: %s counted %d deadline misses during the window" % (bed, svc, counts[svc]))
+        result["beds"][bed]["deadline_misses_in_window"] = counts
+        print("bed %-16s stim commands %7d  robot commands %7d  deadline misses in the window: %s" %
               (bed, b["stim_commands"], b["robot_commands"],
-               *(result["services"].get(bed + "/" + s, {}).get("deadline_misses_at_end", 0) -
-                 result["services"].get(bed + "/" + s, {}).get("deadline_misses_at_start", 0)
-                 for s in ("robot_bridge", "stimulator_bridge"))))
+               ", ".join("%s %s" % (svc, counts.get(svc, "-")) for svc in ("robot_bridge", "stimulator_bridge",
+                                                                            "aan_coordinator"))))
     print("monitor readers over the network: stim deadline misses %d, robot %d, sequence gaps stim %d, robot %d; "
           "load average %.2f" % (mon["stim_command_deadline_misses"], mon["robot_command_deadline_misses"],
                                  mon["stim_command_gaps"], mon["robot_command_gaps"], result["load_avg_1min"]))

@@ -255,6 +255,7 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
     files["sim.json"] = sim
     coord = load("coordinator/main.json")
     coord["session"] = os.path.join(folder, "session.json")
+    coord["checkpoint_dir"] = folder
     files["coordinator.json"] = coord
     rec = load("recorder/all_topics.json")
     rec["output_dir"] = folder
@@ -295,6 +296,7 @@ def make_clinic_deployment(src, folder, script, session_file, beds):
     json.dump(sim, open(os.path.join(folder, "sim.json"), "w"))
     coord = load("coordinator/main.json")
     coord["session"] = session_file
+    coord["checkpoint_dir"] = folder
     json.dump(coord, open(os.path.join(folder, "coordinator.json"), "w"))
     for bed in beds:
         rec = load("recorder/all_topics.json")

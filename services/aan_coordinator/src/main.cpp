@@ -3,11 +3,21 @@
 // publishes session state, the audit trail and per-repetition outcomes, takes therapist commands,
 // and keeps the system watchdog: a required service that stops reporting (or reports a fault) is
 // a safety stop.
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <condition_variable>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
+#include <thread>
 
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
@@ -22,6 +32,7 @@ struct CoordinatorConfig {
   std::vector<std::string> required_services;
   double service_timeout_s = 0;        // heartbeat silence that counts as a lost service
   double arm_window_s = 0;             // how long commands carry arm=true after start/resume/reset
+  std::string checkpoint_dir;          // where the session's progress is kept (empty: not kept)
 };
 
 CoordinatorConfig load_coordinator_config(const std::string& file) {
@@ -33,6 +44,7 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   c.required_services = root.strings("required_services", 0, 16);
   c.service_timeout_s = root.number("service_timeout_ms", 100, 10000) / 1000.0;
   c.arm_window_s = root.number("arm_window_ms", 20, 2000) / 1000.0;
+  if (auto dir = root.optional_string("checkpoint_dir")) c.checkpoint_dir = config::resolve_relative(file, *dir);
   root.finish();
   return c;
 }
@@ -198,11 +210,235 @@ msg::SessionCalibration to_msg(const session::CalibrationRecord& r, const sessio
   return m;
 }
 
+// --- Checkpoint: the session's progress in a file, so that a coordinator restarted by the
+// launcher (same launch: REHAB_LAUNCH_ID) continues the session paused instead of losing it.
+// Written on every change (write to a temporary file, fsync, rename: a crash leaves either the old
+// or the new file, never a torn one).
+
+constexpr const char* kCheckpointFormat = "rehab-session-checkpoint";
+
+const char* stim_mode_name(session::StimMode m) { return session::to_string(m); }
+
+std::optional<session::StimMode> stim_mode_from(const std::string& name) {
+  for (auto m : {session::StimMode::kOff, session::StimMode::kFes, session::StimMode::kPainRelief,
+                 session::StimMode::kMassage, session::StimMode::kRelax}) {
+    if (name == session::to_string(m)) return m;
+  }
+  return std::nullopt;
+}
+
+std::optional<session::Protocol> protocol_from(const std::string& name) {
+  for (auto p : {session::Protocol::kAan, session::Protocol::kOscs, session::Protocol::kHybrid}) {
+    if (name == session::to_string(p)) return p;
+  }
+  return std::nullopt;
+}
+
+nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json checkpoint_json(const session::SessionProgress& p, const std::string& bed, const std::string& launch_id,
+                               const std::string& session_file) {
+  nlohmann::json j = {{"format", kCheckpointFormat},
+                      {"version", 1},
+                      {"bed", bed},
+                      {"launch_id", launch_id},
+                      {"session_file", session_file},
+                      {"protocol", session::to_string(p.protocol)},
+                      {"exercise", p.exercise},
+                      {"repetitions_total", p.repetitions_total},
+                      {"completed", p.completed},
+                      {"in_progress", p.in_progress},
+                      {"velocity_threshold_m_s", finite_or_null(p.velocity_threshold_m_s)},
+                      {"wait_limit_s", finite_or_null(p.wait_limit_s)},
+                      {"emg_threshold_scale", finite_or_null(p.emg_threshold_scale)},
+                      {"pain_threshold", finite_or_null(p.pain_threshold)},
+                      {"manual_mode", stim_mode_name(p.manual_mode)},
+                      {"calibrated", p.calibrated}};
+  if (p.calibrated) {
+    const auto& c = p.calibration;
+    nlohmann::json attempts = nlohmann::json::array();
+    for (const auto& a : c.attempts) {
+      attempts.push_back({{"attempt", a.attempt},
+                          {"amplitude_ma", a.amplitude_ma},
+                          {"reached_position_m", a.reached_position_m},
+                          {"completed", a.completed},
+                          {"duration_s", a.duration_s}});
+    }
+    j["calibration"] = {{"calibration", c.calibration},
+                        {"reason", c.reason},
+                        {"rest_valid", c.rest_valid},
+                        {"emg_mean_uv", finite_or_null(c.rest.mean_uv)},
+                        {"emg_sd_uv", finite_or_null(c.rest.sd_uv)},
+                        {"emg_threshold_uv", finite_or_null(c.rest.threshold_uv)},
+                        {"k_sd", finite_or_null(c.rest.k_sd)},
+                        {"rest_duration_s", c.rest.duration_s},
+                        {"rest_samples", c.rest.samples},
+                        {"attempts", attempts},
+                        {"fes_amplitude_ma", c.fes_amplitude_ma},
+                        {"ceiling_ma", c.ceiling_ma}};
+  }
+  return j;
+}
+
+// Strict: a key missing or of the wrong type is an error naming it (the file is then set aside).
+session::SessionProgress progress_from(const nlohmann::json& j, const std::string& file) {
+  const auto need = [&](const nlohmann::json& o, const char* key) -> const nlohmann::json& {
+    if (!o.is_object() || !o.contains(key)) throw std::runtime_error(file + ": checkpoint key '" + key + "' missing");
+    return o.at(key);
+  };
+  const auto number = [&](const nlohmann::json& o, const char* key) {
+    const auto& v = need(o, key);
+    if (v.is_null()) return session::kNoTime;
+    if (!v.is_number()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a number");
+    return v.get<double>();
+  };
+  const auto integer = [&](const nlohmann::json& o, const char* key) {
+    const auto& v = need(o, key);
+    if (!v.is_number_integer()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not an integer");
+    return v.get<long long>();
+  };
+  const auto boolean = [&](const nlohmann::json& o, const char* key) {
+    const auto& v = need(o, key);
+    if (!v.is_boolean()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not true/false");
+    return v.get<bool>();
+  };
+  const auto text = [&](const nlohmann::json& o, const char* key) {
+    const auto& v = need(o, key);
+    if (!v.is_string()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a string");
+    return v.get<std::string>();
+  };
+  if (text(j, "format") != kCheckpointFormat || integer(j, "version") != 1) {
+    throw std::runtime_error(file + ": not a version 1 " + kCheckpointFormat);
+  }
+  session::SessionProgress p;
+  const auto protocol = protocol_from(text(j, "protocol"));
+  if (!protocol) throw std::runtime_error(file + ": checkpoint protocol '" + text(j, "protocol") + "' unknown");
+  p.protocol = *protocol;
+  p.exercise = text(j, "exercise");
+  p.repetitions_total = static_cast<int>(integer(j, "repetitions_total"));
+  p.completed = static_cast<int>(integer(j, "completed"));
+  p.in_progress = boolean(j, "in_progress");
+  p.velocity_threshold_m_s = number(j, "velocity_threshold_m_s");
+  p.wait_limit_s = number(j, "wait_limit_s");
+  p.emg_threshold_scale = number(j, "emg_threshold_scale");
+  p.pain_threshold = number(j, "pain_threshold");
+  const auto mode = stim_mode_from(text(j, "manual_mode"));
+  if (!mode) throw std::runtime_error(file + ": checkpoint manual_mode '" + text(j, "manual_mode") + "' unknown");
+  p.manual_mode = *mode;
+  p.calibrated = boolean(j, "calibrated");
+  if (p.calibrated) {
+    const auto& c = need(j, "calibration");
+    auto& r = p.calibration;
+    r.calibration = static_cast<int>(integer(c, "calibration"));
+    r.status = session::CalibrationStatus::kSucceeded;
+    r.reason = text(c, "reason");
+    r.rest_valid = boolean(c, "rest_valid");
+    r.rest.valid = r.rest_valid;
+    r.rest.mean_uv = number(c, "emg_mean_uv");
+    r.rest.sd_uv = number(c, "emg_sd_uv");
+    r.rest.threshold_uv = number(c, "emg_threshold_uv");
+    r.rest.k_sd = number(c, "k_sd");
+    r.rest.duration_s = number(c, "rest_duration_s");
+    r.rest.samples = static_cast<std::uint64_t>(integer(c, "rest_samples"));
+    for (const auto& a : need(c, "attempts")) {
+      session::FesAttempt x;
+      x.attempt = static_cast<int>(integer(a, "attempt"));
+      x.amplitude_ma = number(a, "amplitude_ma");
+      x.reached_position_m = number(a, "reached_position_m");
+      x.completed = boolean(a, "completed");
+      x.duration_s = number(a, "duration_s");
+      r.attempts.push_back(x);
+    }
+    r.fes_amplitude_ma = number(c, "fes_amplitude_ma");
+    r.ceiling_ma = number(c, "ceiling_ma");
+  }
+  return p;
+}
+
+// Atomic replace of `file` by `text`; false (errno set) when any step fails.
+bool write_file_atomically(const std::string& file, const std::string& text) {
+  const std::string tmp = file + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return false;
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      ::close(fd);
+      return false;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) return false;
+  if (::rename(tmp.c_str(), file.c_str()) != 0) return false;
+  const auto dir = std::filesystem::path(file).parent_path();
+  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return true;
+}
+
+// Writes the checkpoint on a thread of its own (fsync takes milliseconds; the 50 Hz command
+// refresh must not wait for it). Only the latest text is written; the destructor writes what is
+// pending and joins.
+class CheckpointWriter {
+ public:
+  CheckpointWriter(std::string file, std::shared_ptr<spdlog::logger> log) : file_(std::move(file)), log_(std::move(log)) {
+    if (!file_.empty()) thread_ = std::thread([this] { run(); });
+  }
+  ~CheckpointWriter() {
+    if (!thread_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> l(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    thread_.join();
+  }
+  CheckpointWriter(const CheckpointWriter&) = delete;
+  CheckpointWriter& operator=(const CheckpointWriter&) = delete;
+  void submit(std::string text) {
+    {
+      std::lock_guard<std::mutex> l(mutex_);
+      pending_ = std::move(text);
+    }
+    cv_.notify_one();
+  }
+
+ private:
+  void run() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (;;) {
+      cv_.wait(lock, [&] { return stop_ || !pending_.empty(); });
+      if (pending_.empty()) return;  // stopping, nothing left
+      const std::string text = std::move(pending_);
+      pending_.clear();
+      lock.unlock();
+      if (!write_file_atomically(file_, text)) log_->error("checkpoint {} not written: {}", file_, std::strerror(errno));
+      lock.lock();
+    }
+  }
+  std::string file_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::string pending_;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
 int run(int argc, char** argv) {
   cli::ArgParser args("aan_coordinator",
                       "Session coordinator: assist-as-needed / OSCS / hybrid protocols, therapist\n"
                       "commands, system watchdog; commands the robot and stimulator bridges.");
   node::add_service_options(args, true);
+  args.flag("--resume",
+            "continue the session of this bed's checkpoint even if an earlier launch wrote it (by\n"
+            "default only a checkpoint of this launch, REHAB_LAUNCH_ID, is continued: a coordinator\n"
+            "restarted by the launcher); the session then waits paused for the therapist's resume");
   if (!args.parse(argc, argv)) return 0;
   const auto file = args.get("--config");
   const auto cfg = load_coordinator_config(file);
@@ -237,6 +473,72 @@ int run(int argc, char** argv) {
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
   auto rest_request_writer = participant.make_writer<msg::RestSegmentRequest>(topics::kRestSegmentRequest);
   auto calibration_writer = participant.make_writer<msg::SessionCalibration>(topics::kSessionCalibration);
+
+  // The checkpoint: continue this bed's session if the launcher restarted us (or --resume).
+  const char* launch_env = std::getenv("REHAB_LAUNCH_ID");
+  const std::string launch_id = launch_env ? launch_env : "";
+  std::string checkpoint_file;
+  if (!cfg.checkpoint_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(cfg.checkpoint_dir, ec);
+    if (ec) throw std::runtime_error(file + ": checkpoint_dir " + cfg.checkpoint_dir + ": " + ec.message());
+    checkpoint_file = (std::filesystem::path(cfg.checkpoint_dir) / (participant.bed_id() + ".checkpoint.json")).string();
+    if (std::filesystem::exists(checkpoint_file)) {
+      try {
+        const auto j = config::load_json_file(checkpoint_file);
+        const auto progress = progress_from(j, checkpoint_file);
+        const std::string written_by = j.at("launch_id").is_string() ? j.at("launch_id").get<std::string>() : "";
+        if (j.at("bed") != participant.bed_id()) {
+          log->warn("checkpoint {} is of bed {}: ignored", checkpoint_file, j.at("bed").dump());
+        } else if (!progress.in_progress) {
+          log->info("checkpoint {}: no session in progress (completed {} of {})", checkpoint_file, progress.completed,
+                    progress.repetitions_total);
+        } else if (!args.get_flag("--resume") && (launch_id.empty() || written_by != launch_id)) {
+          log->warn("checkpoint {} of an earlier launch ({} of {} repetitions done) not continued; a new session "
+                    "starts (--resume continues it)",
+                    checkpoint_file, progress.completed, progress.repetitions_total);
+        } else {
+          const auto r = sess.restore(session_time(now_ns()), progress);
+          if (r.accepted) {
+            log->warn("continuing the session of checkpoint {}: {}", checkpoint_file, r.reason);
+          } else {
+            log->error("{}: {}", checkpoint_file, r.reason);
+          }
+        }
+      } catch (const std::exception& e) {
+        // Kept for inspection, never overwritten: nothing recorded is lost.
+        const auto aside = checkpoint_file + ".bad-" + std::to_string(now_ns());
+        std::error_code rename_ec;
+        std::filesystem::rename(checkpoint_file, aside, rename_ec);
+        log->error("unreadable checkpoint ({}); moved to {}; a new session starts", e.what(), aside);
+      }
+    }
+  }
+  CheckpointWriter checkpoint_writer(checkpoint_file, log);
+  std::string checkpoint_written;
+  const auto checkpoint = [&] {
+    if (checkpoint_file.empty()) return;
+    auto text = checkpoint_json(sess.progress(), participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n";
+    if (text == checkpoint_written) return;
+    checkpoint_written = text;
+    checkpoint_writer.submit(std::move(text));
+  };
+
+  const auto coordinator_started = SteadyClock::now();
+  const auto startup_grace = std::chrono::duration<double>(std::max(cfg.service_timeout_s, 3.0));
+  // Required services not (or no longer) reporting healthy; with the mutex held.
+  const auto services_not_ready = [&] {
+    std::string missing;
+    for (const auto& name : cfg.required_services) {
+      auto it = services.find(name);
+      if (it == services.end() ||
+          SteadyClock::now() - it->second.first > std::chrono::duration<double>(cfg.service_timeout_s) ||
+          it->second.second == msg::HEALTH_FAULT) {
+        missing += (missing.empty() ? "" : ", ") + name;
+      }
+    }
+    return missing;
+  };
 
   msg::RobotCommand rc;
   msg::StimulationCommand sc;
@@ -366,6 +668,24 @@ int run(int argc, char** argv) {
           return;
         }
         const double t = session_time(now_ns());
+        // What would move the patient needs every required service reporting healthy first.
+        if (cmd->kind == session::CommandKind::kStart || cmd->kind == session::CommandKind::kResume ||
+            cmd->kind == session::CommandKind::kCalibrate) {
+          if (const auto missing = services_not_ready(); !missing.empty()) {
+            const std::string why = std::string("therapist ") + session::to_string(cmd->kind) +
+                                    " rejected: required services not reporting healthy: " + missing;
+            log->warn("command from {}: {}", c.issuer(), why);
+            msg::SessionEvent ev;
+            ev.kind(msg::EVENT_COMMAND);
+            ev.session_time_s(t);
+            ev.repetition(static_cast<std::uint32_t>(sess.outputs().repetition));
+            ev.from_state(msg::AAN_NONE);
+            ev.to_state(msg::AAN_NONE);
+            ev.text("command_rejected: " + why);
+            event_writer->write(ev);
+            return;
+          }
+        }
         const auto result = sess.command(t, *cmd);
         log->info("command {} from {}: {}{}", session::to_string(cmd->kind), c.issuer(),
                   result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
@@ -411,12 +731,16 @@ int run(int argc, char** argv) {
     if (session_active) {
       for (const auto& name : cfg.required_services) {
         auto it = services.find(name);
-        if (it == services.end() ||
-            SteadyClock::now() - it->second.first > std::chrono::duration<double>(cfg.service_timeout_s)) {
+        // Not heard yet: lost only once the startup grace has passed (a coordinator restarted into
+        // a session in progress first has to discover everyone; meanwhile the session is paused,
+        // and resume is refused until every required service reports).
+        const bool heard = it != services.end();
+        const auto silence = SteadyClock::now() - (heard ? it->second.first : coordinator_started);
+        if (silence > (heard ? std::chrono::duration<double>(cfg.service_timeout_s) : startup_grace)) {
           lost = name + " lost (no heartbeat for " + std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)";
           break;
         }
-        if (it->second.second == msg::HEALTH_FAULT) {
+        if (it != services.end() && it->second.second == msg::HEALTH_FAULT) {
           lost = name + " reports a fault";
           break;
         }
@@ -510,6 +834,7 @@ int run(int argc, char** argv) {
       m.peak_pain(or_minus_one(o.peak_pain));
       outcome_writer->write(m);
     }
+    checkpoint();
     // A phase change (also one decided in an input callback since the last period) is published now.
     if (SteadyClock::now() >= next_state || out.phase != published_phase) {
       published_phase = out.phase;
@@ -548,7 +873,7 @@ int run(int argc, char** argv) {
     stim_writer->write(sc);
   }
   log->info("stopped: robot hold and stimulation off commanded");
-  return 0;
+  return 0;  // the checkpoint writer finishes its last write as it is destroyed
 }
 
 }  // namespace

@@ -376,6 +376,57 @@ TEST(Calibration, DisabledSessionsStartTheRepetitionsDirectly) {
   EXPECT_EQ(s.calibration().segment().request_id, 0u);
 }
 
+// A restarted coordinator keeps a succeeded calibration (checkpoint): the repetitions continue at
+// the calibrated amplitude without calibrating again; one it cannot trust is refused.
+TEST(Calibration, CheckpointKeepsASucceededCalibration) {
+  Session a(calibrating_config());
+  Limb la(a);
+  through_rest(a, la);
+  ASSERT_TRUE(la.run_until([&] { return a.outputs().repetitions_completed >= 1; }, 200.0));
+  const SessionProgress p = a.progress();
+  ASSERT_TRUE(p.calibrated);
+  EXPECT_DOUBLE_EQ(p.calibration.fes_amplitude_ma, 20.0);
+  EXPECT_EQ(p.completed, 1);
+
+  Session b(calibrating_config());
+  Limb lb(b);
+  const auto r = b.restore(0.0, p);
+  ASSERT_TRUE(r.accepted) << r.reason;
+  EXPECT_NE(r.reason.find("calibration 1 kept (FES 20.0 mA, ceiling 20.0 mA)"), std::string::npos) << r.reason;
+  EXPECT_EQ(b.calibration().record().status, CalibrationStatus::kSucceeded);
+  EXPECT_GT(b.calibration().record().revision, 0u);  // published again
+  EXPECT_DOUBLE_EQ(b.calibrated_fes_amplitude_ma(), 20.0);
+  lb.step();
+  ASSERT_TRUE(b.command(lb.now(), Command::resume()).accepted);
+  EXPECT_EQ(b.outputs().phase, Phase::kReturning);  // not calibrating
+  ASSERT_TRUE(lb.run_until([&] { return b.outputs().repetitions_completed >= 2; }, 60.0));
+  EXPECT_DOUBLE_EQ(lb.max_fes_ma, 20.0);
+  EXPECT_EQ(b.calibration().segment().request_id, 0u);  // no rest segment announced
+}
+
+TEST(Calibration, CheckpointWithAnAmplitudeAboveTheToleranceIsRefused) {
+  Session a(calibrating_config());
+  Limb la(a);
+  through_rest(a, la);
+  ASSERT_TRUE(la.run_until([&] { return a.outputs().phase == Phase::kReturning; }, 200.0));
+  SessionProgress p = a.progress();
+  ASSERT_TRUE(p.calibrated);
+  p.calibration.fes_amplitude_ma = p.calibration.ceiling_ma = 31.0;  // tolerance 30 mA
+  Session b(calibrating_config());
+  const auto r = b.restore(0.0, p);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.reason.find("outside (0, 30] mA"), std::string::npos) << r.reason;
+  EXPECT_EQ(b.outputs().phase, Phase::kIdle);
+  // Not calibrated at all: restored, and the calibration runs again on resume.
+  p.calibrated = false;
+  Session c(calibrating_config());
+  Limb lc(c);
+  ASSERT_TRUE(c.restore(0.0, p).accepted);
+  lc.step();
+  ASSERT_TRUE(c.command(lc.now(), Command::resume()).accepted);
+  EXPECT_EQ(c.outputs().phase, Phase::kCalibrating);
+}
+
 // Configuration.
 
 nlohmann::json knee_json() {

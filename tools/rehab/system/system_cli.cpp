@@ -348,6 +348,10 @@ int cmd_launch(int argc, char** argv) {
   const bool drive_session = runs_coordinator(*h) && d.autostart_session && !args.get_flag("--no-session");
 
   node::install_signal_handlers();
+  // Identifies this launch to its children (before any thread starts): a coordinator restarted
+  // within it continues the session from its checkpoint; one of another launch does not.
+  const std::string launch_id = h->name + ":" + std::to_string(::getpid()) + ":" + std::to_string(now_ns());
+  ::setenv("REHAB_LAUNCH_ID", launch_id.c_str(), 1);
   print_line("launch", "deployment '" + d.name + "', host " + h->name + ", bed " + opts.bed + ", domain " +
                            std::to_string(opts.domain));
   std::unique_ptr<launch::SessionWatcher> watcher;
@@ -428,7 +432,8 @@ int cmd_launch(int argc, char** argv) {
 
 int cmd_session(int argc, char** argv) {
   cli::ArgParser args("rehab session",
-                      "Send a therapist command to a bed's coordinator.\n"
+                      "Send a therapist command to a bed's coordinator and print its answer (from the\n"
+                      "audit trail). Exit 0 when accepted, 1 when rejected or unanswered.\n"
                       "ACTION: start | pause | resume | stop | reset | calibrate | set-vt MM_S | set-tt S |\n"
                       "        set-emg-scale X | set-pain-threshold P | set-stim-mode off|pain_relief|massage|relax");
   args.positional("ACTION", "what to do");
@@ -436,16 +441,19 @@ int cmd_session(int argc, char** argv) {
   add_target_options(args);
   if (!args.parse(argc, argv)) return 0;
   const auto action = args.get("ACTION");
-  struct Entry { const char* name; msg::ControlCommand cmd; bool needs_value; };
-  const Entry table[] = {{"start", msg::CMD_START, false}, {"pause", msg::CMD_PAUSE, false},
-                         {"resume", msg::CMD_RESUME, false}, {"stop", msg::CMD_STOP, false},
-                         {"reset", msg::CMD_RESET_ESTOP, false},
-                         {"calibrate", msg::CMD_CALIBRATE, false},
-                         {"set-vt", msg::CMD_SET_VELOCITY_THRESHOLD_MM_S, true},
-                         {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true},
-                         {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true},
-                         {"set-pain-threshold", msg::CMD_SET_PAIN_THRESHOLD, true},
-                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true}};
+  // event: the command's name in the coordinator's audit trail (its answer).
+  struct Entry { const char* name; msg::ControlCommand cmd; bool needs_value; const char* event; };
+  const Entry table[] = {{"start", msg::CMD_START, false, "start"},
+                         {"pause", msg::CMD_PAUSE, false, "pause"},
+                         {"resume", msg::CMD_RESUME, false, "resume"},
+                         {"stop", msg::CMD_STOP, false, "stop"},
+                         {"reset", msg::CMD_RESET_ESTOP, false, "reset_emergency_stop"},
+                         {"calibrate", msg::CMD_CALIBRATE, false, "calibrate"},
+                         {"set-vt", msg::CMD_SET_VELOCITY_THRESHOLD_MM_S, true, "set_velocity_threshold"},
+                         {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true, "set_wait_limit"},
+                         {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true, "set_emg_threshold_scale"},
+                         {"set-pain-threshold", msg::CMD_SET_PAIN_THRESHOLD, true, "set_pain_threshold"},
+                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true, "set_manual_stim_mode"}};
   for (const auto& e : table) {
     if (action != e.name) continue;
     double value = 0;
@@ -464,13 +472,16 @@ int cmd_session(int argc, char** argv) {
       }
     }
     launch::SessionWatcher w(target_options(args, "rehab-session"), false, false);
-    if (!w.send(e.cmd, value, mode)) {
-      std::fprintf(stderr, "rehab session: no coordinator of bed %s on domain %s acknowledged\n",
-                   args.get("--bed").c_str(), args.get("--domain").c_str());
+    const auto answer = w.send_confirmed(e.cmd, value, mode, e.event, 3, std::chrono::seconds(3));
+    if (answer.empty()) {
+      std::fprintf(stderr, "rehab session: %s: no answer from a coordinator of bed %s on domain %s (sent 3 times, 3 s apart)\n",
+                   action.c_str(), args.get("--bed").c_str(), args.get("--domain").c_str());
       return 1;
     }
-    std::printf("sent %s to bed %s\n", action.c_str(), args.get("--bed").c_str());
-    return 0;
+    // The coordinator's own words: "command: therapist resume: ..." or "command_rejected: ...".
+    const bool ok = answer.rfind("command: ", 0) == 0;
+    std::fprintf(ok ? stdout : stderr, "bed %s: %s\n", args.get("--bed").c_str(), answer.c_str());
+    return ok ? 0 : 1;
   }
   throw cli::UsageError("unknown action '" + action + "' (see 'rehab session --help')");
 }

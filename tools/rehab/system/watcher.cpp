@@ -62,6 +62,11 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
       topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }}, all_beds);
   event_reader_ = participant_.make_reader<msg::SessionEvent>(
       topics::kSessionEvents, {[this](const msg::SessionEvent& e, const auto&) {
+        if (e.text().rfind("command", 0) == 0) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (answers_.size() >= 256) answers_.erase(answers_.begin());
+          answers_.emplace_back(e.source_timestamp_ns(), e.text());
+        }
         if (!print_events_) return;
         char line[64];
         std::snprintf(line, sizeof(line), "t=%7.2f s rep %u  ", e.session_time_s(), e.repetition());
@@ -167,6 +172,30 @@ bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMo
   const bool ok = control_writer_->write(c);
   control_writer_->wait_for_acks(std::chrono::seconds(2));
   return ok && control_writer_->counters().matched.load() > 0;
+}
+
+std::string SessionWatcher::send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode,
+                                           const std::string& event_name, int attempts,
+                                           std::chrono::milliseconds wait) {
+  const std::string accepted = "command: therapist " + event_name + ":";
+  const std::string rejected = "command_rejected: therapist " + event_name + " ";
+  // Answers stamped before the first write are history (the audit trail is transient-local).
+  const std::int64_t since_ns = now_ns();
+  for (int attempt = 0; attempt < attempts; ++attempt) {
+    send(command, value, mode);
+    const auto end = SteadyClock::now() + wait;
+    while (SteadyClock::now() < end) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& [ns, text] : answers_) {
+          if (ns < since_ns) continue;
+          if (text.rfind(accepted, 0) == 0 || text.rfind(rejected, 0) == 0) return text;
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+  return {};
 }
 
 bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::string& report) {

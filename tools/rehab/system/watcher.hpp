@@ -29,6 +29,13 @@ class SessionWatcher {
   bool wait_for_services(const std::set<std::string>& services, std::chrono::milliseconds timeout,
                          std::string& missing);
   bool send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF);
+  // A therapist command confirmed by the coordinator's answer in the audit trail: an event
+  // "command: therapist <event_name>: ..." or "command_rejected: therapist <event_name> ...",
+  // stamped after the command was written. Sent again (at most `attempts` times) when no answer
+  // comes within `wait`: a fresh process's write reaches only the readers it has matched so far.
+  // Returns the answer's text (accepted: it starts with "command: "); empty when none came.
+  std::string send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode,
+                             const std::string& event_name, int attempts, std::chrono::milliseconds wait);
   // Engaged: true once both actuators report their safe state (stimulator at 0, robot SAFE) in a
   // status stamped after the stop, within 3 s. Reset: true once a reader acknowledged it.
   // `report` says what was confirmed.
@@ -61,6 +68,7 @@ class SessionWatcher {
   std::map<std::string, ServiceHealth> health_;
   std::vector<msg::RepetitionOutcome> outcomes_;
   std::string recording_path_;
+  std::vector<std::pair<std::int64_t, std::string>> answers_;  // (source ns, text) of command events
   std::map<std::uint32_t, std::string> script_;  // repetition → simulated patient's behaviour
   std::unique_ptr<dds::Reader<msg::Heartbeat>> heartbeat_reader_;
   std::unique_ptr<dds::Reader<msg::SessionState>> state_reader_;

@@ -72,6 +72,31 @@ void Calibration::abort(double t_s, const std::string& why) {
   emit_(t_s, EventKind::kCalibrationFailed, record_.reason);
 }
 
+bool Calibration::restore(const CalibrationRecord& record, std::string& why) {
+  if (record.status != CalibrationStatus::kSucceeded) {
+    why = std::string("calibration status ") + to_string(record.status) + ", not succeeded";
+    return false;
+  }
+  const auto in_range = [&](double v) { return std::isfinite(v) && v > 0.0 && v <= cal_.fes_tolerance_ma; };
+  if (!in_range(record.fes_amplitude_ma) || !in_range(record.ceiling_ma) ||
+      record.fes_amplitude_ma > record.ceiling_ma) {
+    why = format("calibrated amplitude %g mA / ceiling %g mA outside (0, %g] mA (the tolerance)",
+                 record.fes_amplitude_ma, record.ceiling_ma, cal_.fes_tolerance_ma);
+    return false;
+  }
+  if (record.calibration < 1) {
+    why = format("calibration number %d", record.calibration);
+    return false;
+  }
+  const std::uint64_t revision = record_.revision;
+  record_ = record;
+  record_.revision = revision;
+  changed();
+  step_ = Step::kDone;
+  amplitude_ma_ = 0.0;
+  return true;
+}
+
 Calibration::Progress Calibration::fail(double t_s, const std::string& reason) {
   step_ = Step::kDone;
   amplitude_ma_ = 0.0;

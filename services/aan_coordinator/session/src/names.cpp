@@ -155,6 +155,8 @@ const char* to_string(EventKind k) {
       return "calibration";
     case EventKind::kCalibrationFailed:
       return "calibration_failed";
+    case EventKind::kRestored:
+      return "restored";
   }
   return "?";
 }

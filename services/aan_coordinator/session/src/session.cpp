@@ -788,6 +788,101 @@ CommandResult Session::command(double t_s, const Command& c) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Checkpoint.
+
+SessionProgress Session::progress() const {
+  SessionProgress p;
+  p.protocol = config_.protocol;
+  p.exercise = config_.exercise_name;
+  p.repetitions_total = config_.repetitions;
+  p.completed = completed_;
+  p.in_progress = session_in_progress_;
+  const bool aan_like = config_.protocol != Protocol::kOscs;
+  if (aan_like) {
+    p.velocity_threshold_m_s = aan_.velocity_threshold_m_s;
+    p.wait_limit_s = aan_.wait_limit_s;
+    p.emg_threshold_scale = emg_threshold_scale_;
+  }
+  if (config_.uses_pain) {
+    p.pain_threshold = pain_threshold_;
+    p.manual_mode = manual_mode_;
+  }
+  p.calibrated = calibration_enabled() && calibration_.succeeded();
+  if (p.calibrated) p.calibration = calibration_.record();
+  return p;
+}
+
+CommandResult Session::restore(double t_s, const SessionProgress& p) {
+  CommandResult result;
+  const auto refuse = [&](const std::string& why) {
+    result.reason = "checkpoint refused: " + why;
+    emit(t_s, EventKind::kCommandRejected, to_string(phase_), "", result.reason);
+    return result;
+  };
+  const auto within = [](double v, double lo, double hi) { return finite(v) && v >= lo && v <= hi; };
+  if (phase_ != Phase::kIdle) return refuse(std::string("the session is not idle (phase ") + to_string(phase_) + ")");
+  if (!p.in_progress) return refuse("no session in progress in it");
+  if (p.protocol != config_.protocol || p.exercise != config_.exercise_name ||
+      p.repetitions_total != config_.repetitions) {
+    return refuse(format("it is of protocol %s, exercise '%s', %d repetitions; this session is %s, '%s', %d",
+                         to_string(p.protocol), p.exercise.c_str(), p.repetitions_total,
+                         to_string(config_.protocol), config_.exercise_name.c_str(), config_.repetitions));
+  }
+  if (p.completed < 0 || p.completed >= config_.repetitions) {
+    return refuse(format("%d of %d repetitions completed: nothing left to run", p.completed, config_.repetitions));
+  }
+  const bool aan_like = config_.protocol != Protocol::kOscs;
+  if (aan_like) {
+    if (!within(p.velocity_threshold_m_s * 1000.0, SessionLimits::kVelocityThresholdMinMmS,
+                SessionLimits::kVelocityThresholdMaxMmS) ||
+        !within(p.wait_limit_s, SessionLimits::kWaitLimitMinS, SessionLimits::kWaitLimitMaxS) ||
+        !within(p.emg_threshold_scale, SessionLimits::kThresholdScaleMin, SessionLimits::kThresholdScaleMax)) {
+      return refuse(format("V_T %g mm/s, t_T %g s or EMG threshold scale %g out of range", p.velocity_threshold_m_s * 1000.0,
+                           p.wait_limit_s, p.emg_threshold_scale));
+    }
+  }
+  if (config_.uses_pain) {
+    if (!within(p.pain_threshold, config_.pain.hysteresis + 0.1, SessionLimits::kPainMax)) {
+      return refuse(format("pain threshold %g out of range", p.pain_threshold));
+    }
+    if (p.manual_mode == StimMode::kFes) return refuse("manual stimulation mode fes");
+  }
+  std::string calibration_note = calibration_enabled() ? "; calibration runs again on resume" : "";
+  if (calibration_enabled() && p.calibrated) {
+    std::string why;
+    if (!calibration_.restore(p.calibration, why)) return refuse(why);
+    calibrated_amplitude_ma_ = calibration_.record().fes_amplitude_ma;
+    calibration_note = format("; calibration %d kept (FES %.1f mA, ceiling %.1f mA)", p.calibration.calibration,
+                              p.calibration.fes_amplitude_ma, p.calibration.ceiling_ma);
+  }
+  if (aan_like) {
+    aan_.velocity_threshold_m_s = p.velocity_threshold_m_s;
+    aan_.wait_limit_s = p.wait_limit_s;
+    emg_threshold_scale_ = p.emg_threshold_scale;
+  }
+  if (config_.uses_pain) {
+    pain_threshold_ = p.pain_threshold;
+    manual_mode_ = p.manual_mode;
+  }
+  completed_ = p.completed;
+  repetition_ = completed_ + 1;
+  outcomes_.clear();
+  session_in_progress_ = true;
+  first_repetition_pending_ = false;
+  finished_t_s_ = kNoTime;
+  pain_active_ = false;
+  pause_cause_ = PauseCause::kAfterReset;
+  result.accepted = true;
+  result.reason = format("continues after %d of %d repetitions; paused until the therapist resumes (repetition %d from the "
+                         "start)%s",
+                         completed_, config_.repetitions, repetition_, calibration_note.c_str());
+  emit(t_s, EventKind::kRestored, "", "", "checkpoint: " + result.reason);
+  set_phase(t_s, Phase::kPaused, "restored from a checkpoint");
+  compute_outputs(t_s);
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
 // Demands.
 
 void Session::set_program(const StimProgram& program, StimMode mode) {

@@ -105,6 +105,11 @@ class Calibration {
   bool on_rest_result(const RestResult& result);
   // Interrupted (pause, stop, emergency stop, fault): FES off, nothing more happens.
   void abort(double t_s, const std::string& why);
+  // A succeeded calibration of this session, from a checkpoint (a restarted coordinator): its
+  // record is taken as it is (a new revision, so it is published again) and nothing runs. False,
+  // with the reason, when it is not a succeeded calibration whose amplitude and ceiling this
+  // session's tolerance allows.
+  bool restore(const CalibrationRecord& record, std::string& why);
 
   Step step() const { return step_; }
   bool active() const { return step_ != Step::kIdle && step_ != Step::kDone; }

@@ -58,6 +58,24 @@
 
 namespace rehab::session {
 
+// A session's progress as a restarted coordinator needs it to continue (the coordinator node keeps
+// it in a checkpoint file after every change): the repetitions done, what the therapist set, and
+// the calibration. Outcomes themselves are in the recording.
+struct SessionProgress {
+  Protocol protocol = Protocol::kAan;
+  std::string exercise;
+  int repetitions_total = 0;
+  int completed = 0;
+  bool in_progress = false;  // false: nothing to continue (not started, finished or stopped)
+  double velocity_threshold_m_s = kNoTime;  // V_T in force (aan, hybrid)
+  double wait_limit_s = kNoTime;            // t_T in force (aan, hybrid)
+  double emg_threshold_scale = kNoTime;     // (aan, hybrid)
+  double pain_threshold = kNoTime;          // (oscs, hybrid)
+  StimMode manual_mode = StimMode::kOff;    // (oscs, hybrid)
+  bool calibrated = false;                  // the calibration succeeded: `calibration` holds it
+  CalibrationRecord calibration;
+};
+
 class Session {
  public:
   explicit Session(SessionConfig config);
@@ -68,6 +86,14 @@ class Session {
   CommandResult command(double t_s, const Command& command);
   // An EMG trigger; trigger_t_s is the trigger's own time (start of its first window).
   TriggerVerdict emg_trigger(double trigger_t_s);
+  // What a checkpoint keeps (see SessionProgress).
+  SessionProgress progress() const;
+  // From idle only: the session continues where `p` left it, in phase paused (robot holding,
+  // stimulation off) until the therapist's resume, which returns the limb to the start and runs
+  // repetition p.completed + 1 (a calibration first when it had not succeeded). Refused, with the
+  // reason, unless `p` is a session in progress of this configuration's protocol, exercise and
+  // repetition count, and every value is within the limits the therapist commands obey.
+  CommandResult restore(double t_s, const SessionProgress& p);
   // Labels the repetition in progress or, if none, the next one to start (validation harness).
   void label_repetition(AanState target_state);
   // The feature service's statistics of the announced EMG rest segment (calibration.hpp). False

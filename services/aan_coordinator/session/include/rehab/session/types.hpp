@@ -156,6 +156,7 @@ enum class EventKind {
   kReset,
   kCalibration,        // a calibration step or its result (rest segment, FES attempt)
   kCalibrationFailed,  // why the calibration failed
+  kRestored,           // the session continues from a checkpoint (a restarted coordinator)
 };
 const char* to_string(EventKind k);
 
