@@ -355,6 +355,15 @@ session::SessionProgress progress_from(const nlohmann::json& j, const std::strin
   return p;
 }
 
+bool same_progress(const session::SessionProgress& a, const session::SessionProgress& b) {
+  const auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  return a.completed == b.completed && a.in_progress == b.in_progress &&
+         same(a.velocity_threshold_m_s, b.velocity_threshold_m_s) && same(a.wait_limit_s, b.wait_limit_s) &&
+         same(a.emg_threshold_scale, b.emg_threshold_scale) && same(a.pain_threshold, b.pain_threshold) &&
+         a.manual_mode == b.manual_mode && a.calibrated == b.calibrated &&
+         a.calibration.revision == b.calibration.revision;
+}
+
 // Atomic replace of `file` by `text`; false (errno set) when any step fails.
 bool write_file_atomically(const std::string& file, const std::string& text) {
   const std::string tmp = file + ".tmp";
@@ -515,13 +524,14 @@ int run(int argc, char** argv) {
     }
   }
   CheckpointWriter checkpoint_writer(checkpoint_file, log);
-  std::string checkpoint_written;
+  std::optional<session::SessionProgress> checkpoint_written;
+  // Called every period: the file is rewritten only when the progress changed.
   const auto checkpoint = [&] {
     if (checkpoint_file.empty()) return;
-    auto text = checkpoint_json(sess.progress(), participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n";
-    if (text == checkpoint_written) return;
-    checkpoint_written = text;
-    checkpoint_writer.submit(std::move(text));
+    auto p = sess.progress();
+    if (checkpoint_written && same_progress(*checkpoint_written, p)) return;
+    checkpoint_writer.submit(checkpoint_json(p, participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n");
+    checkpoint_written = std::move(p);
   };
 
   const auto coordinator_started = SteadyClock::now();
