@@ -163,7 +163,33 @@ def success():
         it.fail("stimulator ceiling of channel 0 after the calibration: %s, expected 26" % sorted(ceilings))
     print("ok: session FES at the calibrated 26 mA (%d commands), bridge ceiling 26 mA" % len(commands))
     check_truth(recording, 32.0, stim)
+    check_report(recording, tmp, final)
     print("ok: " + it.independent_reader(recording, bed, tmp))
+
+
+def check_report(recording, tmp, final):
+    """`rehab report` shows the calibration: its status, the attempts and the amplitude."""
+    out = os.path.join(tmp, "report")
+    rep = subprocess.run([it.REHAB, "report", recording, "--out", out, "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if rep.returncode != 0:
+        it.fail("rehab report failed: " + rep.stdout[-2000:])
+    md = open(os.path.join(out, "report.md")).read()
+    section = md[md.find("## Calibration"):md.find("## Latency")]
+    wanted = ["### Calibration %d: CALIBRATION_SUCCEEDED" % final["calibration"],
+              "Calibrated amplitude %.3f mA; FES channels' ceiling %.3f mA" % (final["fes_amplitude_ma"],
+                                                                               final["amplitude_ceiling_ma"]),
+              "trigger threshold %.3f uV" % final["emg_threshold_uv"]]
+    wanted += ["| %d | %.3f | %.1f | %s |" % (a["attempt"], a["amplitude_ma"], a["reached_position_m"] * 1000,
+                                              "true" if a["completed"] else "false") for a in final["attempts"]]
+    missing = [w for w in wanted if w not in section]
+    if missing:
+        it.fail("report.md's calibration section lacks %s:\n%s" % (missing, section))
+    saved = json.load(open(os.path.join(out, "calibration.json")))
+    if not saved or saved[-1]["fes_amplitude_ma"] != final["fes_amplitude_ma"]:
+        it.fail("calibration.json: %s" % saved)
+    print("ok: rehab report shows the calibration (%d attempts, %.1f mA)" % (len(final["attempts"]),
+                                                                           final["fes_amplitude_ma"]))
 
 
 def failure():

@@ -43,8 +43,11 @@ const char* kReportHelp =
     "  pain.*            estimated pain over time\n"
     "  rom.*             range of motion across repetitions\n"
     "  latency.json      per-hop latency from causally linked messages (also in report.md)\n"
+    "  calibration.json  every calibration record: EMG rest statistics, FES attempts, amplitude,\n"
+    "                    ceiling (also in report.md)\n"
     "Topics read: rehab/session/outcome, rehab/emg/frames, rehab/emg/triggers,\n"
-    "rehab/robot/joint_state, rehab/session/state, rehab/pain/estimate (also with a prefix).\n"
+    "rehab/robot/joint_state, rehab/session/state, rehab/pain/estimate, rehab/session/calibration\n"
+    "(also with a prefix).\n"
     "Plots need gnuplot; a plot whose topic or field is missing is skipped and listed.\n";
 
 constexpr const char* kOutcomeTopic = "rehab/session/outcome";
@@ -53,6 +56,7 @@ constexpr const char* kTriggerTopic = "rehab/emg/triggers";
 constexpr const char* kJointTopic = "rehab/robot/joint_state";
 constexpr const char* kStateTopic = "rehab/session/state";
 constexpr const char* kPainTopic = "rehab/pain/estimate";
+constexpr const char* kCalibrationTopic = "rehab/session/calibration";
 constexpr size_t kMaxPlotPoints = 4000;
 constexpr size_t kMaxTriggerMarks = 2000;
 
@@ -127,6 +131,47 @@ std::string as_text(const json* v) {
     return buf;
   }
   return v->dump();
+}
+
+// The calibration records (rehab/session/calibration, the last of each calibration): the EMG rest
+// statistics, every FES attempt, the calibrated amplitude and the ceiling.
+void write_calibration_section(const std::map<std::int64_t, json>& calibrations, std::ostream& md) {
+  md << "## Calibration\n\n";
+  if (calibrations.empty()) {
+    md << "None recorded (calibration disabled, or a recording without rehab/session/calibration).\n\n";
+    return;
+  }
+  const auto field = [](const json& c, const char* name) { return as_text(find_field(c, name)); };
+  const auto mm = [](const json* v) {
+    if (v == nullptr || !v->is_number()) return std::string("-");
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.1f", v->get<double>() * 1000.0);
+    return std::string(buf);
+  };
+  for (const auto& [n, c] : calibrations) {
+    md << "### Calibration " << n << ": " << field(c, "status") << "\n\n";
+    if (const json* r = find_field(c, "reason"); r && r->is_string() && !r->get<std::string>().empty())
+      md << "Reason: " << r->get<std::string>() << "\n\n";
+    md << "- EMG rest segment: " << (field(c, "rest_valid") == "true" ? "valid" : "not valid") << ", "
+       << field(c, "rest_duration_s") << " s, " << field(c, "rest_samples") << " samples; mean "
+       << field(c, "emg_mean_uv") << " uV, SD " << field(c, "emg_sd_uv") << " uV; trigger threshold "
+       << field(c, "emg_threshold_uv") << " uV = mean + " << field(c, "k_sd") << " x SD\n";
+    md << "- FES: from " << field(c, "amplitude_start_ma") << " mA in steps of " << field(c, "amplitude_step_ma")
+       << " mA up to the tolerance " << field(c, "amplitude_max_ma") << " mA, robot resisting at level "
+       << field(c, "resistance_level") << "\n";
+    md << "- Calibrated amplitude " << field(c, "fes_amplitude_ma") << " mA; FES channels' ceiling "
+       << field(c, "amplitude_ceiling_ma") << " mA\n\n";
+    const json* attempts = find_field(c, "attempts");
+    if (attempts && attempts->is_array() && !attempts->empty()) {
+      md << "| attempt | amplitude mA | reached mm | completed | duration s |\n|---|---|---|---|---|\n";
+      for (const auto& a : *attempts) {
+        md << "| " << field(a, "attempt") << " | " << field(a, "amplitude_ma") << " | "
+           << mm(find_field(a, "reached_position_m")) << " | " << field(a, "completed") << " | "
+           << field(a, "duration_s") << " |\n";
+      }
+      md << "\n";
+    }
+  }
 }
 
 // Keeps the envelope of a long series: the min and max of each of max_points/2 time bins.
@@ -253,8 +298,8 @@ int run_report(int argc, char** argv) {
 
   std::vector<std::string> notes;  // what was skipped and why
   std::map<std::string, TopicDecoder> decoders;
-  const std::vector<std::string> wanted = {kOutcomeTopic, kEmgTopic,   kTriggerTopic,
-                                           kJointTopic,   kStateTopic, kPainTopic};
+  const std::vector<std::string> wanted = {kOutcomeTopic, kEmgTopic,  kTriggerTopic,    kJointTopic,
+                                           kStateTopic,   kPainTopic, kCalibrationTopic};
   std::map<uint16_t, std::string> channel_role;
   for (const std::string& w : wanted) {
     TopicDecoder td;
@@ -290,6 +335,7 @@ int run_report(int argc, char** argv) {
   std::string angle_field, vt_field, rom_field;
   std::map<std::string, uint64_t> decode_errors;
   bool emg_has_samples = false;
+  std::map<std::int64_t, json> calibrations;  // calibration number → its last record
   std::vector<uint16_t> ids;
   for (const auto& [id, role] : channel_role) ids.push_back(id);
 
@@ -309,7 +355,10 @@ int run_report(int argc, char** argv) {
             return true;
           }
           const double t = (static_cast<double>(m.log_time_ns) - t0) * 1e-9;
-          if (role == kOutcomeTopic) {
+          if (role == kCalibrationTopic) {
+            const json* n = find_field(value, "calibration");
+            if (n != nullptr && n->is_number_integer()) calibrations[n->get<std::int64_t>()] = value;
+          } else if (role == kOutcomeTopic) {
             Repetition r;
             r.time_s = t;
             for (const char* f : {"repetition", "final_state", "trigger_time_s", "fes_onset_s",
@@ -588,6 +637,11 @@ int run_report(int argc, char** argv) {
   std::vector<std::string> latency_notes;
   const json latency = latency_from_recording(reader, latency_notes);
   std::ofstream(dir + "/latency.json") << latency.dump(2) << "\n";
+  {
+    json all = json::array();
+    for (const auto& [n, c] : calibrations) all.push_back(c);
+    std::ofstream(dir + "/calibration.json") << all.dump(2) << "\n";
+  }
   notes.insert(notes.end(), latency_notes.begin(), latency_notes.end());
 
   std::string gp_error;
@@ -656,6 +710,7 @@ int run_report(int argc, char** argv) {
       }
     }
     md << "\n";
+    write_calibration_section(calibrations, md);
     write_latency_section(latency, md);
     md << "## Plots\n\n";
     if (!plotted) md << "Plots not drawn: " << gp_error << "\n\n";
