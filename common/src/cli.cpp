@@ -1,5 +1,6 @@
 #include "rehab/common/cli.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -167,9 +168,18 @@ double ArgParser::get_double(const std::string& name, double min, double max) co
   return parsed;
 }
 
+namespace {
+std::atomic<int> g_exit_status_override{0};
+}  // namespace
+
+void set_exit_status(int status) { g_exit_status_override = status; }
+
 int guarded_main(const std::string& program, const std::function<int()>& body) {
   try {
-    return body();
+    const int rc = body();
+    // E.g. a process that asked to be restarted (node::request_restart) says so in its status.
+    const int override_status = g_exit_status_override.load();
+    return override_status != 0 ? override_status : rc;
   } catch (const UsageError& e) {
     std::fprintf(stderr, "%s: %s\n", program.c_str(), e.what());
     return 2;

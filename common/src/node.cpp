@@ -6,6 +6,7 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 
@@ -17,6 +18,8 @@
 namespace rehab::node {
 namespace {
 volatile std::sig_atomic_t g_shutdown = 0;
+std::atomic<bool> g_restart{false};               // request_restart() was called
+std::atomic<bool> g_restart_after_freeze{false};  // --restart-after-freeze
 extern "C" void on_signal(int) { g_shutdown = 1; }
 }  // namespace
 
@@ -35,6 +38,9 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.flag("--check-config", "validate the configuration, print the result and exit (no DDS)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority for time-critical processes (0: off)",
               std::string("0"));
+  args.flag("--restart-after-freeze",
+            "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
+            "with status 75 to be restarted (the launcher gives it to services it restarts)");
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
@@ -47,6 +53,8 @@ bool check_only(const cli::ArgParser& args, const std::string& file) {
 }
 
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service) {
+  // Every service builds its participant here: the place to take its freeze policy too.
+  g_restart_after_freeze = args.get_flag("--restart-after-freeze");
   dds::ParticipantOptions o;
   o.domain_id = args.get_int("--domain", 0, 232);
   o.bed_id = args.get("--bed");
@@ -106,6 +114,14 @@ void install_signal_handlers() {
 bool shutdown_requested() { return g_shutdown != 0; }
 void request_shutdown() { g_shutdown = 1; }
 
+void request_restart(const std::string& why) {
+  spdlog::error("{}; stopping, to be restarted (exit status {})", why, kExitRestart);
+  g_restart = true;
+  cli::set_exit_status(kExitRestart);
+  g_shutdown = 1;
+}
+bool restart_requested() { return g_restart.load(); }
+
 PeriodicLoop::PeriodicLoop(std::chrono::nanoseconds period)
     : period_(period), next_(SteadyClock::now() + period), last_(SteadyClock::now()) {}
 
@@ -161,7 +177,14 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
   sample_.samples_lost(samples_lost);
   writer_->write(sample_);
   const auto now = SteadyClock::now();
-  if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease()) {
+  if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease() &&
+      g_restart_after_freeze.load()) {
+    request_restart(sample_.service() + ": no heartbeat for " +
+                    std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count()) +
+                    " ms (frozen longer than the participant lease, " +
+                    std::to_string(participant_.participant_lease().count()) +
+                    " ms): peers may have dropped this process");
+  } else if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease()) {
     // Peers rediscover us from our next announcements (every 250 ms); probe after that, twice.
     spdlog::warn("{}: no heartbeat for {} ms (process frozen?): re-announcing endpoints", sample_.service(),
                  std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count());

@@ -5,7 +5,9 @@ its own per cell), and the system's reaction is measured:
 
   kill           kill -9; the service stays down (the launcher's `restart` is set to never and the
                  service is not `required`, so the launcher keeps the rest running)
-  sigstop        SIGSTOP for --freeze-s (2 s), then SIGCONT
+  sigstop        SIGSTOP for --freeze-s (2 s), then SIGCONT; restart policy on-failure, so a
+                 service frozen longer than its participant lease exits (status 75) and is
+                 restarted (--restart-after-freeze, node.hpp)
   crash          SIGABRT (core dumps off), restarted by the launcher (`restart: on-failure`)
   delay          its writers' output delayed by --delay-ms (fault hook, `--fault-hook delay_ms=N`)
   corrupt-nan    its writers' output carries NaN (fault hook, `corrupt=nan`)
@@ -150,7 +152,10 @@ def make_cell_deployment(args, tmp, service, fault):
             continue
         if fault == "kill":
             s["restart"], s["max_restarts"], s["required"] = "never", 0, False
-        elif fault == "crash":
+        elif fault in ("crash", "sigstop"):
+            # A clinic's policy: a crashed or long-frozen service is restarted (the single-host
+            # deployment as shipped never restarts the coordinator: an unattended run has no
+            # therapist to resume it). Frozen longer than its lease, a service asks to be restarted.
             s["restart"], s["max_restarts"] = "on-failure", 3
         hook = {"delay": "delay_ms=%d" % args.delay_ms, "corrupt-nan": "corrupt=nan",
                 "corrupt-range": "corrupt=range", "device-fault": "device_fault"}.get(fault)
@@ -276,7 +281,7 @@ def run_cell(args, service, fault, index, rng):
         cell["failures"] = cell.get("failures", []) + cell.pop("rec_failures", [])
     # A crashed service is restarted by the launcher: the session must then be resumable (for the
     # coordinator: from its checkpoint, at the repetition it had reached).
-    if fault == "crash" and "t_fault_ns" in cell and str(cell.get("resumed", "")).startswith("no"):
+    if fault == "crash" and "t_fault_ns" in cell and str(cell.get("resumed", "")).startswith("no:"):
         cell.setdefault("failures", []).append("not resumed after the launcher restarted %s: %s" %
                                                (service, cell["resumed"]))
     if cell.get("processes_left"):

@@ -30,6 +30,12 @@ add_test(NAME integration.coordinator_restart_checkpoint
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
 set_tests_properties(integration.coordinator_restart_checkpoint PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 
+# A service frozen longer than its participant lease asks to be restarted (--restart-after-freeze).
+add_test(NAME integration.restart_after_freeze
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/freeze_restart_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+set_tests_properties(integration.restart_after_freeze PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
 add_test(NAME integration.recorder_kill_recover
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_kill_test.py
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})

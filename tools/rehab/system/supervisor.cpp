@@ -1,5 +1,7 @@
 #include "supervisor.hpp"
 
+#include "rehab/common/node.hpp"
+
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
@@ -48,6 +50,8 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e) const {
     argv.push_back("--dds-profiles");
     argv.push_back(options_.dds_profiles_file);
   }
+  // A service this launcher restarts may ask to be restarted after a freeze (node.hpp).
+  if (e.restart != RestartPolicy::kNever && e.max_restarts > 0) argv.push_back("--restart-after-freeze");
   argv.insert(argv.end(), e.args.begin(), e.args.end());
   return argv;
 }
@@ -122,6 +126,7 @@ void Supervisor::on_exit(Child& c, int status) {
   c.pid = -1;
   std::string how = WIFEXITED(status) ? "exited with status " + std::to_string(WEXITSTATUS(status))
                                       : std::string("killed by signal ") + std::to_string(WTERMSIG(status));
+  if (WIFEXITED(status) && WEXITSTATUS(status) == node::kExitRestart) how += " (it asked to be restarted)";
   const bool failed = !(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   if (stopping_ || c.stopping) {
     print_line("launch", c.entry.name + " stopped (" + how + ")");

@@ -59,6 +59,10 @@ class ArgParser {
   std::vector<std::string> rest_;
 };
 
+// The status guarded_main returns instead of the body's own once the body has returned normally
+// (0: none); e.g. node::request_restart.
+void set_exit_status(int status);
+
 // Runs `body`, turning exceptions into a message on stderr and an exit code:
 // UsageError → 2, rehab::config::ConfigError → 3, anything else → 1.
 int guarded_main(const std::string& program, const std::function<int()>& body);

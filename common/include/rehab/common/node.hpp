@@ -37,6 +37,11 @@ void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log);
 void install_signal_handlers();
 bool shutdown_requested();
 void request_shutdown();
+// Stops the process like a shutdown, after which it exits with kExitRestart (cli::guarded_main), so
+// that a supervisor with a restart policy starts it afresh. `why` is logged as an error.
+constexpr int kExitRestart = 75;  // EX_TEMPFAIL
+void request_restart(const std::string& why);
+bool restart_requested();
 
 // Fixed-rate loop: sleeps to absolute deadlines and counts overruns.
 class PeriodicLoop {
@@ -73,7 +78,10 @@ class HealthReporter {
   dds::Participant& participant_;
   std::unique_ptr<dds::Writer<msg::Heartbeat>> writer_;
   // Freeze detection: heartbeats are due every 100 ms; a gap longer than the participant lease
-  // means peers may have dropped this process (see Participant::reannounce_endpoints).
+  // means peers may have dropped this process, and Fast DDS 2.9 may never send them this side's
+  // endpoints again (see Participant::reannounce_endpoints). With --restart-after-freeze (given by
+  // the launcher to services it restarts) the process then stops and exits with kExitRestart: a
+  // fresh participant is discovered normally. Without it, the endpoints are re-announced.
   SteadyClock::time_point last_publish_{};
   std::vector<SteadyClock::time_point> reannounce_at_;
   msg::Heartbeat sample_;
