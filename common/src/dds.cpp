@@ -65,6 +65,11 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
   qos.resource_limits().max_instances = 16;
   qos.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   qos.data_sharing().off();
+  // A sample a reader missed (a datagram lost between hosts, a reader that fell behind) is repaired
+  // after the reader answers the writer's next heartbeat: with Fast DDS's 3 s default the writer
+  // has long overwritten it (the EMG frames' 32 samples last 160 ms). Every 100 ms, it is repaired
+  // while still in the history (a whole single-host session used 26-29 CPU-s with either period).
+  qos.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100'000'000);
   return qos;
 }
 

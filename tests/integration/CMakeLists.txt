@@ -36,6 +36,12 @@ add_test(NAME integration.restart_after_freeze
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
 set_tests_properties(integration.restart_after_freeze PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 
+# Nothing lost by the recorder while the host is busy and participants join and leave.
+add_test(NAME integration.recorder_no_loss_under_load
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_load_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
+set_tests_properties(integration.recorder_no_loss_under_load PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+
 add_test(NAME integration.recorder_kill_recover
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/recorder_kill_test.py
                  ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR})
