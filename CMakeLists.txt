@@ -50,6 +50,7 @@ set(REHAB_SUBDIRS
     services/stimulator_bridge
     services/session_recorder
     tools/rehab
+    tools/remote_relay
     tests
     bench)
 # REHAB_ONLY (a ;-list of the folders above) builds a subset, e.g. one library and its tests.

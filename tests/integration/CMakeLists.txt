@@ -17,7 +17,7 @@ set_tests_properties(integration.single_host_session integration.launch_ctrl-c
 
 # Every executable answers --help (exit 0, a usage line) and refuses an unknown flag (exit 2).
 foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference aan_coordinator
-            robot_bridge stimulator_bridge session_recorder)
+            robot_bridge stimulator_bridge session_recorder remote_relay)
   add_test(NAME integration.help_${exe} COMMAND ${CMAKE_BINARY_DIR}/bin/${exe} --help)
   set_tests_properties(integration.help_${exe} PROPERTIES PASS_REGULAR_EXPRESSION "usage: ")
   add_test(NAME integration.unknown_flag_${exe}

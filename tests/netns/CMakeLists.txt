@@ -24,3 +24,6 @@ set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.lin
 # deploy/clinic.json: a discovery server on the station, two beds on hosts of their own.
 add_test(NAME netns.clinic_discovery_server COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test clinic)
 set_tests_properties(netns.clinic_discovery_server PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
+# deploy/remote_monitor.json: a remote station reaching the clinic only over TCP, read-only.
+add_test(NAME netns.remote_monitor_tcp COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test remote-tcp)
+set_tests_properties(netns.remote_monitor_tcp PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)

@@ -281,16 +281,17 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
     return os.path.join(folder, "deployment.json")
 
 
-def make_clinic_deployment(src, folder, script, session_file, beds):
-    """deploy/clinic.json with absolute paths in `folder`, the station and one host per bed in
-    `beds`, every bed running `session_file` with the simulated patient scripted and recording
-    into a folder of its own."""
+def make_clinic_deployment(src, folder, script, session_file, beds, base="clinic.json",
+                           profiles="discovery_server.xml", keep=("station",)):
+    """deploy/`base` (clinic.json) with absolute paths in `folder`, its hosts named in `keep` (the
+    station) and one host per bed in `beds` (copies of its bed1), every bed running `session_file`
+    with the simulated patient scripted and recording into a folder of its own."""
     deploy = os.path.join(src, "deploy")
     load = lambda rel: json.load(open(os.path.join(deploy, rel)))
-    dep = load("clinic.json")
-    dep["dds_profiles"] = os.path.join(deploy, "dds", "discovery_server.xml")
+    dep = load(base)
+    dep["dds_profiles"] = os.path.join(deploy, "dds", profiles)
     template = [h for h in dep["hosts"] if h["name"] == "bed1"][0]
-    hosts = [h for h in dep["hosts"] if h["name"] == "station"]
+    hosts = [h for h in dep["hosts"] if h["name"] in keep]
     sim = load("sim/knee_extension_patient.json")
     sim["script"] = script
     json.dump(sim, open(os.path.join(folder, "sim.json"), "w"))

@@ -20,11 +20,18 @@ absolute paths and a scripted patient). Traffic flows only between these namespa
                                      a writer of any command stream;
                     bed              a participant of bed 2 receives nothing of bed 1 and may not
                                      subscribe to every bed.
+  --test remote-tcp deploy/remote_monitor.json: the station (discovery server on UDP and TCP), one
+                    bed, and a host `remote` that reaches the clinic only over TCP (its
+                    participants have only a TCP transport; no UDP datagram may reach it): the
+                    remote monitor follows the session to its last repetition; its `rehab session
+                    pause` gets no answer and its intruder commands (arm + stimulation on channel
+                    3, robot assist, E-stop, STOP) change nothing: the session runs on undisturbed.
 
-usage: netns_test.py BIN SRC --test session|link-cut|security|clinic [--cut down|block|netem]
+usage: netns_test.py BIN SRC --test session|link-cut|security|clinic|remote-tcp [--cut down|block|netem]
                      [--checks unauthenticated,monitor,bed] [--keep]
 """
 import argparse
+import json
 import os
 import random
 import re
@@ -60,6 +67,13 @@ class SecureMatchFlake(LoadArtefact):
     The run is repeated; every attempt failing fails the test."""
 
 
+class TcpPairFlake(LoadArtefact):
+    """Fast DDS 2.9 now and then never delivers over a TCP pair that is connected: the remote
+    station's connection to the relay is established, the relay forwards the bed's samples, and
+    none arrives at the remote monitor. The run is repeated; every attempt failing fails the test
+    (README "Remote monitoring over TCP")."""
+
+
 def spontaneous_failsafe(outs):
     """The board's bridges stopped on a missed command deadline or lost liveliness although
     nothing was injected, and the session faulted because of it."""
@@ -90,7 +104,7 @@ def parse_args():
     p = argparse.ArgumentParser(description="Multi-host tests in network namespaces (needs root).")
     p.add_argument("bin", help="build folder with the executables (BUILD/bin)")
     p.add_argument("src", help="source tree")
-    p.add_argument("--test", required=True, choices=["session", "link-cut", "security", "clinic"])
+    p.add_argument("--test", required=True, choices=["session", "link-cut", "security", "clinic", "remote-tcp"])
     p.add_argument("--cut", choices=["down", "block", "netem"], default="down",
                    help="link-cut: the board's switch port down, or up and dropping every frame (block: the "
                         "bridge port disabled; netem: 100 %% loss, needs sch_netem)")
@@ -104,7 +118,7 @@ def parse_args():
     for c in a.checks:
         if c not in CHECKS:
             p.error("--checks: '%s' is not one of %s" % (c, ", ".join(CHECKS)))
-    for exe in ("rehab", "netns_probe", "fault_observer"):
+    for exe in ("rehab", "netns_probe", "fault_observer", "remote_relay"):
         if not os.access(os.path.join(a.bin, exe), os.X_OK):
             p.error("%s has no executable %s (build the project)" % (a.bin, exe))
     return a
@@ -186,6 +200,23 @@ def session_once(args, attempt):
 
 # --- clinic --------------------------------------------------------------------------------------
 
+def check_bed_ran(out, rc, bed, script):
+    """A clinic bed's launcher (one host runs the whole bed) exited 0 and every repetition ran to an
+    outcome (the support levels themselves are the session test's subject); a session the machine's
+    load faulted is repeated. Returns the recording and the outcomes."""
+    text = out.text()
+    if rc != 0:
+        fake = {"board": out, "pc": out}
+        if spontaneous_failsafe(fake):
+            raise LoadArtefact("bed %s: %s" % (bed, spontaneous_failsafe(fake)))
+        raise TestFailure("bed %s's launcher exited with %s:\n%s" % (bed, rc, text[-2000:]))
+    recording = rehab_it.recording_path(text)
+    finals = rehab_it.final_states(recording)
+    if sorted(finals) != list(range(1, len(script) + 1)):
+        raise TestFailure("bed %s: outcomes of repetitions %s, expected 1-%d" % (bed, sorted(finals), len(script)))
+    return recording, finals
+
+
 def test_clinic(args):
     with_retries(lambda attempt: clinic_once(args, attempt), args.attempts)
 
@@ -211,18 +242,7 @@ def clinic_once(args, attempt):
                  [outs["station"]])
         rcs = stop_all(outs)
         for bed in beds:
-            text = outs[bed].text()
-            if rcs[bed] != 0:
-                fake = {"board": outs[bed], "pc": outs[bed]}
-                if spontaneous_failsafe(fake):
-                    raise LoadArtefact("bed %s: %s" % (bed, spontaneous_failsafe(fake)))
-                raise TestFailure("bed %s's launcher exited with %s:\n%s" % (bed, rcs[bed], text[-2000:]))
-            recording = rehab_it.recording_path(text)
-            # The support levels themselves are the session test's subject; here every repetition
-            # must have run to an outcome.
-            finals = rehab_it.final_states(recording)
-            if sorted(finals) != list(range(1, len(SCRIPT) + 1)):
-                raise TestFailure("bed %s: outcomes of repetitions %s, expected 1-%d" % (bed, sorted(finals), len(SCRIPT)))
+            recording, finals = check_bed_ran(outs[bed], rcs[bed], bed, SCRIPT)
             # Each bed's recorder subscribes to its own partition: nothing of the other bed.
             other = [b for b in beds if b != bed][0]
             for topic in ("rehab/emg/frames", "rehab/stim/command", "rehab/session/state"):
@@ -324,6 +344,191 @@ def test_link_cut(args):
             shutil.rmtree(r["folder"], ignore_errors=True)
         return
     raise TestFailure("no attempt caught FES at the cut")
+
+
+# --- remote monitoring over TCP ------------------------------------------------------------------
+
+def udp_received(net, host):
+    """UDP datagrams that arrived at `host` (delivered, to a closed port, or in error)."""
+    lines = [l.split() for l in subprocess.run(["ip", "netns", "exec", net.hosts[host]["ns"], "cat", "/proc/net/snmp"],
+                                               stdout=subprocess.PIPE, text=True, timeout=30).stdout.splitlines()
+             if l.startswith("Udp:")]
+    row = dict(zip(lines[0][1:], (int(v) for v in lines[1][1:])))
+    return sum(row.get(k, 0) for k in ("InDatagrams", "NoPorts", "InErrors"))
+
+
+def tcp_connections(net, host):
+    """Established TCP connections of `host` as (local port, remote address:port)."""
+    out = subprocess.run(["ip", "netns", "exec", net.hosts[host]["ns"], "ss", "-Htn", "state", "established"],
+                         stdout=subprocess.PIPE, text=True, timeout=30).stdout
+    conns = []
+    for line in out.splitlines():
+        f = line.split()
+        if len(f) >= 4:
+            conns.append((int(f[2].rsplit(":", 1)[1]), f[3]))
+    return conns
+
+
+def silent_pair(net, port, station_out, who, error):
+    """`who` on the remote host received nothing: a TcpPairFlake when the remote is connected to
+    the relay's port and the relay forwarded samples meanwhile, else the test's failure."""
+    conns = tcp_connections(net, "remote")
+    relay = "%s:%d" % (net.address("station"), port + 2)
+    forwarded = [l for l in station_out.text().splitlines() if "forwarded: rehab/health/heartbeat" in l and
+                 " rehab/health/heartbeat 0 " not in l]
+    print("TCP connections of the remote host: %s" % conns)
+    if any(c[1] == relay for c in conns) and forwarded:
+        raise TcpPairFlake("%s received nothing over an established connection to the relay (%s)" %
+                           (who, forwarded[-1].strip()[:160]))
+    raise TestFailure("%s: %s" % (who, error))
+
+
+def expand_profiles(src_xml, values, path):
+    """The profiles template with ${NAME} replaced (what `rehab launch` does), for commands run
+    outside the launcher."""
+    text = open(src_xml).read()
+    for k, v in values.items():
+        text = text.replace("${%s}" % k, v)
+    if "${" in text:
+        raise TestFailure("%s: a ${...} left unexpanded" % src_xml)
+    open(path, "w").write(text)
+    return path
+
+
+def test_remote_tcp(args):
+    with_retries(lambda attempt: remote_tcp_once(args, attempt), args.attempts)
+
+
+def remote_tcp_once(args, attempt):
+    folder = new_folder("remote")
+    domain, bed = rehab_it.unique_domain_and_bed(40 + attempt)
+    session = json.load(open(os.path.join(rehab_it.HERE, "short_session.json")))
+    session["repetitions"] = len(SECURE_SCRIPT)  # time for the remote's commands during the session
+    session_file = os.path.join(folder, "session.json")
+    json.dump(session, open(session_file, "w"))
+    dep = make_clinic_deployment(rehab_it.SRC, folder, SECURE_SCRIPT, session_file, [bed], base="remote_monitor.json",
+                                 profiles="remote_monitor.xml", keep=("station", "remote"))
+    net = Network(["station", bed, "remote"])
+    port = 20000 + os.getpid() % 20000
+    values = {"REHAB_DS_ADDRESS": net.address("station"), "REHAB_DS_PORT": str(port),
+              "REHAB_DS_TCP_PORT": str(port + 1), "REHAB_RELAY_TCP_PORT": str(port + 2), "REHAB_REMOTE_BED": bed}
+    env = dict(os.environ, **values)
+    template = os.path.join(rehab_it.SRC, "deploy", "dds", "remote_monitor.xml")
+    # Each further participant on the remote host listens on a TCP port of its own.
+    # The remote's further participants (a joining monitor, a pause, an intruder) use the same profile.
+    remote_xml = [expand_profiles(template, values, os.path.join(folder, "profiles.xml"))] * 3
+    clinic_xml = remote_xml[0]
+    udp_before = udp_received(net, "remote")
+    try:
+        rehab = os.path.join(rehab_it.BIN, "rehab")
+        obs_file = os.path.join(folder, "observer.jsonl")
+        observer = net.run(bed, [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
+                                 "--out", obs_file, "--dds-profiles", clinic_xml, "--dds-profile", "rehab_ds_client_clinic"],
+                           stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
+        outs = {"station": start(net, "station", [rehab, "launch", dep, "--host", "station", "--domain", str(domain)],
+                                 folder, "launch-station", env=env)}
+        wait_for(lambda: outs["station"].saw("started discovery_server "), 30, "the station", [outs["station"]])
+        outs["remote"] = start(net, "remote", [rehab, "launch", dep, "--host", "remote", "--domain", str(domain)],
+                               folder, "launch-remote", env=env)
+        wait_for(lambda: outs["remote"].saw("started monitor "), 30, "the remote monitor", [outs["remote"]])
+        t_bed = time.monotonic()
+        outs[bed] = start(net, bed, [rehab, "launch", dep, "--host", bed, "--domain", str(domain)], folder,
+                          "launch-" + bed, env=env)
+        mine = lambda: [l for l in outs["remote"].text().splitlines() if ("session %s]" % bed) in l]
+        times = {}
+        def seen():
+            if "healthy" not in times and outs[bed].saw("starting the session"):
+                times["healthy"] = time.monotonic() - t_bed
+            if "remote" not in times and mine():
+                times["remote"] = time.monotonic() - t_bed
+            return len(times) == 2
+        try:
+            wait_for(seen, 120, "the bed's session on the remote monitor", [outs["station"], outs["remote"], outs[bed]])
+        except NetnsError as e:
+            silent_pair(net, port, outs["station"], "the remote monitor", e)
+        print("time to first data: the remote monitor (over TCP, started before the bed) showed the bed's session "
+              "%.1f s after the bed's launch; the bed's own launcher saw every service healthy after %.1f s" %
+              (times["remote"], times["healthy"]))
+        conns = tcp_connections(net, "remote")
+        station = net.address("station")
+        print("remote's TCP connections: %d to the relay's port %d, %d to the server's TCP port %d, %d others" %
+              (sum(1 for c in conns if c[1] == "%s:%d" % (station, port + 2)), port + 2,
+               sum(1 for c in conns if c[1] == "%s:%d" % (station, port + 1)), port + 1,
+               sum(1 for c in conns if c[1] not in ("%s:%d" % (station, port + 1), "%s:%d" % (station, port + 2)))))
+        # A second station joining the running session: its time to first data.
+        t_join = time.monotonic()
+        joiner = start(net, "remote", [rehab, "monitor", "--all", "--domain", str(domain), "--dds-profiles",
+                                       remote_xml[2], "--dds-profile", "rehab_ds_client_remote"], folder, "remote-join")
+        try:
+            wait_for(lambda: any(("session %s]" % bed) in l for l in joiner.text().splitlines()), 60,
+                     "the joining remote monitor's first state of the bed", [joiner])
+        except NetnsError as e:
+            silent_pair(net, port, outs["station"], "the joining remote monitor", e)
+        print("time to first data: a remote monitor started during the session showed it %.1f s after its start" %
+              (time.monotonic() - t_join))
+        joiner.finish()
+        # The remote tries to command the bed: a therapist's pause and an intruder's commands.
+        pause = start(net, "remote", [rehab, "session", "pause", "--bed", bed, "--domain", str(domain),
+                                      "--dds-profiles", remote_xml[0], "--dds-profile", "rehab_ds_client_remote"],
+                      folder, "remote-pause")
+        intruder = start(net, "remote", [os.path.join(rehab_it.BIN, "netns_probe"), "command", "--domain", str(domain),
+                                         "--bed", bed, "--dds-profiles", remote_xml[1], "--dds-profile",
+                                         "rehab_ds_client_remote", "--duration", "6", "--intruder-channel", "3"],
+                         folder, "remote-intruder")
+        pause.proc.wait(timeout=60)
+        pause_rc = pause.finish()
+        intruder.proc.wait(timeout=60)
+        intruder.finish()
+        commands = last_json(intruder)["streams"]
+        if outs[bed].proc.poll() is not None:
+            raise TestFailure("the bed's session ended before the remote's commands did: nothing was at stake")
+        wait_for(lambda: outs[bed].proc.poll() is not None, 300, "the bed's session to finish",
+                 [outs["station"], outs["remote"]])
+        rcs = stop_all(outs)
+        observer.terminate()
+        observer.wait(timeout=15)
+        udp_after = udp_received(net, "remote")
+        text = outs[bed].text()
+        _, finals = check_bed_ran(outs[bed], rcs[bed], bed, SECURE_SCRIPT)
+        print("ok: the bed's session ran every repetition (%s)" % ", ".join(finals[i] for i in sorted(finals)))
+        last = "rep  %d/%d" % (len(SECURE_SCRIPT), len(SECURE_SCRIPT))
+        if not any(last in l for l in mine()) or not any("finished" in l for l in mine()):
+            raise TestFailure("the remote monitor never showed bed %s in its last repetition and finished:\n%s" %
+                              (bed, "\n".join(mine()[-10:])))
+        print("ok: the remote monitor followed the session over TCP to its last repetition and its end")
+        failures = []
+        if udp_after != udp_before:
+            failures.append("%d UDP datagrams reached the remote host" % (udp_after - udp_before))
+        else:
+            print("ok: no UDP datagram reached the remote host (its /proc/net/snmp Udp counters unchanged)")
+        if pause_rc == 0 or "no answer" not in pause.text():
+            failures.append("the remote's `rehab session pause` was answered (exit %s): %s" % (pause_rc, pause.text()))
+        if any("pause" in l.lower() for l in text.splitlines()):
+            failures.append("the bed's launcher shows a pause: %s" %
+                            [l for l in text.splitlines() if "pause" in l.lower()][:2])
+        log = failsafe.ObserverLog(obs_file)
+        log.poll()
+        statuses = log.of("stim_status")
+        on_ch3 = [s for s in statuses if len(s["outputs"]) > 3 and s["outputs"][3] > 0]
+        if not statuses:
+            failures.append("the bed's observer logged no stimulator status (cannot judge the remote's commands)")
+        if on_ch3:
+            failures.append("the stimulator drove channel 3 (the remote's) in %d statuses" % len(on_ch3))
+        if log.of("estop"):
+            failures.append("the remote's emergency stop reached the bed: %s" % log.of("estop")[:1])
+        wrote = sum(s["samples"] for s in commands.values())
+        if wrote == 0:
+            failures.append("the remote's intruder wrote no command (nothing was tried)")
+        if failures:
+            raise TestFailure("\n  ".join(failures))
+        print("ok: the remote cannot command: `rehab session pause` unanswered (exit %d); %d intruder commands written "
+              "(writers matched %s), channel 3 never on in %d stimulator statuses, no E-stop, no pause" %
+              (pause_rc, wrote, ", ".join("%s %d" % (t, s["matched"]) for t, s in sorted(commands.items())),
+               len(statuses)))
+    finally:
+        net.remove()
+    if not args.keep:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 # --- security ------------------------------------------------------------------------------------
@@ -484,7 +689,7 @@ def main():
     args = parse_args()
     try:
         {"session": test_session, "link-cut": test_link_cut, "security": test_security,
-         "clinic": test_clinic}[args.test](args)
+         "clinic": test_clinic, "remote-tcp": test_remote_tcp}[args.test](args)
     except (TestFailure, NetnsError, failsafe.TestFailure) as e:
         print("FAIL: %s" % e)
         return 1
