@@ -20,9 +20,9 @@ absolute paths and a scripted patient). Traffic flows only between these namespa
                                      a writer of any command stream;
                     bed              a participant of bed 2 receives nothing of bed 1 and may not
                                      subscribe to every bed.
-  --test remote-tcp deploy/remote_monitor.json: the station (discovery server on UDP and TCP), one
-                    bed, and a host `remote` that reaches the clinic only over TCP (its
-                    participants have only a TCP transport; no UDP datagram may reach it): the
+  --test remote-tcp deploy/remote_monitor.json: the station (discovery server on UDP and TCP,
+                    remote_relay), one bed, and a host `remote` that reaches the clinic only over
+                    TCP (its participants have only a TCP transport; no UDP datagram may reach it): the
                     remote monitor follows the session to its last repetition; its `rehab session
                     pause` gets no answer and its intruder commands (arm + stimulation on channel
                     3, robot assist, E-stop, STOP) change nothing: the session runs on undisturbed.
