@@ -86,9 +86,9 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const st
   return logger;
 }
 
-std::string setup_realtime(int priority) {
+std::string setup_realtime(int priority, bool lock_memory) {
   std::string why;
-  if (::mlockall(MCL_CURRENT | MCL_FUTURE) != 0) why = std::string("mlockall: ") + std::strerror(errno);
+  if (lock_memory && ::mlockall(MCL_CURRENT | MCL_FUTURE) != 0) why = std::string("mlockall: ") + std::strerror(errno);
   sched_param sp{};
   sp.sched_priority = priority;
   if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
@@ -97,10 +97,10 @@ std::string setup_realtime(int priority) {
   return why;
 }
 
-void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log) {
+void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log, bool lock_memory) {
   const int prio = args.get_int("--rt-priority", 0, 99);
   if (prio <= 0) return;
-  if (const auto why = setup_realtime(prio); !why.empty()) log.warn("real-time setup incomplete: {}", why);
+  if (const auto why = setup_realtime(prio, lock_memory); !why.empty()) log.warn("real-time setup incomplete: {}", why);
 }
 
 void install_signal_handlers() {

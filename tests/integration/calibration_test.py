@@ -41,8 +41,8 @@ def launch(script, session, offset, tag, expected, attempts=3):
     host stalls for ~100 ms (CPU quota), the bridges rightly miss their 50 ms command deadline and the
     watchdog faults the session, or the simulated amplifier falls behind the wall clock and the EMG
     rest segment is rightly refused as too short. Such a run is repeated (at most `attempts` runs), but
-    only with that evidence: some process reported a loop period of 60 ms or more (three times its
-    20 ms period: late enough to miss a 50 ms deadline)."""
+    only with that evidence: some process reported a loop period of it.STALL_MS (50 ms) or more:
+    late enough to miss a 50 ms deadline on its own."""
     for run in range(1, attempts + 1):
         tmp, dep_file = it.make_deployment(script, session, tag)
         domain, bed = it.unique_domain_and_bed(offset + 10 * run)
@@ -54,7 +54,7 @@ def launch(script, session, offset, tag, expected, attempts=3):
         if not recording:
             it.fail("no recording path printed (log: %s)" % os.path.join(tmp, "launch.log"))
         stall = it.host_stall_ms(recording) if expected not in proc.stdout else 0.0
-        if stall >= 60.0 and run < attempts:
+        if stall >= it.STALL_MS and run < attempts:
             print("note: run %d did not reach '%s' during a host stall (a loop period of %.0f ms); "
                   "running again" % (run, expected, stall))
             continue

@@ -138,7 +138,7 @@ def main():
         if result is None:
             recs = [os.path.join(tmp, f) for f in os.listdir(tmp) if f.endswith(".mcap")]
             stall = max((it.host_stall_ms(r) for r in recs), default=0.0)
-            if stall >= 60.0 and attempt < 3:
+            if stall >= it.STALL_MS and attempt < 3:
                 print("note: run %d failed during a host stall (loop period %.0f ms): %s; running again" %
                       (attempt, stall, error.splitlines()[0]))
                 continue

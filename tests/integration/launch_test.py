@@ -167,7 +167,7 @@ def two_sessions(attempts=3):
     """Two beds on one domain, at once. On this shared 2-core host both sessions' 16 processes may
     stall together long enough for a bridge to miss its 50 ms command deadline, and the watchdog
     then rightly faults a session: such a run is repeated (at most `attempts` runs), but only with
-    that evidence in the failed session's own heartbeats (a loop period of 60 ms or more)."""
+    that evidence in the failed session's own heartbeats (a loop period of it.STALL_MS, 50 ms, or more)."""
     scripts = {"A": ["voluntary", "relaxed", "voluntary"], "B": ["relaxed", "voluntary", "relaxed"]}
     for attempt in range(1, attempts + 1):
         results = run_two_sessions(scripts, attempt)
@@ -179,7 +179,7 @@ def two_sessions(attempts=3):
             reasons = [l for l in out.splitlines() if l.startswith(("[safety]", "[health]")) or "faulted" in l]
             print("session %s (bed %s) did not finish (exit %d, longest loop period %.0f ms):\n  %s" %
                   (k, bed, rc, stalls[k], "\n  ".join(reasons[-8:])))
-        if attempt < attempts and all(v >= 60.0 for v in stalls.values()):
+        if attempt < attempts and all(v >= it.STALL_MS for v in stalls.values()):
             print("note: run %d was disturbed by host stalls; running again" % attempt)
             continue
         k, (bed, rc, out, rec) = sorted(failed.items())[0]

@@ -118,10 +118,15 @@ def check_final_states(recording, script):
         print("ok: repetition %d %-18s -> %s" % (i, behaviour, got))
 
 
+# A loop period longer than the bridges' 50 ms command deadline: the process was stalled long
+# enough to miss it on its own (a bridge stalled 55 ms wakes to "no command for 50 ms").
+STALL_MS = 50.0
+
+
 def host_stall_ms(recording):
     """The longest loop period any process of a recording reported in its heartbeats: evidence that
-    the shared host stalled (a 20 ms loop seen at 60 ms or more is late enough to miss a 50 ms
-    deadline, and the watchdog rightly faults the session)."""
+    the shared host stalled (STALL_MS or more: late enough to miss a 50 ms deadline, and the
+    watchdog then rightly faults the session)."""
     if not recording or not os.path.exists(recording):
         return 0.0
     return max((m["loop_period_max_ms"] for m in export(recording, "rehab/health/heartbeat")), default=0.0)

@@ -24,12 +24,21 @@ def main():
     session["repetitions"] = len(SCRIPT)
     tmp_session = os.path.join(tempfile.mkdtemp(prefix="rehab-it-ts-session-"), "session.json")
     json.dump(session, open(tmp_session, "w"))
-    tmp, dep_file = it.make_deployment(SCRIPT, session_file=tmp_session, tag="-ts")
-    domain, bed = it.unique_domain_and_bed()
-    proc = subprocess.run([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
-    open(os.path.join(tmp, "launch.log"), "w").write(proc.stdout)
-    if proc.returncode != 0 or "session finished" not in proc.stdout:
+    # A run the shared host stalled (a bridge then rightly misses its 50 ms deadline and the session
+    # faults) is repeated, at most 3 runs, only with that evidence in its heartbeats.
+    for run in range(1, 4):
+        tmp, dep_file = it.make_deployment(SCRIPT, session_file=tmp_session, tag="-ts")
+        domain, bed = it.unique_domain_and_bed(10 * run)
+        proc = subprocess.run([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
+        open(os.path.join(tmp, "launch.log"), "w").write(proc.stdout)
+        if proc.returncode == 0 and "session finished" in proc.stdout:
+            break
+        stall = it.host_stall_ms(it.recording_path(proc.stdout))
+        if stall >= it.STALL_MS and run < 3:
+            print("note: run %d did not finish during a host stall (a loop period of %.0f ms); running again" %
+                  (run, stall))
+            continue
         it.fail("the session did not finish (exit %d, log %s)" % (proc.returncode, os.path.join(tmp, "launch.log")))
     recording = it.recording_path(proc.stdout)
     if not recording:

@@ -147,8 +147,9 @@ int run(int argc, char** argv) {
 
   // --rt-priority applies to the DDS threads only (created from here on), not to the queue's file
   // writer above: reception must never starve behind other processes, or a writer's history moves
-  // on before the recorder has taken its samples; the 64 MB queue absorbs a slow disk.
-  node::apply_rt_priority(args, *log);
+  // on before the recorder has taken its samples; the 64 MB queue absorbs a slow disk. Memory is
+  // not locked: the queue and the compression buffers would be faulted in page by page.
+  node::apply_rt_priority(args, *log, false);
   dds::Participant participant(node::participant_options(args, "session_recorder"));
   node::HealthReporter health(participant, "session_recorder");
   std::vector<std::unique_ptr<TopicRecorderBase>> recorders;

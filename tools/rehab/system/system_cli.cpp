@@ -371,6 +371,7 @@ int cmd_launch(int argc, char** argv) {
   const auto startup_deadline = SteadyClock::now() + std::chrono::duration<double>(d.startup_timeout_s);
   constexpr auto kSettle = std::chrono::seconds(2);
   auto healthy_since = SteadyClock::time_point::max();
+  std::string start_refusal;  // the coordinator's last answer to a start it did not accept
   while (!node::shutdown_requested()) {
     supervisor.poll(50);
     if (supervisor.required_service_failed(failed)) {
@@ -387,12 +388,21 @@ int cmd_launch(int argc, char** argv) {
       if (!healthy) healthy_since = SteadyClock::time_point::max();
       else if (healthy_since == SteadyClock::time_point::max()) healthy_since = SteadyClock::now();
       if (healthy && SteadyClock::now() - healthy_since >= kSettle) {
-        print_line("launch", "all services healthy; starting the session");
-        if (!watcher->send(msg::CMD_START)) print_line("launch", "warning: START not acknowledged");
-        started = true;
+        // The coordinator's answer decides: it refuses a start while it has not heard every
+        // required service itself, and then we try again (until the startup deadline).
+        const auto answer = watcher->send_confirmed(msg::CMD_START, 0, msg::STIM_OFF, "start", 3,
+                                                    std::chrono::seconds(2));
+        if (answer.rfind("command: ", 0) == 0) {
+          print_line("launch", "all services healthy; starting the session");
+          started = true;
+        } else {
+          start_refusal = answer.empty() ? std::string("the coordinator did not answer the start") : answer;
+          print_line("launch", start_refusal + "; trying again");
+          healthy_since = SteadyClock::time_point::max();
+        }
       } else if (SteadyClock::now() > startup_deadline) {
         print_line("launch", "services not healthy after " + std::to_string(static_cast<int>(d.startup_timeout_s)) +
-                                 " s: " + missing);
+                                 " s: " + (missing.empty() ? start_refusal : missing));
         rc = 1;
         break;
       }

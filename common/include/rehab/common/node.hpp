@@ -26,12 +26,15 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args, const st
 // One named logger per service, to stdout; the launcher prefixes lines with the service name.
 std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const std::string& level);
 
-// Best effort: lock memory and run the whole process (threads created later inherit it) at
-// SCHED_FIFO `priority`. Returns "" or why it could not (the caller logs a warning and goes on).
-std::string setup_realtime(int priority);
-// --rt-priority N > 0: setup_realtime(N) before the participant exists (so the DDS threads inherit
-// the policy); what could not be set is logged as a warning.
-void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log);
+// Best effort: lock memory (unless `lock_memory` is false) and run the calling thread, and the
+// threads it creates later, at SCHED_FIFO `priority`. Returns "" or why it could not (the caller
+// logs a warning and goes on). A process that keeps allocating large buffers (the recorder's
+// compression) should not lock memory: every new page would be faulted in at once, in the kernel,
+// where it can hold a CPU from the real-time control processes.
+std::string setup_realtime(int priority, bool lock_memory = true);
+// --rt-priority N > 0: setup_realtime(N, lock_memory) before the participant exists (so the DDS
+// threads inherit the policy); what could not be set is logged as a warning.
+void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log, bool lock_memory = true);
 
 // SIGINT/SIGTERM only set a flag; loops poll it.
 void install_signal_handlers();
