@@ -5,7 +5,8 @@
 // (no typed wrappers, no generated types, no topic contracts). Each topic is an opaque byte
 // payload of a given serialized size (the sizes of our messages are passed in by the caller), on
 // a hand-written TopicDataType with the CDR encapsulation header, reliable, volatile, keep-last
-// with the given depth, synchronous publishing, data-sharing off: the same QoS our topics use.
+// with the given depth (a writer may keep more than its readers, as ours do), synchronous
+// publishing, data-sharing off, the given heartbeat period: the same QoS our topics use.
 //
 // Per sample the ping process records:
 //   rtt       ping write call -> pong received by the ping's listener
@@ -118,10 +119,11 @@ class RawType : public fdds::TopicDataType {
 struct TopicSpec {
   std::string name;
   std::uint32_t size = 0;
-  int depth = 1;
+  int depth = 1;         // the readers' history depth
+  int writer_depth = 0;  // the writers' (0: the same as the readers')
 };
 
-// "name:bytes:depth,name:bytes:depth,..."
+// "name:bytes:depth[:writer_depth],..."
 std::vector<TopicSpec> parse_topics(const std::string& text) {
   std::vector<TopicSpec> out;
   std::stringstream ss(text);
@@ -131,18 +133,33 @@ std::vector<TopicSpec> parse_topics(const std::string& text) {
     const auto a = item.find(':');
     const auto b = a == std::string::npos ? a : item.find(':', a + 1);
     if (a == std::string::npos || b == std::string::npos)
-      throw rehab::cli::UsageError("--topics: '" + item + "' is not name:bytes:depth");
+      throw rehab::cli::UsageError("--topics: '" + item + "' is not name:bytes:depth[:writer_depth]");
+    const auto c = item.find(':', b + 1);
     t.name = item.substr(0, a);
     try {
-      const long size = std::stol(item.substr(a + 1, b - a - 1));
-      const long depth = std::stol(item.substr(b + 1));
-      if (size < 16 || size > 1 << 20 || depth < 1 || depth > 1000) throw std::out_of_range("");
+      std::size_t used = 0;
+      const std::string size_text = item.substr(a + 1, b - a - 1);
+      const long size = std::stol(size_text, &used);
+      if (used != size_text.size()) throw std::invalid_argument("");
+      const std::string depth_text = item.substr(b + 1, c == std::string::npos ? std::string::npos : c - b - 1);
+      const long depth = std::stol(depth_text, &used);
+      if (used != depth_text.size()) throw std::invalid_argument("");
+      long writer_depth = depth;
+      if (c != std::string::npos) {
+        const std::string wd_text = item.substr(c + 1);
+        writer_depth = std::stol(wd_text, &used);
+        if (used != wd_text.size()) throw std::invalid_argument("");
+      }
+      if (size < 16 || size > 1 << 20 || depth < 1 || depth > 1000 || writer_depth < depth ||
+          writer_depth > 1000)
+        throw std::out_of_range("");
       // RTPS carries serialized payloads in 4-byte multiples; so does CDR with its padding.
       t.size = static_cast<std::uint32_t>((size + 3) / 4 * 4);
       t.depth = static_cast<int>(depth);
+      t.writer_depth = static_cast<int>(writer_depth);
     } catch (const std::exception&) {
       throw rehab::cli::UsageError("--topics: '" + item +
-                                   "': bytes must be 16..1048576 and depth 1..1000");
+                                   "': bytes must be 16..1048576, depth 1..1000 and writer_depth depth..1000");
     }
     if (t.name.empty()) throw rehab::cli::UsageError("--topics: '" + item + "' has no name");
     out.push_back(t);
@@ -158,6 +175,7 @@ struct Options {
   bool data_sharing = false;
   bool async_publish = false;
   int depth_override = 0;  // 0: each topic's own depth
+  int heartbeat_ms = 0;    // writers' heartbeat period (0: Fast DDS's default)
   int fanout = 0;          // extra reader processes on every ping topic (like our recorder and monitors)
 };
 
@@ -191,6 +209,9 @@ fdds::DomainParticipant* make_participant(const Options& o, const std::string& n
 
 fdds::DataWriterQos writer_qos(const Options& o, int depth) {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  if (o.heartbeat_ms > 0)
+    q.reliable_writer_qos().times.heartbeatPeriod =
+        eprosima::fastrtps::Duration_t(o.heartbeat_ms / 1000, static_cast<std::uint32_t>(o.heartbeat_ms % 1000) * 1000000u);
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
@@ -238,6 +259,7 @@ class Endpoint : public fdds::DataReaderListener {
            const std::string& in_name, OnSample on_sample)
       : on_sample_(std::move(on_sample)), participant_(p) {
     const int depth = o.depth_override > 0 ? o.depth_override : t.depth;
+    const int w_depth = o.depth_override > 0 ? o.depth_override : std::max(t.depth, t.writer_depth);
     fdds::TypeSupport type(new RawType("bench_raw_" + std::to_string(t.size), t.size));
     type.register_type(p);
     out_topic_ = p->create_topic(out_name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
@@ -247,7 +269,7 @@ class Endpoint : public fdds::DataReaderListener {
     pub_ = p->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
     sub_ = p->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
     if (!out_topic || !in_topic || !pub_ || !sub_) throw std::runtime_error("cannot create topics for " + t.name);
-    writer_ = pub_->create_datawriter(out_topic, writer_qos(o, depth), &writer_matches_);
+    writer_ = pub_->create_datawriter(out_topic, writer_qos(o, w_depth), &writer_matches_);
     reader_ = sub_->create_datareader(in_topic, reader_qos(o, depth), this);
     if (!writer_ || !reader_) throw std::runtime_error("cannot create the writer/reader of " + t.name);
     sample_.bytes.resize(t.size);
@@ -402,6 +424,7 @@ class TopicRun {
     return {{"topic", t_.name},
             {"bytes", t_.size},
             {"depth", o_.depth_override > 0 ? o_.depth_override : t_.depth},
+            {"writer_depth", o_.depth_override > 0 ? o_.depth_override : std::max(t_.depth, t_.writer_depth)},
             {"lost", lost},
             {"rtt", to_json(stats_of(r))},
             {"rtt_half", to_json(stats_of(half))},
@@ -447,6 +470,10 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
   if (o.depth_override > 0) {
     a.push_back("--depth");
     a.push_back(std::to_string(o.depth_override));
+  }
+  if (o.heartbeat_ms > 0) {
+    a.push_back("--heartbeat-ms");
+    a.push_back(std::to_string(o.heartbeat_ms));
   }
   std::vector<char*> argv;
   for (auto& s : a) argv.push_back(s.data());
@@ -578,7 +605,8 @@ int main_body(int argc, char** argv) {
       "of the given sizes, reliable, volatile, keep-last, synchronous publishing. Per topic: the\n"
       "one-way hop (ping's DDS write timestamp -> the echo's DDS write timestamp of the reply) and\n"
       "the round trip. Prints figures, writes JSON; never fails on time.");
-  args.option("--topics", "LIST", "name:bytes:depth,... (one ping-pong per topic)",
+  args.option("--topics", "LIST", "name:bytes:depth[:writer_depth],... (one ping-pong per topic; a\n"
+              "writer may keep a deeper history than its readers)",
               std::string("emg_frame:128:32,features:352:16,pain:232:8,stim_command:72:1,robot_command:72:1,estop:64:1"));
   args.option("--samples", "N", "measured exchanges per topic", std::string("2000"));
   args.option("--warmup", "N", "exchanges first, not measured", std::string("200"));
@@ -592,6 +620,7 @@ int main_body(int argc, char** argv) {
   args.flag("--data-sharing", "data-sharing delivery (automatic) instead of off");
   args.flag("--async", "asynchronous publish mode instead of synchronous");
   args.option("--depth", "N", "history depth for every topic instead of each topic's own");
+  args.option("--heartbeat-ms", "MS", "reliable writers' heartbeat period (default: Fast DDS's)");
   args.option("--json", "FILE", "write the figures as JSON");
   args.flag("--variants", "measure the Fast DDS options one after the other (transports, data-sharing,\n"
             "async publishing, depth 1) and print them side by side");
@@ -613,6 +642,7 @@ int main_body(int argc, char** argv) {
   o.data_sharing = args.get_flag("--data-sharing");
   o.async_publish = args.get_flag("--async");
   o.depth_override = args.has("--depth") ? args.get_int("--depth", 1, 1000) : 0;
+  o.heartbeat_ms = args.has("--heartbeat-ms") ? args.get_int("--heartbeat-ms", 1, 60000) : 0;
   const auto topics_arg = args.get("--topics");
   const auto topics = parse_topics(topics_arg);
   o.fanout = args.get_int("--fanout", 0, 8);

@@ -59,9 +59,20 @@ std::string default_profiles_file() {
 fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
   fdds::DataWriterQos qos = fdds::DATAWRITER_QOS_DEFAULT;
   apply_contract(qos, c);
-  // Keep the writer's history bounded to the contract's depth.
-  qos.resource_limits().max_samples_per_instance = c.history_depth;
-  qos.resource_limits().max_samples = std::max(c.history_depth * 16, 64);
+  // A reader that missed a sample can only have it repaired while the writer still holds it. A
+  // contract's depth is what a reader needs (a bridge wants only the latest status); the writer of
+  // a volatile stream keeps at least kRepairDepth samples so the recorder's repair, one heartbeat
+  // later, finds them: with depth 1 a 50 Hz status had been overwritten 20 ms after it was sent,
+  // and a recorder that fell behind under load lost 1-3 messages of every such stream (CI run).
+  // Command streams too, within their 100 ms lifespan (the writer drops an expired sample: a repair
+  // never delivers a stale command). Transient-local streams keep their depth: a late joiner gets
+  // exactly the latched history.
+  const int depth = c.durability == topics::Durability::kVolatile
+                        ? std::max(c.history_depth, kWriterRepairDepth)
+                        : c.history_depth;
+  qos.history().depth = depth;
+  qos.resource_limits().max_samples_per_instance = depth;
+  qos.resource_limits().max_samples = std::max(depth * 16, 64);
   qos.resource_limits().max_instances = 16;
   qos.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   qos.data_sharing().off();

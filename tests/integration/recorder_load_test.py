@@ -8,9 +8,24 @@ hold every message of every single-writer stream, by sequence number. Before two
 heartbeats every 100 ms instead of Fast DDS's 3 s (a missed sample is repaired while still in the
 writer's history) and the recorder's DDS threads at real-time priority 5 (deploy/*.json) — such a
 run lost about 1300 messages here (windows of 100-500 ms of every stream); each change alone brought
-it to 0 in the runs made."""
+it to 0 in the runs made.
+
+A CI run then still lost 1-3 messages of each depth-1 status stream (and of the depth-4 joint
+state): their writers had overwritten a missed sample before the repair came. Each join is
+therefore followed by a 300 ms pause of the recorder (SIGSTOP/SIGCONT; the recorder is not a
+service the watchdog requires, and 300 ms is well inside its 1 s participant lease): the recorder
+falls behind every writer at once, as on a loaded host, so every missed sample must be repaired
+from its writer's history. That makes the loss reproducible: with each writer keeping only its
+contract's depth, such a run lost 7-22 messages of each of the joint state, the robot and
+stimulator statuses and commands, and the simulated drive and output stage. The writers of
+volatile streams now keep at least 64 samples (common/src/dds.cpp), and the same run loses nothing.
+
+Optional arguments after BIN SRC: the number of CPU hogs, of monitor joins and the recorder's pause
+in ms (default 2, 6 and 300; 0: no pause), for a heavier run by hand."""
 import os
+import signal
 import subprocess
+import sys
 import time
 
 import rehab_it as it
@@ -20,18 +35,37 @@ TOPICS = ["rehab/sim/emg", "rehab/emg/frames", "rehab/emg/features", "rehab/pain
           "rehab/session/state", "rehab/sim/robot_drive", "rehab/sim/stim_output"]
 
 
+def recorder_pid(launch_pid):
+    """The session recorder the launcher started (its child)."""
+    out = subprocess.run(["pgrep", "-P", str(launch_pid), "-f", "session_recorder"], capture_output=True,
+                         text=True).stdout.split()
+    if len(out) != 1:
+        it.fail("expected one session_recorder child of the launcher, found %r" % out)
+    return int(out[0])
+
+
 def main():
+    hog_count = int(sys.argv[3]) if len(sys.argv) > 3 else 2
+    join_count = int(sys.argv[4]) if len(sys.argv) > 4 else 6
+    pause_ms = int(sys.argv[5]) if len(sys.argv) > 5 else 300
     tmp, dep = it.make_deployment(["voluntary", "relaxed", "voluntary", "weak"])
     domain, bed = it.unique_domain_and_bed(70)
     hogs = [subprocess.Popen(["/usr/bin/python3", "-c", "import time\nend = time.time() + 300\nwhile time.time() < end: pass"])
-            for _ in range(2)]
+            for _ in range(hog_count)]
     try:
         launch = subprocess.Popen([it.REHAB, "launch", dep, "--domain", str(domain), "--bed", bed],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         time.sleep(12)  # the session runs
-        for _ in range(6):
+        recorder = recorder_pid(launch.pid)
+        for _ in range(join_count):
             subprocess.run([it.REHAB, "monitor", "--domain", str(domain), "--bed", bed, "--duration", "1"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60)
+            if pause_ms > 0:
+                os.kill(recorder, signal.SIGSTOP)
+                try:
+                    time.sleep(pause_ms / 1000.0)
+                finally:
+                    os.kill(recorder, signal.SIGCONT)
             time.sleep(0.5)
         out = launch.communicate(timeout=300)[0]
     finally:
@@ -54,8 +88,9 @@ def main():
             lost[topic] = missing
     if lost:
         it.fail("the recording misses messages (by sequence number): %s" % lost)
-    print("ok: %d messages of %d streams recorded without a gap, under 2 CPU hogs and 6 participants joining" %
-          (total, len(TOPICS)))
+    print("ok: %d messages of %d streams recorded without a gap, under %d CPU hogs, %d participants joining "
+          "and the recorder paused %d times for %d ms" % (total, len(TOPICS), hog_count, join_count,
+                                                      join_count if pause_ms else 0, pause_ms))
     print("PASS")
 
 

@@ -84,9 +84,11 @@ std::string baseline_topics(const std::string& bed) {
   estop.bed_id(bed);
   estop.issuer("rehab bench latency");
   estop.reason("latency measurement");
+  // The readers' depth is the contract's; the writers' is what our writers keep (dds::writer_qos).
   const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec) {
     return std::string(name) + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" +
-           std::to_string(spec.qos.history_depth);
+           std::to_string(spec.qos.history_depth) + ":" +
+           std::to_string(dds::writer_qos(spec.qos).history().depth);
   };
   return entry("emg_frame", serialized_size(frame), topics::kEmgFrames) + "," +
          entry("features", serialized_size(features), topics::kEmgFeatures) + "," +
@@ -169,6 +171,13 @@ struct Baseline {
 // and the observer besides their consumer.
 constexpr int kFanout = 2;
 
+// Our writers' heartbeat period (dds::writer_qos), which the baseline's writers use too.
+int writer_heartbeat_ms() {
+  const auto qos = dds::writer_qos(topics::kStimCommand.qos);
+  const auto hb = qos.reliable_writer_qos().times.heartbeatPeriod;
+  return static_cast<int>(hb.seconds * 1000 + hb.nanosec / 1000000);
+}
+
 Baseline start_baseline(const std::string& exe, const std::string& topics, int samples, int domain,
                         const std::string& dir, const std::string& tag, int rt_priority) {
   Baseline b;
@@ -177,6 +186,7 @@ Baseline start_baseline(const std::string& exe, const std::string& topics, int s
   b.log = dir + "/baseline_" + tag + ".log";
   b.pid = spawn({exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
                  "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
+                 "--heartbeat-ms", std::to_string(writer_heartbeat_ms()),
                  "--json", b.json_file, "--dds-profiles",
                  dds::default_profiles_file()},
                 b.log);
@@ -517,8 +527,9 @@ int run_latency(int argc, char** argv) {
                   b == &quiet ? "before our system started" : "while our system ran", kFanout);
       for (const auto& [name, t] : b->by_topic) {
         const auto w = latency::from_json(t.at("one_way"));
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d\n", name.c_str(), w.count, w.p50, w.p99,
-                    w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>());
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d\n", name.c_str(), w.count, w.p50,
+                    w.p99, w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
+                    t.value("writer_depth", t.at("depth").get<int>()));
       }
     }
     std::printf("  our hops (ratios to the baseline measured while our system ran):\n");

@@ -48,6 +48,10 @@ struct ParticipantOptions {
 // $REHAB_DDS_PROFILES, else <exe>/../../deploy/dds/profiles.xml, else ./deploy/dds/profiles.xml.
 std::string default_profiles_file();
 
+// The least history a writer of a volatile stream keeps, whatever its contract's depth, so a sample
+// a reader missed can still be repaired (see writer_qos).
+inline constexpr int kWriterRepairDepth = 64;
+// The contract, with a history of at least kWriterRepairDepth for a volatile stream.
 fdds::DataWriterQos writer_qos(const topics::QosContract& c);
 fdds::DataReaderQos reader_qos(const topics::QosContract& c);
 // For a reader that keeps everything (the recorder): the contract, but a deep history and no
