@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <filesystem>
 
 namespace rehab::dds {
@@ -118,6 +120,27 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
     throw DdsError("participant profile '" + options_.profile + "' not found in " + file);
   }
   if (!options_.name.empty()) pqos.name(options_.name);
+  if (options_.no_shared_memory) {
+    // A process that died by a signal leaves its shared-memory port behind; a new participant
+    // that takes the same port recreates its segment while peers keep writing into the old one, so
+    // those peers never reach it (Fast DDS 2.9; fixed upstream in eProsima/Fast-DDS#4728). Over
+    // UDPv4 (loopback on one host) the restarted process is reached by every peer.
+    // A profile without shared memory (TCP, UDP only) is left as it is.
+    auto& t = pqos.transport();
+    auto& user = t.user_transports;
+    const auto is_shm = [](const auto& d) {
+      return std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(d) != nullptr;
+    };
+    const bool had_shm = t.use_builtin_transports || std::any_of(user.begin(), user.end(), is_shm);
+    if (had_shm) {
+      user.erase(std::remove_if(user.begin(), user.end(), is_shm), user.end());
+      t.use_builtin_transports = false;
+      const bool has_udp = std::any_of(user.begin(), user.end(), [](const auto& d) {
+        return std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(d) != nullptr;
+      });
+      if (!has_udp) user.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
+    }
+  }
   participant_ = factory->create_participant(options_.domain_id, pqos);
   if (participant_ == nullptr) {
     throw DdsError("cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +

@@ -41,6 +41,10 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.flag("--restart-after-freeze",
             "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
             "with status 75 to be restarted (the launcher gives it to services it restarts)");
+  args.flag("--no-shared-memory",
+            "UDPv4 only, no shared-memory transport (the launcher gives it to a service it restarts\n"
+            "after the service died by a signal: peers could otherwise keep writing into the dead\n"
+            "process's shared-memory port)");
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
@@ -64,6 +68,7 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args, const st
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--dds-profile");
   o.name = service + "@" + o.bed_id;
+  o.no_shared_memory = args.get_flag("--no-shared-memory");
   if (const auto hook = args.get("--fault-hook"); !hook.empty()) {
     const auto spec = fault::parse_spec(hook);
     fault::install(spec);

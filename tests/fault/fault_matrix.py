@@ -284,6 +284,10 @@ def run_cell(args, service, fault, index, rng):
     if fault == "crash" and "t_fault_ns" in cell and str(cell.get("resumed", "")).startswith("no:"):
         cell.setdefault("failures", []).append("not resumed after the launcher restarted %s: %s" %
                                                (service, cell["resumed"]))
+    # A required service that died must be noticed, even when the launcher has it back before the
+    # watchdog's heartbeat timeout: the restarted process lost its state mid-repetition.
+    if fault in ("kill", "crash") and service in required and "t_fault_ns" in cell and cell.get("detect_ms") is None:
+        cell.setdefault("failures", []).append("the watchdog did not notice that %s died" % service)
     if cell.get("processes_left"):
         cell.setdefault("failures", []).append("processes left after the launcher stopped: %s" % cell["processes_left"])
     if cell.get("shm_left"):

@@ -473,6 +473,12 @@ int run(int argc, char** argv) {
   double arm_until = -1;
   std::map<std::string, std::pair<SteadyClock::time_point, msg::HealthState>> services;
   std::string watchdog_reason;
+  // The process (host, pid) each service's heartbeats came from, and the services seen restarted
+  // since the watchdog last looked: a restart within the heartbeat timeout is no silence, but the
+  // restarted process lost its state mid-repetition (filters, windows, the device link), so it is
+  // a fault like a loss.
+  std::map<std::string, std::pair<std::string, long long>> service_process;
+  std::map<std::string, std::string> restarted;
 
   auto robot_writer = participant.make_writer<msg::RobotCommand>(topics::kRobotCommand);
   auto stim_writer = participant.make_writer<msg::StimulationCommand>(topics::kStimCommand);
@@ -668,6 +674,13 @@ int run(int argc, char** argv) {
       topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         services[h.service()] = {SteadyClock::now(), h.state()};
+        const std::pair<std::string, long long> process{h.host(), static_cast<long long>(h.pid())};
+        auto [it, first] = service_process.emplace(h.service(), process);
+        if (!first && it->second != process) {
+          restarted[h.service()] = h.service() + " restarted (pid " + std::to_string(it->second.second) + " -> " +
+                                   std::to_string(process.second) + " on " + process.first + ")";
+          it->second = process;
+        }
       }});
   auto control_reader = participant.make_reader<msg::SessionControl>(
       topics::kSessionControl, {[&](const msg::SessionControl& c, const auto&) {
@@ -754,6 +767,10 @@ int run(int argc, char** argv) {
           lost = name + " reports a fault";
           break;
         }
+        if (auto r = restarted.find(name); r != restarted.end()) {
+          lost = r->second;
+          break;
+        }
       }
       if (lost.empty() && SteadyClock::now() < bad_joint_state_until) {
         lost = "robot_bridge joint state not finite (fault)";
@@ -768,6 +785,9 @@ int run(int argc, char** argv) {
         lost = "stimulator bridge disarmed itself";
       }
     }
+    // A restart is reported once (the session's fault latches it until reset); one outside a session
+    // (or after the fault was raised) changes nothing.
+    if (!session_active || !lost.empty()) restarted.clear();
     if (robot_armed) was_armed_once = true;
     if (stim_armed) stim_was_armed_once = true;
     if (!session_active) was_armed_once = stim_was_armed_once = false;

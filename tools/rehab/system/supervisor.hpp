@@ -42,7 +42,7 @@ class Supervisor {
   // A required service that exited and will not be restarted.
   bool required_service_failed(std::string& which) const;
   int running_count() const;
-  std::vector<std::string> argv_for(const ServiceEntry& e) const;
+  std::vector<std::string> argv_for(const ServiceEntry& e, bool no_shared_memory) const;
 
  private:
   struct Child {
@@ -55,6 +55,7 @@ class Supervisor {
     bool stopping = false;
     SteadyClock::time_point restart_at{};
     bool restart_pending = false;
+    bool died_by_signal = false;  // its last exit: then restarted with --no-shared-memory
   };
   void spawn(Child& c);
   void drain(Child& c, bool flush_partial);

@@ -248,7 +248,7 @@ bool check_host(const HostPlan& plan, const std::string& file, bool drives_sessi
       ok = false;
       continue;
     }
-    const auto err = check_config(probe.argv_for(s));
+    const auto err = check_config(probe.argv_for(s, false));
     if (!err.empty()) {
       std::fprintf(stderr, "rehab launch: host %s: service %s: %s\n", plan.host->name.c_str(), s.name.c_str(),
                    err.c_str());

@@ -43,6 +43,8 @@ struct ParticipantOptions {
   std::string profiles_file;   // "" = default search (see default_profiles_file())
   std::string profile = "rehab_participant";
   std::string name;            // participant name shown in discovery tools
+  // UDPv4 instead of the profile's shared-memory transport (see Participant::Participant).
+  bool no_shared_memory = false;
 };
 
 // $REHAB_DDS_PROFILES, else <exe>/../../deploy/dds/profiles.xml, else ./deploy/dds/profiles.xml.
