@@ -194,6 +194,8 @@ int run(int argc, char** argv) {
   po.profiles_file = args.get("--dds-profiles");
   po.profile = args.get("--dds-profile");
   po.name = "fault_observer@" + po.bed_id;
+  // Started after faults of earlier cells: never on a dead process's shared-memory port.
+  po.no_shared_memory = true;
   const double duration_s = args.get_double("--duration", 0, 1e6);
   const auto out_name = args.get("--out");
   std::FILE* out = stdout;

@@ -125,6 +125,11 @@ dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::st
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--dds-profile");
   o.name = who;
+  // A short-lived tool never takes a shared-memory port: Fast DDS picks the lowest free participant
+  // id on the host, i.e. that of a process that died by a signal, and by recreating its dead port
+  // it would be unreachable from every peer that wrote to that process (node.cpp,
+  // --no-shared-memory). Over UDPv4 the same id is harmless.
+  o.no_shared_memory = true;
   return o;
 }
 
