@@ -123,7 +123,8 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
   if (options_.no_shared_memory) {
     // A process that died by a signal leaves its shared-memory port behind; a new participant
     // that takes the same port recreates its segment while peers keep writing into the old one, so
-    // those peers never reach it (Fast DDS 2.9; fixed upstream in eProsima/Fast-DDS#4728). Over
+    // those peers never reach it (Fast DDS 2.9; fixed upstream in eProsima/Fast-DDS#4728). A
+    // process restarted after a freeze met the same (the coordinator never heard it again). Over
     // UDPv4 (loopback on one host) the restarted process is reached by every peer.
     // A profile without shared memory (TCP, UDP only) is left as it is.
     auto& t = pqos.transport();

@@ -42,9 +42,9 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
             "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
             "with status 75 to be restarted (the launcher gives it to services it restarts)");
   args.flag("--no-shared-memory",
-            "UDPv4 only, no shared-memory transport (the launcher gives it to a service it restarts\n"
-            "after the service died by a signal: peers could otherwise keep writing into the dead\n"
-            "process's shared-memory port)");
+            "UDPv4 only, no shared-memory transport (the launcher gives it to every service it\n"
+            "restarts: peers could otherwise keep writing into the previous process's shared-memory\n"
+            "port, and never reach the new one)");
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");

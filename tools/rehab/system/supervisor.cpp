@@ -52,7 +52,7 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
   }
   // A service this launcher restarts may ask to be restarted after a freeze (node.hpp).
   if (e.restart != RestartPolicy::kNever && e.max_restarts > 0) argv.push_back("--restart-after-freeze");
-  // Restarted after dying by a signal: its shared-memory port may be a dead one (node.cpp).
+  // A restarted service never takes a shared-memory port again (node.cpp, --no-shared-memory).
   if (no_shared_memory) argv.push_back("--no-shared-memory");
   argv.insert(argv.end(), e.args.begin(), e.args.end());
   return argv;
@@ -61,7 +61,7 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
 void Supervisor::spawn(Child& c) {
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
-  const auto argv = argv_for(c.entry, c.died_by_signal && c.entry.command.empty());
+  const auto argv = argv_for(c.entry, c.restarts > 0 && c.entry.command.empty());
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
@@ -130,8 +130,6 @@ void Supervisor::on_exit(Child& c, int status) {
                                       : std::string("killed by signal ") + std::to_string(WTERMSIG(status));
   if (WIFEXITED(status) && WEXITSTATUS(status) == node::kExitRestart) how += " (it asked to be restarted)";
   const bool failed = !(WIFEXITED(status) && WEXITSTATUS(status) == 0);
-  // Once restarted over UDP, it stays so: its old port may still be the dead one.
-  if (WIFSIGNALED(status)) c.died_by_signal = true;
   if (stopping_ || c.stopping) {
     print_line("launch", c.entry.name + " stopped (" + how + ")");
     return;
@@ -144,7 +142,7 @@ void Supervisor::on_exit(Child& c, int status) {
     c.restart_at = SteadyClock::now() + std::chrono::milliseconds(300);
     print_line("launch", c.entry.name + " " + how + "; restarting (" + std::to_string(c.restarts) + "/" +
                              std::to_string(c.entry.max_restarts) + ")" +
-                             (c.died_by_signal && c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
+                             (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
   } else {
     c.failed_permanently = failed;
     print_line("launch", c.entry.name + " " + how + (restart ? "; restart limit reached" : ""));

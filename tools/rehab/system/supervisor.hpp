@@ -55,7 +55,6 @@ class Supervisor {
     bool stopping = false;
     SteadyClock::time_point restart_at{};
     bool restart_pending = false;
-    bool died_by_signal = false;  // its last exit: then restarted with --no-shared-memory
   };
   void spawn(Child& c);
   void drain(Child& c, bool flush_partial);

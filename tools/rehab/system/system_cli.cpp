@@ -431,6 +431,8 @@ int cmd_launch(int argc, char** argv) {
     }
   }
   if (node::shutdown_requested()) print_line("launch", "stop requested; stopping the services in order");
+  // No DDS entity of the launcher stays alive while the services leave (watcher.hpp, close()).
+  if (watcher) watcher->close();
   supervisor.stop_all();
   if (watcher) {
     watcher->print_summary();

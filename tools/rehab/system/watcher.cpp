@@ -40,8 +40,9 @@ const char* phase_name(msg::SessionPhase p) {
 }
 
 SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_beds, bool print_events)
-    : participant_(options), print_events_(print_events), all_beds_(all_beds) {
-  heartbeat_reader_ = participant_.make_reader<msg::Heartbeat>(
+    : participant_(std::make_unique<dds::Participant>(options)), bed_id_(options.bed_id), print_events_(print_events),
+      all_beds_(all_beds) {
+  heartbeat_reader_ = participant_->make_reader<msg::Heartbeat>(
       topics::kHeartbeat, {[this](const msg::Heartbeat& h, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         auto& e = health_[h.bed_id() + "/" + h.service()];
@@ -58,9 +59,9 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
           recording_path_ = h.detail().substr(13);
         }
       }}, all_beds);
-  state_reader_ = participant_.make_reader<msg::SessionState>(
+  state_reader_ = participant_->make_reader<msg::SessionState>(
       topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }}, all_beds);
-  event_reader_ = participant_.make_reader<msg::SessionEvent>(
+  event_reader_ = participant_->make_reader<msg::SessionEvent>(
       topics::kSessionEvents, {[this](const msg::SessionEvent& e, const auto&) {
         if (e.text().rfind("command", 0) == 0) {
           std::lock_guard<std::mutex> lock(mutex_);
@@ -72,7 +73,7 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
         std::snprintf(line, sizeof(line), "t=%7.2f s rep %u  ", e.session_time_s(), e.repetition());
         print_line(all_beds_ ? "event " + e.bed_id() : "event", line + e.text());
       }}, all_beds);
-  outcome_reader_ = participant_.make_reader<msg::RepetitionOutcome>(
+  outcome_reader_ = participant_->make_reader<msg::RepetitionOutcome>(
       topics::kRepetitionOutcome, {[this](const msg::RepetitionOutcome& o, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         for (const auto& existing : outcomes_) {
@@ -83,12 +84,12 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
         }
         outcomes_.push_back(o);
       }}, all_beds);
-  safety_reader_ = participant_.make_reader<msg::SafetyEvent>(
+  safety_reader_ = participant_->make_reader<msg::SafetyEvent>(
       topics::kSafetyEvents, {[this](const msg::SafetyEvent& e, const auto&) {
         if (print_events_) print_line("safety", e.source() + ": " + e.reason());
       }}, all_beds);
   // The simulator's ground truth says what the patient was scripted to do in each repetition.
-  truth_reader_ = participant_.make_reader<sim::SimTruth>(
+  truth_reader_ = participant_->make_reader<sim::SimTruth>(
       topics::kSimTruth, {[this](const sim::SimTruth& t, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         if (t.repetition() > 0) script_[t.repetition()] = t.behaviour();
@@ -125,7 +126,7 @@ bool SessionWatcher::wait_for_services(const std::set<std::string>& services,
     {
       std::lock_guard<std::mutex> lock(mutex_);
       for (const auto& s : services) {
-        auto it = health_.find(participant_.bed_id() + "/" + s);
+        auto it = health_.find(bed_id_ + "/" + s);
         // Healthy means a recent heartbeat (the coordinator's watchdog allows 500 ms) saying so.
         if (it == health_.end() || (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED) ||
             SteadyClock::now() - it->second.last_seen > std::chrono::milliseconds(500)) {
@@ -159,8 +160,22 @@ void wait_for_discovery(const W& writer) {
 }
 }  // namespace
 
+void SessionWatcher::close() {
+  // Not under mutex_: a callback running meanwhile takes it, and deleting its reader waits for it.
+  heartbeat_reader_.reset();
+  state_reader_.reset();
+  event_reader_.reset();
+  outcome_reader_.reset();
+  safety_reader_.reset();
+  truth_reader_.reset();
+  control_writer_.reset();
+  estop_writer_.reset();
+  participant_.reset();
+}
+
 bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
-  if (!control_writer_) control_writer_ = participant_.make_writer<msg::SessionControl>(topics::kSessionControl);
+  if (!participant_) return false;  // closed
+  if (!control_writer_) control_writer_ = participant_->make_writer<msg::SessionControl>(topics::kSessionControl);
   wait_for_discovery(*control_writer_);
   msg::SessionControl c;
   c.command(command);
@@ -199,7 +214,11 @@ std::string SessionWatcher::send_confirmed(msg::ControlCommand command, double v
 }
 
 bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::string& report) {
-  if (!estop_writer_) estop_writer_ = participant_.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+  if (!participant_) {
+    report = "not sent: the watcher has left the domain";
+    return false;
+  }
+  if (!estop_writer_) estop_writer_ = participant_->make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
   // Write only once the estop readers of both actuator bridges have matched (the participants
   // that publish their status): a fresh process discovers its peers one by one, and a stop
   // written before a bridge matched would reach it only with discovery's delay. At most 3 s.
@@ -213,7 +232,7 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
   // after the stop.
   std::atomic<std::int64_t> t_write{0};
   std::atomic<bool> stim_safe{false}, robot_safe{false};
-  auto stim_reader = participant_.make_reader<msg::StimulatorStatus>(
+  auto stim_reader = participant_->make_reader<msg::StimulatorStatus>(
       topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const dds::fdds::SampleInfo& info) {
         {
           std::lock_guard<std::mutex> lock(prefix_mutex);
@@ -224,7 +243,7 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
         for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0;
         if (zero) stim_safe = true;
       }});
-  auto robot_reader = participant_.make_reader<msg::RobotStatus>(
+  auto robot_reader = participant_->make_reader<msg::RobotStatus>(
       topics::kRobotStatus, {[&](const msg::RobotStatus& s, const dds::fdds::SampleInfo& info) {
         {
           std::lock_guard<std::mutex> lock(prefix_mutex);

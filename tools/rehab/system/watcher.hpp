@@ -4,6 +4,7 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <string>
@@ -48,13 +49,19 @@ class SessionWatcher {
   std::map<std::string, ServiceHealth> health() const;  // key "bed/service"
   std::string recording_path() const;
   void print_summary() const;
-  dds::Participant& participant() { return participant_; }
+  // Leaves the domain: deletes every reader, writer and the participant; what was seen (state,
+  // outcomes, health, recording path, summary) stays readable, and nothing can be sent any more.
+  // The launcher closes it before stopping the services, so no DDS entity of its own is alive
+  // while they leave (Fast DDS 2.9.1 can abort a participant that sees a peer leave just as the
+  // peer's lease check runs: PDP.cpp:1140, which killed the launcher at the end of a session).
+  void close();
 
  private:
   void on_state(const msg::SessionState& s);
   std::string script_of(const msg::RepetitionOutcome& o) const;
 
-  dds::Participant participant_;
+  std::unique_ptr<dds::Participant> participant_;  // null once closed
+  std::string bed_id_;
   bool print_events_;
   mutable std::mutex mutex_;
   bool have_state_ = false;
