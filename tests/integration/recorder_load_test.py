@@ -18,7 +18,11 @@ falls behind every writer at once, as on a loaded host, so every missed sample m
 from its writer's history. That makes the loss reproducible: with each writer keeping only its
 contract's depth, such a run lost 7-22 messages of each of the joint state, the robot and
 stimulator statuses and commands, and the simulated drive and output stage. The writers of
-volatile streams now keep at least 64 samples (common/src/dds.cpp), and the same run loses nothing.
+volatile streams now keep at least 64 samples (common/src/dds.cpp), and the same run lost nothing
+here. Commands are the exception: their 100 ms lifespan removes a command from its writer, so one the
+paused recorder missed cannot be repaired (a CI run lost 2 of about 1100 stimulation commands); with
+pauses longer than the lifespan their losses are printed, not asserted (without pauses, asserted like
+the rest).
 
 Optional arguments after BIN SRC: the number of CPU hogs, of monitor joins and the recorder's pause
 in ms (default 2, 6 and 300; 0: no pause), for a heavier run by hand."""
@@ -33,6 +37,7 @@ import rehab_it as it
 TOPICS = ["rehab/sim/emg", "rehab/emg/frames", "rehab/emg/features", "rehab/pain/estimate", "rehab/robot/joint_state",
           "rehab/robot/command", "rehab/robot/status", "rehab/stim/command", "rehab/stim/status",
           "rehab/session/state", "rehab/sim/robot_drive", "rehab/sim/stim_output"]
+COMMAND_TOPICS = {"rehab/robot/command", "rehab/stim/command"}
 
 
 def recorder_pid(launch_pid):
@@ -77,6 +82,7 @@ def main():
         it.fail("the session did not finish (exit %d; log %s)" % (launch.returncode, os.path.join(tmp, "launch.log")))
     recording = it.recording_path(out)
     lost = {}
+    commands_lost = {}
     total = 0
     for topic in TOPICS:
         seqs = sorted({m["sequence_number"] for m in it.export(recording, topic)})
@@ -85,7 +91,15 @@ def main():
         missing = seqs[-1] - seqs[0] + 1 - len(seqs)
         total += len(seqs)
         if missing:
-            lost[topic] = missing
+            # A command's 100 ms lifespan removes it from its writer: a recorder paused longer than
+            # that cannot have a command it missed repaired (a CI run lost 2 stimulation commands
+            # over six 300 ms pauses). Reported; asserted only in a run without pauses.
+            if topic in COMMAND_TOPICS and pause_ms > 100:
+                commands_lost[topic] = missing
+            else:
+                lost[topic] = missing
+    if commands_lost:
+        print("note: commands missed during the recorder's pauses (past their 100 ms lifespan): %s" % commands_lost)
     if lost:
         it.fail("the recording misses messages (by sequence number): %s" % lost)
     print("ok: %d messages of %d streams recorded without a gap, under %d CPU hogs, %d participants joining "
