@@ -63,9 +63,9 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
   apply_contract(qos, c);
   // A reader that missed a sample can only have it repaired while the writer still holds it. A
   // contract's depth is what a reader needs (a bridge wants only the latest status); the writer of
-  // a volatile stream keeps at least kWriterRepairDepth samples so the recorder's repair, one heartbeat
-  // later, finds them: with depth 1 a 50 Hz status had been overwritten 20 ms after it was sent,
-  // and a recorder that fell behind under load lost 1-3 messages of every such stream (CI run).
+  // a volatile stream keeps at least kWriterRepairDepth samples so the recorder's repair, one
+  // heartbeat later, finds them: with depth 1 a 50 Hz status had been overwritten 20 ms after it
+  // was sent, and a recorder that fell behind under load lost 1-3 messages of every such stream.
   // Command streams too, within their 100 ms lifespan (the writer drops an expired sample: a repair
   // never delivers a stale command). Transient-local streams keep their depth: a late joiner gets
   // exactly the latched history.
