@@ -135,7 +135,9 @@ double PeriodicLoop::wait() {
   const auto now = SteadyClock::now();
   if (now - next_ > period_) {
     ++overruns_;
-    next_ = now;  // do not try to catch up with a burst of iterations
+    // Do not try to catch up with a burst of iterations, but keep the phase: the deadlines stay
+    // on the grid start + k * period (the plant's sample clock is aligned to it).
+    next_ += ((now - next_) / period_) * period_;
   }
   next_ += period_;
   const double dt = std::chrono::duration<double>(now - last_).count();

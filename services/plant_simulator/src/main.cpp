@@ -100,8 +100,14 @@ int run(int argc, char** argv) {
   bool drive_link_lost = true, stim_link_lost = true;
   int last_repetition = 0;
   constexpr int kMaxChunksPerWake = 400;  // 2 s of EMG at 1 kHz in chunks of 5
-  const auto clock_start = SteadyClock::now();
-  const std::int64_t clock_start_ns = now_ns();
+  // Sample i is acquired at clock_start + i / fs. The clock is placed so that the loop's wake-ups
+  // fall on the acquisition of each chunk's last sample: chunk j (samples jB .. jB+B-1) ends at
+  // clock_start + (jB+B-1) / fs = the loop's (j+1)-th deadline.
+  const auto clock_start = loop.next_deadline() - std::chrono::duration_cast<SteadyClock::duration>(
+                                                      std::chrono::duration<double>((cfg.emg.chunk_samples - 1) /
+                                                                                    cfg.emg.sample_rate_hz));
+  const std::int64_t clock_start_ns =
+      now_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(clock_start - SteadyClock::now()).count();
   while (!node::shutdown_requested()) {
     loop.wait();
     const auto now = SteadyClock::now();
@@ -129,10 +135,14 @@ int run(int argc, char** argv) {
     // The amplifier's sample clock is steady: a late wake-up (a loaded host) publishes the chunks
     // that were acquired meanwhile, stamped with their own acquisition time, so the EMG keeps its
     // rate in wall-clock time (a rest segment holds all its samples). Bounded per wake-up.
-    const auto due = static_cast<std::uint64_t>(
-        std::chrono::duration<double>(SteadyClock::now() - clock_start).count() * cfg.emg.sample_rate_hz);
-    // A chunk is published once its first sample is due (never stamped in the future).
-    for (int k = 0; k < kMaxChunksPerWake && plant.emg_samples() < due; ++k) {
+    // As a real amplifier does, a chunk is published once its last sample has been acquired:
+    // `acquired` samples have been, the newest at clock_start + (acquired - 1) / fs.
+    // (1e-3 of a sample of tolerance, so a wake-up on the instant itself counts it despite rounding.)
+    const auto acquired = static_cast<std::uint64_t>(
+        std::chrono::duration<double>(SteadyClock::now() - clock_start).count() * cfg.emg.sample_rate_hz + 1.001);
+    for (int k = 0; k < kMaxChunksPerWake &&
+                    plant.emg_samples() + static_cast<std::uint64_t>(cfg.emg.chunk_samples) <= acquired;
+         ++k) {
       const auto first_index = plant.emg_samples();
       emg.clear();
       plant.advance(period_s, emg);

@@ -213,7 +213,8 @@ void finish_baseline(Baseline& b) {
 }
 
 // What the read-only participant keeps of each sample (dds: the DDS source timestamp).
-struct FrameRec { std::int64_t source_ts, dds; };  // also the plant's EMG chunks
+// newest_ts: the acquisition time of the frame's newest sample (latency::newest_sample_ns).
+struct FrameRec { std::int64_t source_ts, dds, newest_ts; };  // also the plant's EMG chunks
 struct FeatRec { std::int64_t source_ts, frame_ts, dds; };
 struct PainRec { std::int64_t source_ts, dds; };
 struct CmdRec { std::uint64_t seq; std::int64_t cause, dds; };
@@ -224,11 +225,15 @@ class Observer {
   Observer(dds::Participant& p, std::size_t cap) : cap_(cap) {
     chunks_r_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto& i) {
       std::lock_guard<std::mutex> l(m_);
-      if (running_ && chunks_.size() < cap_ * 12) chunks_.push_back({c.source_timestamp_ns(), dds_ns(i)});
+      if (running_ && chunks_.size() < cap_ * 12)
+        chunks_.push_back({c.source_timestamp_ns(), dds_ns(i),
+                           latency::newest_sample_ns(c.source_timestamp_ns(), c.samples_per_channel(), c.sample_rate_hz())});
     }});
     frames_r_ = p.make_reader<msg::EmgFrame>(topics::kEmgFrames, {[this](const msg::EmgFrame& f, const auto& i) {
       std::lock_guard<std::mutex> l(m_);
-      if (running_ && frames_.size() < cap_ * 12) frames_.push_back({f.source_timestamp_ns(), dds_ns(i)});
+      if (running_ && frames_.size() < cap_ * 12)
+        frames_.push_back({f.source_timestamp_ns(), dds_ns(i),
+                           latency::newest_sample_ns(f.source_timestamp_ns(), f.samples_per_channel(), f.sample_rate_hz())});
     }});
     feats_r_ = p.make_reader<msg::EmgFeatures>(topics::kEmgFeatures, {[this](const msg::EmgFeatures& f, const auto& i) {
       std::lock_guard<std::mutex> l(m_);
@@ -470,17 +475,23 @@ int run_latency(int argc, char** argv) {
 
     // Figures.
     std::lock_guard<std::mutex> l(obs.m_);
-    std::unordered_map<std::int64_t, std::int64_t> frame_dds, feat_dds, feat_frame_ts, pain_dds;
-    for (const auto& f : obs.frames_) frame_dds.emplace(f.source_ts, f.dds);
+    std::unordered_map<std::int64_t, std::int64_t> frame_dds, frame_newest, feat_dds, feat_frame_ts, pain_dds;
+    for (const auto& f : obs.frames_) {
+      frame_dds.emplace(f.source_ts, f.dds);
+      frame_newest.emplace(f.source_ts, f.newest_ts);
+    }
     for (const auto& f : obs.feats_) {
       feat_dds.emplace(f.source_ts, f.dds);
       feat_frame_ts.emplace(f.source_ts, f.frame_ts);
     }
     for (const auto& p : obs.pain_) pain_dds.emplace(p.source_ts, p.dds);
-    std::vector<std::int64_t> p2g, g2f, f2z, z2c, e2e;
+    std::vector<std::int64_t> a2p, p2g, g2f, f2z, z2c, e2e;
     {
       std::unordered_map<std::int64_t, std::int64_t> chunk_dds;
-      for (const auto& c : obs.chunks_) chunk_dds.emplace(c.source_ts, c.dds);
+      for (const auto& c : obs.chunks_) {
+        chunk_dds.emplace(c.source_ts, c.dds);
+        a2p.push_back(c.dds - c.newest_ts);
+      }
       for (const auto& f : obs.frames_) {
         const auto it = chunk_dds.find(f.source_ts);
         if (it != chunk_dds.end()) p2g.push_back(f.dds - it->second);
@@ -500,7 +511,9 @@ int run_latency(int argc, char** argv) {
       if (it == pain_dds.end()) continue;  // caused by a trigger or an E-stop
       z2c.push_back(c.dds - it->second);
       const auto fr = feat_frame_ts.find(c.cause);
-      if (fr != feat_frame_ts.end()) e2e.push_back(c.dds - fr->second);
+      if (fr == feat_frame_ts.end()) continue;
+      const auto newest = frame_newest.find(fr->second);
+      if (newest != frame_newest.end()) e2e.push_back(c.dds - newest->second);
     }
     const auto commands = [](const std::vector<CmdRec>& v) {
       std::vector<Stamped> out;
@@ -511,13 +524,14 @@ int run_latency(int argc, char** argv) {
     const auto c2r = latency::command_to_status(commands(obs.robot_cmd_), obs.robot_st_);
 
     std::vector<Hop> hops = {
+        {"amplifier (simulated)", "newest sample's acquisition (plant's clock) -> SimEmgChunk written: the simulated device, part of EMG sample->stim command", "", percentiles(a2p), {}},
         {"plant->gateway", "EmgFrame.source_timestamp_ns = SimEmgChunk.source_timestamp_ns (first frame of a chunk)", "emg_frame", percentiles(p2g), {"emg_frame"}},
         {"gateway->feature", "EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns", "emg_frame", percentiles(g2f), {"emg_frame"}},
         {"feature->fuzzy", "PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns", "features", percentiles(f2z), {"features"}},
         {"fuzzy->coordinator", "StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns", "pain", percentiles(z2c), {"pain"}},
         {"coordinator->stim", "first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number", "stim_command", percentiles(c2s), {"stim_command"}},
         {"coordinator->robot", "first RobotStatus.last_command_sequence = RobotCommand.sequence_number", "robot_command", percentiles(c2r), {"robot_command"}},
-        {"EMG sample->stim command", "EmgFrame.source_timestamp_ns (plant) -> StimulationCommand via the chain above", "", percentiles(e2e), {"emg_frame", "emg_frame", "features", "pain"}},
+        {"EMG sample->stim command", "acquisition of the newest sample of the frame that completed the window (EmgFrame.source_timestamp_ns + (samples_per_channel - 1) / fs, plant's clock) -> StimulationCommand via the chain above", "", percentiles(e2e), {"emg_frame", "emg_frame", "features", "pain"}},
         {"estop->stim zero", "EmergencyStop.source_timestamp_ns -> first StimulatorStatus, E-stop reason, every channel 0", "", percentiles(estop_ns), {"estop"}},
     };
     std::printf("\nlatency budget in one run (us; one-way = DDS write upstream -> DDS write of what it caused)\n");
@@ -546,8 +560,13 @@ int run_latency(int argc, char** argv) {
       }
       const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
       const double r50 = ratio(h.stats.p50, b.p50), r99 = ratio(h.stats.p99, b.p99);
-      std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", h.name.c_str(), h.stats.count, h.stats.p50,
-                  h.stats.p99, h.stats.p999, h.stats.max, r50, r99);
+      if (h.baseline_chain.empty()) {
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f |       -       -\n", h.name.c_str(), h.stats.count,
+                    h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max);
+      } else {
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", h.name.c_str(), h.stats.count,
+                    h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max, r50, r99);
+      }
       if (h.stats.count == 0) rc = 1;
       jhops.push_back({{"hop", h.name},
                        {"link", h.link},
@@ -562,8 +581,13 @@ int run_latency(int argc, char** argv) {
                        {"ratio_quiet_p50", ratio(h.stats.p50, q.p50)},
                        {"ratio_quiet_p99", ratio(h.stats.p99, q.p99)}});
     }
-    const auto& e2s = hops[6].stats;
-    const auto& es = hops[7].stats;
+    const auto stats_of = [&](const char* name) -> const Stats& {
+      for (const auto& h : hops)
+        if (h.name == name) return h.stats;
+      throw std::logic_error(std::string("no hop ") + name);
+    };
+    const auto& e2s = stats_of("EMG sample->stim command");
+    const auto& es = stats_of("estop->stim zero");
     std::printf("  targets: each hop <= 1.10x at p50 and <= 1.25x at p99; EMG sample->stim command %.2f ms at p99\n"
                 "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with the baseline\n"
                 "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",

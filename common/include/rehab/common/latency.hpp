@@ -47,6 +47,18 @@ inline Percentiles from_json(const nlohmann::json& j) {
   return s;
 }
 
+// The acquisition time of a frame's newest sample, from its first sample's (an EmgFrame's
+// source_timestamp_ns), its samples per channel and its rate: where the EMG sample -> stimulation
+// path starts. The frame cannot exist before its newest sample does, so the time from its first
+// sample to its newest, (n - 1) / fs, is the frame size's (a signal-processing choice), not the
+// path's.
+inline std::int64_t newest_sample_ns(std::int64_t first_sample_ns, std::uint32_t samples_per_channel,
+                                     double sample_rate_hz) {
+  if (samples_per_channel <= 1 || !(sample_rate_hz > 0)) return first_sample_ns;
+  return first_sample_ns + static_cast<std::int64_t>(std::llround(
+                               static_cast<double>(samples_per_channel - 1) * 1e9 / sample_rate_hz));
+}
+
 // A command (seq = its sequence_number) or a status (seq = its last_command_sequence), and when it
 // was written.
 struct Stamped {

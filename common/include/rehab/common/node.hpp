@@ -51,8 +51,12 @@ class PeriodicLoop {
  public:
   explicit PeriodicLoop(std::chrono::nanoseconds period);
   // Sleeps until the next deadline; returns the measured period since the previous wake-up (s).
+  // Deadlines are construction + k * period; after an overrun the missed ones are skipped (counted
+  // in overruns()), so the loop keeps its phase.
   double wait();
   std::uint64_t count() const { return count_; }
+  // The deadline the next wait() sleeps until.
+  SteadyClock::time_point next_deadline() const { return next_; }
   std::uint32_t overruns() const { return overruns_; }
   // Worst period since the last call of this function (ms), then resets it.
   double take_max_period_ms();

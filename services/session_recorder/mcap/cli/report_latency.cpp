@@ -5,12 +5,12 @@
 //   fuzzy->coordinator  StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns
 //   coordinator->stim   first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number
 //   coordinator->robot  first RobotStatus.last_command_sequence = RobotCommand.sequence_number
-//   EMG->stim command   EmgFrame.source_timestamp_ns of the window's frame -> the command's source timestamp
+//   EMG->stim command   newest sample of the window's frame (latency::newest_sample_ns) -> the command
 //   estop->stim zero    EmergencyStop (engaged) -> first later StimulatorStatus at 0 with the E-stop reason
 // Every hop is measured from publish time to publish time: the recorder stores the DDS source
 // timestamp (taken inside the writer's write()) as each message's MCAP publish_time, as
-// `rehab bench latency` measures. EMG sample -> stimulation command starts at the EMG frame's own
-// source timestamp (the acquisition time).
+// `rehab bench latency` measures. EMG sample -> stimulation command starts at the acquisition time
+// of the newest sample of the frame that completed the feature window.
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -83,6 +83,11 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
           row.source_ts = int_field(value, "source_timestamp_ns");
           row.pub = static_cast<std::int64_t>(m.publish_time_ns);
           switch (it->second) {
+            case kFrames:
+              row.link = latency::newest_sample_ns(
+                  row.source_ts, static_cast<std::uint32_t>(int_field(value, "samples_per_channel")),
+                  value.value("sample_rate_hz", 0.0));
+              break;
             case kFeatures: row.link = int_field(value, "emg_frame_timestamp_ns"); break;
             case kStimCmd:
               row.seq = static_cast<std::uint64_t>(int_field(value, "sequence_number"));
@@ -126,7 +131,9 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
     if (p == pain_by_ts.end()) continue;
     z2c.push_back(c.pub - p->second->pub);
     const auto f = feat_by_ts.find(c.link);
-    if (f != feat_by_ts.end() && f->second->link != 0) e2e.push_back(c.pub - f->second->link);
+    if (f == feat_by_ts.end() || f->second->link == 0) continue;
+    const auto fr = frame_by_ts.find(f->second->link);
+    if (fr != frame_by_ts.end()) e2e.push_back(c.pub - fr->second->link);
   }
   // Statuses are in receive order; each E-stop takes the first zero status stamped after it.
   for (const auto& e : rows[kEstop]) {
