@@ -121,45 +121,45 @@ struct TopicSpec {
   std::uint32_t size = 0;
   int depth = 1;         // the readers' history depth
   int writer_depth = 0;  // the writers' (0: the same as the readers')
+  long period_us = 0;    // interval between its pings (0: --period-us)
 };
 
-// "name:bytes:depth[:writer_depth],..."
+// "name:bytes:depth[:writer_depth[:period_us]],..."
 std::vector<TopicSpec> parse_topics(const std::string& text) {
   std::vector<TopicSpec> out;
   std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
+    std::vector<std::string> f;
+    std::stringstream fs(item);
+    for (std::string x; std::getline(fs, x, ':');) f.push_back(x);
+    if (f.size() < 3 || f.size() > 5)
+      throw rehab::cli::UsageError("--topics: '" + item + "' is not name:bytes:depth[:writer_depth[:period_us]]");
     TopicSpec t;
-    const auto a = item.find(':');
-    const auto b = a == std::string::npos ? a : item.find(':', a + 1);
-    if (a == std::string::npos || b == std::string::npos)
-      throw rehab::cli::UsageError("--topics: '" + item + "' is not name:bytes:depth[:writer_depth]");
-    const auto c = item.find(':', b + 1);
-    t.name = item.substr(0, a);
-    try {
+    t.name = f[0];
+    const auto number = [&](const std::string& x) {
       std::size_t used = 0;
-      const std::string size_text = item.substr(a + 1, b - a - 1);
-      const long size = std::stol(size_text, &used);
-      if (used != size_text.size()) throw std::invalid_argument("");
-      const std::string depth_text = item.substr(b + 1, c == std::string::npos ? std::string::npos : c - b - 1);
-      const long depth = std::stol(depth_text, &used);
-      if (used != depth_text.size()) throw std::invalid_argument("");
-      long writer_depth = depth;
-      if (c != std::string::npos) {
-        const std::string wd_text = item.substr(c + 1);
-        writer_depth = std::stol(wd_text, &used);
-        if (used != wd_text.size()) throw std::invalid_argument("");
-      }
+      const long v = std::stol(x, &used);
+      if (used != x.size()) throw std::invalid_argument("");
+      return v;
+    };
+    try {
+      const long size = number(f[1]);
+      const long depth = number(f[2]);
+      const long writer_depth = f.size() > 3 ? number(f[3]) : depth;
+      const long period_us = f.size() > 4 ? number(f[4]) : 0;
       if (size < 16 || size > 1 << 20 || depth < 1 || depth > 1000 || writer_depth < depth ||
-          writer_depth > 1000)
+          writer_depth > 1000 || period_us < 0 || period_us > 1000000)
         throw std::out_of_range("");
       // RTPS carries serialized payloads in 4-byte multiples; so does CDR with its padding.
       t.size = static_cast<std::uint32_t>((size + 3) / 4 * 4);
       t.depth = static_cast<int>(depth);
       t.writer_depth = static_cast<int>(writer_depth);
+      t.period_us = period_us;
     } catch (const std::exception&) {
       throw rehab::cli::UsageError("--topics: '" + item +
-                                   "': bytes must be 16..1048576, depth 1..1000 and writer_depth depth..1000");
+                                   "': bytes must be 16..1048576, depth 1..1000, writer_depth depth..1000 and "
+                                   "period_us 0..1000000");
     }
     if (t.name.empty()) throw rehab::cli::UsageError("--topics: '" + item + "' has no name");
     out.push_back(t);
@@ -399,14 +399,15 @@ class TopicRun {
   }
 
   // `samples` ping/pong exchanges (after the warm-up), one at a time, `period` apart.
-  nlohmann::json run(std::chrono::microseconds period) {
+  nlohmann::json run(std::chrono::microseconds default_period) {
+    const auto period = t_.period_us > 0 ? std::chrono::microseconds(t_.period_us) : default_period;
     RawSample s;
     s.bytes.assign(t_.size, 0x5a);
     std::size_t lost = 0;
     auto next = std::chrono::steady_clock::now();
     for (std::uint64_t i = 0; i < total_; ++i) {
       std::this_thread::sleep_until(next);
-      next += period;
+      next += i < warmup_ ? std::min(period, default_period) : period;  // a quick warm-up
       std::memcpy(s.bytes.data(), &i, 8);
       sent_[i] = wall_ns();
       ep_.write(s);
@@ -425,6 +426,7 @@ class TopicRun {
             {"bytes", t_.size},
             {"depth", o_.depth_override > 0 ? o_.depth_override : t_.depth},
             {"writer_depth", o_.depth_override > 0 ? o_.depth_override : std::max(t_.depth, t_.writer_depth)},
+            {"period_us", period.count()},
             {"lost", lost},
             {"rtt", to_json(stats_of(r))},
             {"rtt_half", to_json(stats_of(half))},
@@ -605,12 +607,15 @@ int main_body(int argc, char** argv) {
       "of the given sizes, reliable, volatile, keep-last, synchronous publishing. Per topic: the\n"
       "one-way hop (ping's DDS write timestamp -> the echo's DDS write timestamp of the reply) and\n"
       "the round trip. Prints figures, writes JSON; never fails on time.");
-  args.option("--topics", "LIST", "name:bytes:depth[:writer_depth],... (one ping-pong per topic; a\n"
-              "writer may keep a deeper history than its readers)",
+  args.option("--topics", "LIST", "name:bytes:depth[:writer_depth[:period_us]],... (one ping-pong per\n"
+              "topic, one topic after the other; a writer may keep a deeper history than its readers;\n"
+              "period_us: that topic's interval between pings, as often as the stream it mirrors is\n"
+              "written, since a process woken after a longer sleep answers more slowly)",
               std::string("emg_frame:128:32,features:352:16,pain:232:8,stim_command:72:1,robot_command:72:1,estop:64:1"));
   args.option("--samples", "N", "measured exchanges per topic", std::string("2000"));
   args.option("--warmup", "N", "exchanges first, not measured", std::string("200"));
-  args.option("--period-us", "US", "interval between pings", std::string("1000"));
+  args.option("--period-us", "US", "interval between pings of a topic without its own period, and of\n"
+              "every warm-up exchange", std::string("1000"));
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
   args.option("--transport", "KIND", "profile (the XML profile), shm (shared memory), udp (UDPv4 only)",
               std::string("profile"));

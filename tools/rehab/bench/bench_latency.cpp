@@ -1,7 +1,8 @@
 // `rehab bench latency`: the latency budget, measured in one run.
 //
 //  1. The raw Fast DDS baseline: bench_raw_pingpong (bench/latency) between two processes, with
-//     opaque payloads of our messages' serialized sizes and their history depths.
+//     opaque payloads of our messages' serialized sizes and their history depths, each topic pinged
+//     as often as our system writes its stream, then every 1 ms (the middleware's best case).
 //  2. Our hops, on the real services: the deployment (default: the single-host system with its
 //     scripted simulated patient) is started with `rehab launch` on a private domain and bed, and a
 //     read-only participant here observes it. Every hop is one-way: from the DDS source timestamp
@@ -59,7 +60,45 @@ std::uint32_t serialized_size(T& sample) {
 
 // The baseline's topics: our messages as the default deployment sends them (2 EMG channels,
 // 5 samples per frame, one FES channel, one path joint), with their contracts' history depths.
-std::string baseline_topics(const std::string& bed) {
+// How often our system writes each baseline topic's stream, µs: the baseline pings each topic as
+// often, since a process woken after a longer sleep answers more slowly (on this machine a 232 B
+// ping-pong measured 146 µs at p50 every 1 ms, 259 µs every 50 ms).
+struct StreamPeriods {
+  long emg_frame = 5000, window = 50000;  // the plant's chunks; the feature service's hop
+  long command = std::chrono::duration_cast<std::chrono::microseconds>(topics::kCommandRefreshPeriod).count();
+  long estop = 0;  // the bench's own E-stop cycle
+};
+
+// Between two E-stop cycles of the bench (an engage and its reset about 1 ms apart, then this).
+constexpr auto kEstopCyclePause = std::chrono::milliseconds(40);
+
+// Read from the deployment's plant and feature service configurations.
+StreamPeriods stream_periods(const std::string& deployment) {
+  StreamPeriods p;
+  p.estop = std::chrono::duration_cast<std::chrono::microseconds>(kEstopCyclePause).count();
+  const auto dep = config::load_json_file(deployment);
+  for (const auto& host : dep.at("hosts")) {
+    for (const auto& svc : host.at("services")) {
+      if (!svc.contains("config")) continue;
+      const auto name = svc.value("name", std::string());
+      if (name != "plant_simulator" && name != "feature_service") continue;
+      const auto cfg = config::load_json_file(config::resolve_relative(deployment, svc.at("config").get<std::string>()));
+      if (name == "plant_simulator" && cfg.contains("emg")) {
+        const double fs = cfg["emg"].value("sample_rate_hz", 0.0);
+        const int chunk = cfg["emg"].value("chunk_samples", 0);
+        if (fs > 0 && chunk > 0) p.emg_frame = std::lround(chunk * 1e6 / fs);
+      }
+      if (name == "feature_service" && cfg.value("hop_ms", 0.0) > 0) p.window = std::lround(cfg.value("hop_ms", 0.0) * 1000);
+    }
+  }
+  return p;
+}
+
+// Every topic twice: at its stream's rate (as named), and every 1 ms (named "<topic>@1ms"), the
+// middleware's best case, with a process that never sleeps long.
+constexpr const char* kHotSuffix = "@1ms";
+
+std::string baseline_topics(const std::string& bed, const StreamPeriods& periods) {
   msg::EmgFrame frame;
   frame.bed_id(bed);
   frame.channel_count(2);
@@ -85,17 +124,19 @@ std::string baseline_topics(const std::string& bed) {
   estop.issuer("rehab bench latency");
   estop.reason("latency measurement");
   // The readers' depth is the contract's; the writers' is what our writers keep (dds::writer_qos).
-  const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec) {
-    return std::string(name) + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" +
-           std::to_string(spec.qos.history_depth) + ":" +
-           std::to_string(dds::writer_qos(spec.qos).history().depth);
+  const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec, long period_us) {
+    const auto one = [&](const std::string& n, long us) {
+      return n + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" + std::to_string(spec.qos.history_depth) +
+             ":" + std::to_string(dds::writer_qos(spec.qos).history().depth) + ":" + std::to_string(us);
+    };
+    return one(name, period_us) + "," + one(std::string(name) + kHotSuffix, 1000);
   };
-  return entry("emg_frame", serialized_size(frame), topics::kEmgFrames) + "," +
-         entry("features", serialized_size(features), topics::kEmgFeatures) + "," +
-         entry("pain", serialized_size(pain), topics::kPainEstimate) + "," +
-         entry("stim_command", serialized_size(stim), topics::kStimCommand) + "," +
-         entry("robot_command", serialized_size(robot), topics::kRobotCommand) + "," +
-         entry("estop", serialized_size(estop), topics::kEmergencyStop);
+  return entry("emg_frame", serialized_size(frame), topics::kEmgFrames, periods.emg_frame) + "," +
+         entry("features", serialized_size(features), topics::kEmgFeatures, periods.window) + "," +
+         entry("pain", serialized_size(pain), topics::kPainEstimate, periods.window) + "," +
+         entry("stim_command", serialized_size(stim), topics::kStimCommand, periods.command) + "," +
+         entry("robot_command", serialized_size(robot), topics::kRobotCommand, periods.command) + "," +
+         entry("estop", serialized_size(estop), topics::kEmergencyStop, periods.estop);
 }
 
 // A child process; stdout+stderr go to a log file.
@@ -312,7 +353,7 @@ int run_latency(int argc, char** argv) {
   cli::ArgParser args(
       "rehab bench latency",
       "The latency budget in one run: a raw Fast DDS ping-pong with our message sizes and QoS\n"
-      "(the baseline), then each hop of ours on the real services (the deployment started with\n"
+      "(the baseline; each topic at its stream's rate, then every 1 ms), then each hop of ours on the real services (the deployment started with\n"
       "`rehab launch` on a private domain, observed read-only), then end to end. Hops (one-way, DDS\n"
       "write timestamp upstream -> DDS write timestamp of the sample it caused):\n"
       "  gateway->feature    EMG frame -> the feature window it completed (emg_frame_timestamp_ns)\n"
@@ -320,12 +361,13 @@ int run_latency(int argc, char** argv) {
       "  fuzzy->coordinator  pain estimate -> stimulation command with cause_timestamp_ns = its source ts\n"
       "  coordinator->stim   stimulation command -> first stimulator status with last_command_sequence = it\n"
       "  coordinator->robot  robot command -> first robot status with last_command_sequence = it\n"
-      "  EMG->stim command   source timestamp of the EMG frame completing the window -> the command\n"
+      "  EMG->stim command   newest sample of the EMG frame completing the window -> the command\n"
       "  estop->stim zero    E-stop source timestamp -> first status with every channel at 0 (E-stop reason)\n"
       "Prints p50/p99/p99.9/max and each hop's ratio to the baseline; never fails on time.\n"
       "Exit 1 when a figure could not be measured.");
   args.option("--samples", "N", "pain estimates to observe in the running session (bounds every hop)", std::string("600"));
-  args.option("--baseline-samples", "N", "ping-pong exchanges per baseline topic", std::string("2000"));
+  args.option("--baseline-samples", "N", "ping-pong exchanges per baseline topic (each topic as often as\n"
+              "our system writes it, then every 1 ms: 600 take about 2 min)", std::string("600"));
   args.option("--estops", "N", "emergency stop / reset cycles", std::string("100"));
   args.option("--deployment", "FILE", "deployment to start", std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
@@ -368,7 +410,7 @@ int run_latency(int argc, char** argv) {
   // 1. Baseline, alone on this side of the machine.
   std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n", baseline_samples,
                baseline_domain);
-  const auto topics_arg = baseline_topics(bed);
+  const auto topics_arg = baseline_topics(bed, stream_periods(deployment));
   Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority);
   finish_baseline(quiet);
   std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
@@ -391,7 +433,7 @@ int run_latency(int argc, char** argv) {
   json out;
   try {
     const auto deadline = SteadyClock::now() + std::chrono::seconds(timeout_s);
-    bool running = false;
+    bool running = false, collected = false;
     const bool tty = ::isatty(2) != 0;
     int ticks = 0;
     for (;;) {
@@ -399,11 +441,17 @@ int run_latency(int argc, char** argv) {
       std::size_t n_pain = 0, n_feat = 0, n_frames = 0, n_cmd = 0;
       {
         std::lock_guard<std::mutex> l(obs.m_);
-        if (!obs.running_ && obs.phase_ == msg::PHASE_RUNNING) obs.running_ = running = true;
-        // Started once the system is up (its first session state), so that the baseline's own
-        // discovery happens before the session runs and its exchanges while it runs.
-        if (obs.state_seen_ && loaded.pid == 0)
+        if (!obs.running_ && !collected && obs.phase_ == msg::PHASE_RUNNING) obs.running_ = running = true;
+        // Our hops first, then the baseline while our system still runs: each meets our system's
+        // load, and neither the other's (the baseline's processes run at our EMG chain's priority).
+        if (obs.running_ && obs.pain_.size() >= samples) {
+          obs.running_ = false;
+          collected = true;
+        }
+        if (collected && loaded.pid == 0) {
+          std::fprintf(stderr, "\n  our hops collected; the baseline again, while our system runs...\n");
           loaded = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority);
+        }
         n_pain = obs.pain_.size();
         n_feat = obs.feats_.size();
         n_frames = obs.frames_.size();
@@ -412,10 +460,10 @@ int run_latency(int argc, char** argv) {
       // One line every 2 s (rewritten in place on a terminal).
       if (++ticks % 8 == 0) {
         std::fprintf(stderr, "%s  %s: frames %zu, features %zu, pain %zu/%zu, stim commands %zu%s",
-                     tty ? "\r" : "", running ? "collecting" : "waiting for the session to run", n_frames, n_feat,
+                     tty ? "\r" : "", collected ? "baseline running; collected" : running ? "collecting" : "waiting for the session to run", n_frames, n_feat,
                      n_pain, samples, n_cmd, tty ? "   " : "\n");
       }
-      if (n_pain >= samples && baseline_done(loaded)) break;
+      if (collected && baseline_done(loaded)) break;
       if (wait_for(launcher, std::chrono::milliseconds(0)) != -1)
         throw std::runtime_error("rehab launch exited early: " + read_tail(dir + "/launch.log", 3000));
       if (SteadyClock::now() > deadline) {
@@ -468,7 +516,7 @@ int run_latency(int argc, char** argv) {
       e.engaged(false);
       e.source_timestamp_ns(0);
       estop_writer->write(e);
-      std::this_thread::sleep_for(std::chrono::milliseconds(40));
+      std::this_thread::sleep_for(kEstopCyclePause);
       if (::isatty(2) != 0) std::fprintf(stderr, "\r  %d/%d", k + 1, estops);
     }
     std::fprintf(stderr, "\n");
@@ -535,37 +583,41 @@ int run_latency(int argc, char** argv) {
         {"estop->stim zero", "EmergencyStop.source_timestamp_ns -> first StimulatorStatus, E-stop reason, every channel 0", "", percentiles(estop_ns), {"estop"}},
     };
     std::printf("\nlatency budget in one run (us; one-way = DDS write upstream -> DDS write of what it caused)\n");
-    std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s\n", "", "n", "p50", "p99", "p99.9", "max", "x p50", "x p99");
+    std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s | %7s %7s\n", "", "n", "p50", "p99", "p99.9", "max", "x p50",
+                "x p99", "x p50", "x p99");
     for (const auto* b : {&quiet, &loaded}) {
       std::printf("  raw Fast DDS baseline, %s (%d extra readers per writer):\n",
                   b == &quiet ? "before our system started" : "while our system ran", kFanout);
       for (const auto& [name, t] : b->by_topic) {
         const auto w = latency::from_json(t.at("one_way"));
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d\n", name.c_str(), w.count, w.p50,
-                    w.p99, w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
-                    t.value("writer_depth", t.at("depth").get<int>()));
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d, every %g ms\n", name.c_str(), w.count,
+                    w.p50, w.p99, w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
+                    t.value("writer_depth", t.at("depth").get<int>()), t.value("period_us", 0) / 1000.0);
       }
     }
-    std::printf("  our hops (ratios to the baseline measured while our system ran):\n");
+    std::printf("  our hops: ratios to the baseline measured while our system ran, at our streams' rates | every 1 ms:\n");
     json jhops = json::array();
     for (const auto& h : hops) {
-      Stats b, q;
-      for (const auto& c : h.baseline_chain) {
-        const auto w = latency::from_json(loaded.by_topic.at(c).at("one_way"));
-        const auto wq = latency::from_json(quiet.by_topic.at(c).at("one_way"));
-        b.p50 += w.p50;
-        b.p99 += w.p99;
-        q.p50 += wq.p50;
-        q.p99 += wq.p99;
-      }
+      // The sum over the hop's baseline chain, p50 and p99: (baseline, suffix) -> figures.
+      const auto chain = [&](const Baseline& base, const std::string& suffix) {
+        Stats sum;
+        for (const auto& c : h.baseline_chain) {
+          const auto w = latency::from_json(base.by_topic.at(c + suffix).at("one_way"));
+          sum.p50 += w.p50;
+          sum.p99 += w.p99;
+        }
+        return sum;
+      };
+      const Stats b = chain(loaded, ""), bh = chain(loaded, kHotSuffix), q = chain(quiet, ""), qh = chain(quiet, kHotSuffix);
       const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
       const double r50 = ratio(h.stats.p50, b.p50), r99 = ratio(h.stats.p99, b.p99);
+      const double h50 = ratio(h.stats.p50, bh.p50), h99 = ratio(h.stats.p99, bh.p99);
       if (h.baseline_chain.empty()) {
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f |       -       -\n", h.name.c_str(), h.stats.count,
-                    h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max);
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f |       -       - |       -       -\n", h.name.c_str(),
+                    h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max);
       } else {
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", h.name.c_str(), h.stats.count,
-                    h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max, r50, r99);
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx | %6.2fx %6.2fx\n", h.name.c_str(),
+                    h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max, r50, r99, h50, h99);
       }
       if (h.stats.count == 0) rc = 1;
       jhops.push_back({{"hop", h.name},
@@ -576,10 +628,16 @@ int run_latency(int argc, char** argv) {
                        {"baseline_loaded_p99_us", b.p99},
                        {"ratio_p50", r50},
                        {"ratio_p99", r99},
+                       {"baseline_loaded_1ms_p50_us", bh.p50},
+                       {"baseline_loaded_1ms_p99_us", bh.p99},
+                       {"ratio_1ms_p50", h50},
+                       {"ratio_1ms_p99", h99},
                        {"baseline_quiet_p50_us", q.p50},
                        {"baseline_quiet_p99_us", q.p99},
                        {"ratio_quiet_p50", ratio(h.stats.p50, q.p50)},
-                       {"ratio_quiet_p99", ratio(h.stats.p99, q.p99)}});
+                       {"ratio_quiet_p99", ratio(h.stats.p99, q.p99)},
+                       {"ratio_quiet_1ms_p50", ratio(h.stats.p50, qh.p50)},
+                       {"ratio_quiet_1ms_p99", ratio(h.stats.p99, qh.p99)}});
     }
     const auto stats_of = [&](const char* name) -> const Stats& {
       for (const auto& h : hops)
