@@ -78,12 +78,6 @@ int run(int argc, char** argv) {
   node::install_signal_handlers();
 
   dds::Participant participant(node::participant_options(args, "sensor_gateway"));
-  // The simulated source's reader must go before the participant (the source is declared above it
-  // because a recorded file is opened before the participant exists).
-  struct ReleaseSourceFirst {
-    std::unique_ptr<gateway::EmgSource>& source;
-    ~ReleaseSourceFirst() { source.reset(); }
-  } release_source_first{source};
   node::HealthReporter health(participant, "sensor_gateway");
   auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
   gateway::Gateway gw(cfg);
@@ -110,6 +104,16 @@ int run(int argc, char** argv) {
       if (rejected_logged++ < 10) log->warn("block dropped: {}", why);
     }
   };
+  // The source goes first when run() ends: the simulated source's DDS reader calls `process`, so it
+  // must be deleted before anything that callback uses (the mutex, the gateway, the writer: all
+  // declared above) and before the participant. The source itself is declared above the participant
+  // because a recorded file is opened before the participant exists. (Released only just before
+  // the participant, after those objects, a frame arriving during shutdown could run on destroyed
+  // ones: "malloc(): unaligned tcache chunk detected", signal 6, at the end of a CI session.)
+  struct ReleaseSourceFirst {
+    std::unique_ptr<gateway::EmgSource>& source;
+    ~ReleaseSourceFirst() { source.reset(); }
+  } release_source_first{source};
   if (!source) {
     source = std::make_unique<SimulatedEmgSource>(participant, [&](const gateway::SourceBlock& b) {
       std::lock_guard<std::mutex> lock(gw_mutex);
