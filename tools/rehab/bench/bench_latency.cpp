@@ -58,8 +58,6 @@ std::uint32_t serialized_size(T& sample) {
   return type.getSerializedSizeProvider(&sample)() - 4;  // without the encapsulation header
 }
 
-// The baseline's topics: our messages as the default deployment sends them (2 EMG channels,
-// 5 samples per frame, one FES channel, one path joint), with their contracts' history depths.
 // How often our system writes each baseline topic's stream, µs: the baseline pings each topic as
 // often, since a process woken after a longer sleep answers more slowly (on this machine a 232 B
 // ping-pong measured 146 µs at p50 every 1 ms, 259 µs every 50 ms).
@@ -94,6 +92,8 @@ StreamPeriods stream_periods(const std::string& deployment) {
   return p;
 }
 
+// The baseline's topics: our messages as the default deployment sends them (2 EMG channels,
+// 5 samples per frame, one FES channel, one path joint), with their contracts' history depths.
 // Every topic twice: at its stream's rate (as named), and every 1 ms (named "<topic>@1ms"), the
 // middleware's best case, with a process that never sleeps long.
 constexpr const char* kHotSuffix = "@1ms";
