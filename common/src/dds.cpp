@@ -86,18 +86,31 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
   return qos;
 }
 
-fdds::DataReaderQos reader_qos(const topics::QosContract& c) {
+namespace {
+
+// Keep-last `depth` of every key the reader may hold (see kMaxKeysPerBed). Fast DDS allocates the
+// samples as they arrive; the limits bound them.
+void limit_reader(fdds::DataReaderQos& qos, int depth, bool all_beds) {
+  auto& rl = qos.resource_limits();
+  rl.max_instances = all_beds ? kMaxBeds * kMaxKeysPerBed : kMaxKeysPerBed;
+  rl.max_samples_per_instance = std::max(depth, 1);
+  rl.max_samples = rl.max_instances * rl.max_samples_per_instance;
+}
+
+}  // namespace
+
+fdds::DataReaderQos reader_qos(const topics::QosContract& c, bool all_beds) {
   fdds::DataReaderQos qos = fdds::DATAREADER_QOS_DEFAULT;
   apply_contract(qos, c);
+  limit_reader(qos, c.history_depth, all_beds);
   qos.data_sharing().off();
   return qos;
 }
 
-fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c) {
-  fdds::DataReaderQos qos = reader_qos(c);
+fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c, bool all_beds) {
+  fdds::DataReaderQos qos = reader_qos(c, all_beds);
   qos.history().depth = std::max(c.history_depth, 1000);
-  qos.resource_limits().max_samples_per_instance = qos.history().depth;
-  qos.resource_limits().max_samples = 16 * qos.history().depth;
+  limit_reader(qos, qos.history().depth, all_beds);
   qos.lifespan().duration = eprosima::fastrtps::c_TimeInfinite;
   return qos;
 }

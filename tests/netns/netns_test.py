@@ -261,6 +261,18 @@ def clinic_once(args, attempt):
                 raise TestFailure("the station's monitor never showed bed %s in its last repetition" % bed)
             if not any("finished" in l for l in mine):
                 raise TestFailure("the station's monitor never showed bed %s finished" % bed)
+        # The station heard every service of each bed: heartbeats are keyed by bed and service, and a
+        # reader holding Fast DDS's default 10 keys had heard 5 of each bed's 8 (`rehab monitor`
+        # lists, on exit, the services it heard from each bed).
+        hosts = json.load(open(dep))["hosts"]
+        for bed in beds:
+            want = {sv["name"] for h in hosts if h["name"] == bed for sv in h["services"]}
+            m = re.search(r"heartbeats heard from bed %s: \d+ services: (.*)" % re.escape(bed), station)
+            missing = want - set(m.group(1).split() if m else ())
+            if missing:
+                raise TestFailure("the station's monitor heard no heartbeat of bed %s's %s" %
+                                  (bed, ", ".join(sorted(missing))))
+        print("ok: the station's monitor heard the heartbeats of every service of both beds (%d each)" % len(want))
         if "fast-discovery-server" not in open(dep).read() or not outs["station"].saw("started discovery_server "):
             raise TestFailure("the station did not run the discovery server")
         print("ok: the station's monitor followed both beds to their last repetition through the discovery server")

@@ -339,6 +339,18 @@ void SessionWatcher::print_summary() const {
   std::printf(" final states:");
   for (const auto& [k, v] : counts) std::printf("  %s %d", k.c_str(), v);
   std::printf("\n");
+  // Every service whose heartbeat reached this monitor, per bed: a station must hear all of them
+  // (a reader holding too few keys had silently dropped the heartbeats of some).
+  std::map<std::string, std::vector<std::string>> heard;
+  for (const auto& [key, h] : health()) {
+    const auto slash = key.find('/');
+    heard[key.substr(0, slash)].push_back(key.substr(slash + 1));
+  }
+  for (const auto& [bed, services] : heard) {
+    std::string names;
+    for (const auto& s : services) names += (names.empty() ? "" : " ") + s;
+    std::printf(" heartbeats heard from bed %s: %zu services: %s\n", bed.c_str(), services.size(), names.c_str());
+  }
   std::fflush(stdout);
 }
 

@@ -55,10 +55,16 @@ std::string default_profiles_file();
 inline constexpr int kWriterRepairDepth = 64;
 // The contract, with a history of at least kWriterRepairDepth for a volatile stream.
 fdds::DataWriterQos writer_qos(const topics::QosContract& c);
-fdds::DataReaderQos reader_qos(const topics::QosContract& c);
+// The keys (instances) a reader holds: a reader of one bed, up to kMaxKeysPerBed (a topic is keyed
+// by bed; heartbeats by bed and service); a reader of every bed (`all_beds`), up to kMaxBeds beds'.
+// Fast DDS's default of 10 instances rejected every sample of an eleventh key: a station watching
+// two beds heard 5 of each bed's 8 services' heartbeats.
+inline constexpr int kMaxKeysPerBed = 32;
+inline constexpr int kMaxBeds = 64;
+fdds::DataReaderQos reader_qos(const topics::QosContract& c, bool all_beds = false);
 // For a reader that keeps everything (the recorder): the contract, but a deep history and no
 // lifespan, so a reader that falls behind (a loaded host) still gets every sample the writer has.
-fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c);
+fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c, bool all_beds = false);
 
 class Participant;
 
@@ -70,6 +76,7 @@ struct StreamCounters {
   std::atomic<std::uint32_t> liveliness_losses{0};
   std::atomic<std::uint32_t> incompatible_qos{0};
   std::atomic<std::uint64_t> samples{0};
+  std::atomic<std::uint32_t> rejected{0};       // readers only: samples refused by a resource limit
 };
 
 template <class T>
@@ -237,6 +244,9 @@ class Reader {
                                        const fdds::RequestedIncompatibleQosStatus&) override {
       r_->counters_.incompatible_qos++;
     }
+    void on_sample_rejected(fdds::DataReader*, const fdds::SampleRejectedStatus& s) override {
+      r_->counters_.rejected = s.total_count;
+    }
 
    private:
     Reader* r_;
@@ -300,7 +310,8 @@ class Participant {
     std::unique_ptr<Reader<T>> r(new Reader<T>(spec, std::move(cb)));
     auto* topic = topic_for<T>(spec);
     auto* subscriber = all_beds ? all_beds_subscriber() : subscriber_;
-    r->reader_ = subscriber->create_datareader(topic, archive ? archive_reader_qos(spec.qos) : reader_qos(spec.qos),
+    r->reader_ = subscriber->create_datareader(topic, archive ? archive_reader_qos(spec.qos, all_beds)
+                                                               : reader_qos(spec.qos, all_beds),
                                                &r->listener_,
                                                fdds::StatusMask::all());
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
