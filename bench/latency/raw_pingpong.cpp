@@ -216,9 +216,10 @@ fdds::DataWriterQos writer_qos(const Options& o, int depth) {
   q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = depth;
+  // The limits our writers and readers of one bed have (common/src/dds.cpp: 32 keys).
   q.resource_limits().max_samples_per_instance = depth;
-  q.resource_limits().max_samples = std::max(depth * 16, 64);
-  q.resource_limits().max_instances = 16;
+  q.resource_limits().max_instances = 32;
+  q.resource_limits().max_samples = 32 * depth;
   q.publish_mode().kind = o.async_publish ? fdds::ASYNCHRONOUS_PUBLISH_MODE : fdds::SYNCHRONOUS_PUBLISH_MODE;
   if (o.data_sharing)
     q.data_sharing().automatic();
@@ -233,6 +234,9 @@ fdds::DataReaderQos reader_qos(const Options& o, int depth) {
   q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = depth;
+  q.resource_limits().max_samples_per_instance = depth;
+  q.resource_limits().max_instances = 32;
+  q.resource_limits().max_samples = 32 * depth;
   if (o.data_sharing)
     q.data_sharing().automatic();
   else

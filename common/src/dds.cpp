@@ -74,8 +74,9 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
                         : c.history_depth;
   qos.history().depth = depth;
   qos.resource_limits().max_samples_per_instance = depth;
-  qos.resource_limits().max_samples = std::max(depth * 16, 64);
-  qos.resource_limits().max_instances = 16;
+  // A writer writes its own bed's keys only (one, or one per service it relays for heartbeats).
+  qos.resource_limits().max_instances = kMaxKeysPerBed;
+  qos.resource_limits().max_samples = kMaxKeysPerBed * depth;
   qos.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   qos.data_sharing().off();
   // A sample a reader missed (a datagram lost between hosts, a reader that fell behind) is repaired

@@ -47,6 +47,11 @@ TEST(DdsQos, EveryWriterIsReliableWithAFastHeartbeat) {
     EXPECT_EQ(w.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS) << t->name;
     EXPECT_EQ(w.reliable_writer_qos().times.heartbeatPeriod.seconds, 0) << t->name;
     EXPECT_LE(w.history().depth, w.resource_limits().max_samples_per_instance) << t->name;
+    // As many keys as a reader of one bed holds; Fast DDS refuses max_samples below the product.
+    EXPECT_GE(w.resource_limits().max_instances, dds::kMaxKeysPerBed) << t->name;
+    EXPECT_GE(w.resource_limits().max_samples,
+              w.resource_limits().max_instances * w.resource_limits().max_samples_per_instance)
+        << t->name;
   }
 }
 
