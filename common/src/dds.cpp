@@ -214,6 +214,7 @@ void Participant::remove_reader(fdds::DataReader* r, const StreamCounters* c) {
 // With mutex_ held: the stream's misses stay in the participant's total after it is deleted.
 void Participant::retire(const StreamCounters* c) {
   retired_deadline_misses_ += c->deadline_misses.load();
+  retired_rejected_ += c->rejected.load();
   streams_.erase(std::remove(streams_.begin(), streams_.end(), c), streams_.end());
 }
 
@@ -237,6 +238,13 @@ std::uint32_t Participant::deadline_misses() const {
   std::lock_guard<std::mutex> lock(mutex_);
   std::uint32_t n = retired_deadline_misses_;
   for (const auto* c : streams_) n += c->deadline_misses.load();
+  return n;
+}
+
+std::uint32_t Participant::rejected_samples() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::uint32_t n = retired_rejected_;
+  for (const auto* c : streams_) n += c->rejected.load();
   return n;
 }
 

@@ -181,9 +181,17 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
   sample_.loop_period_max_ms(loop_period_max_ms);
   sample_.loop_overruns(loop_overruns);
   sample_.deadline_misses(participant_.deadline_misses());
-  sample_.samples_lost(samples_lost);
-  writer_->write(sample_);
+  // A sample a reader refused for a resource limit is lost as surely as one that never arrived.
+  const auto rejected = participant_.rejected_samples();
   const auto now = SteadyClock::now();
+  if (rejected > rejected_reported_ && now - rejected_logged_ >= std::chrono::seconds(10)) {
+    spdlog::warn("{}: {} samples refused by a reader's resource limits so far (counted as lost)", sample_.service(),
+                 rejected);
+    rejected_reported_ = rejected;
+    rejected_logged_ = now;
+  }
+  sample_.samples_lost(samples_lost + rejected);
+  writer_->write(sample_);
   if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease() &&
       g_restart_after_freeze.load()) {
     request_restart(sample_.service() + ": no heartbeat for " +

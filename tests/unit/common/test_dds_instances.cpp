@@ -95,6 +95,38 @@ TEST(DdsInstances, ReadersHoldEveryServiceOfEveryBed) {
   EXPECT_EQ(own_bed->counters().rejected.load(), 0u);
 }
 
+TEST(DdsInstances, KeysBeyondTheLimitAreCountedAsRefused) {
+  // More services in one bed than a reader holds keys: the samples of the keys beyond are refused,
+  // and counted, so a heartbeat reports them as lost instead of nothing showing at all.
+  dds::Participant reader_side(options(bed_name(7)));
+  Keys keys;
+  auto reader = reader_side.make_reader<msg::Heartbeat>(
+      topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
+        std::lock_guard<std::mutex> lock(keys.m);
+        keys.seen.insert(h.service());
+      }});
+  dds::Participant writer_side(options(bed_name(7)));
+  std::vector<std::unique_ptr<dds::Writer<msg::Heartbeat>>> writers;
+  const int services = dds::kMaxKeysPerBed + 8;
+  for (int s = 0; s < services; ++s) writers.push_back(writer_side.make_writer<msg::Heartbeat>(topics::kHeartbeat));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < until &&
+         (keys.size() < static_cast<std::size_t>(dds::kMaxKeysPerBed) || reader->counters().rejected.load() == 0)) {
+    for (int s = 0; s < services; ++s) {
+      msg::Heartbeat h;
+      h.service("service_" + std::to_string(s));
+      writers[s]->write(h);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(keys.size(), static_cast<std::size_t>(dds::kMaxKeysPerBed));
+  const auto refused = reader->counters().rejected.load();  // more may still arrive: repairs
+  EXPECT_GT(refused, 0u);
+  EXPECT_GE(reader_side.rejected_samples(), refused);
+  reader.reset();  // a deleted reader's refusals stay in the participant's total
+  EXPECT_GE(reader_side.rejected_samples(), refused);
+}
+
 TEST(DdsInstances, ReaderLimitsAreConsistent) {
   // Fast DDS refuses a reader whose max_samples < max_instances x max_samples_per_instance.
   for (const auto* t : topics::all_topics()) {

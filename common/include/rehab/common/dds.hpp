@@ -329,6 +329,8 @@ class Participant {
   // Deadline-missed events of every writer and reader this participant has had (offered and
   // requested, cumulative, including deleted ones): what the heartbeat reports.
   std::uint32_t deadline_misses() const;
+  // Samples its readers refused for a resource limit (cumulative, including deleted readers): lost.
+  std::uint32_t rejected_samples() const;
   // The participant lease of the profile in use (how long a silent participant stays known).
   std::chrono::milliseconds participant_lease() const;
   // After this process was frozen longer than the participant lease, a peer may have dropped it
@@ -377,6 +379,7 @@ class Participant {
   std::vector<fdds::DataReader*> all_readers_;  // those of all_subscriber_
   std::vector<const StreamCounters*> streams_;
   std::uint32_t retired_deadline_misses_ = 0;
+  std::uint32_t retired_rejected_ = 0;
 };
 
 template <class T>

@@ -77,7 +77,8 @@ class HealthReporter {
   void set_state(msg::HealthState state, const std::string& detail = "");
   msg::HealthState state() const { return state_; }
   // Publishes one heartbeat with the given counters and the deadline misses of every stream the
-  // participant reads or writes; call every topics::kHeartbeatPeriod.
+  // participant reads or writes; samples_lost also counts the samples its readers refused for a
+  // resource limit. Call every topics::kHeartbeatPeriod.
   void publish(std::uint64_t loop_count, double loop_period_max_ms, std::uint32_t loop_overruns,
                std::uint64_t samples_lost);
 
@@ -92,6 +93,8 @@ class HealthReporter {
   SteadyClock::time_point last_publish_{};
   std::vector<SteadyClock::time_point> reannounce_at_;
   msg::Heartbeat sample_;
+  std::uint32_t rejected_reported_ = 0;
+  SteadyClock::time_point rejected_logged_{};
   std::atomic<msg::HealthState> state_{msg::HEALTH_STARTING};
   std::mutex detail_mutex_;
   std::string detail_;
