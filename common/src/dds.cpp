@@ -90,12 +90,17 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c) {
 namespace {
 
 // Keep-last `depth` of every key the reader may hold (see kMaxKeysPerBed). Fast DDS allocates the
-// samples as they arrive; the limits bound them.
+// samples as they arrive; the limits bound them. max_samples also leaves room for the changes a
+// reader knows it is missing: Fast DDS refuses a sample while the samples held plus the missing
+// changes of its writer reach max_samples, so with exactly keys x depth (32 for a depth-1 status
+// reader) a reader that had missed 32 samples of a 64-deep writer refused every new one until the
+// gap was repaired (the coordinator refused 11 at a session's start). kReaderGapAllowance is Fast
+// DDS's default max_samples, what every reader had before.
 void limit_reader(fdds::DataReaderQos& qos, int depth, bool all_beds) {
   auto& rl = qos.resource_limits();
   rl.max_instances = all_beds ? kMaxBeds * kMaxKeysPerBed : kMaxKeysPerBed;
   rl.max_samples_per_instance = std::max(depth, 1);
-  rl.max_samples = rl.max_instances * rl.max_samples_per_instance;
+  rl.max_samples = rl.max_instances * rl.max_samples_per_instance + kReaderGapAllowance;
 }
 
 }  // namespace

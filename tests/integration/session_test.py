@@ -27,6 +27,13 @@ def main():
     recording = it.recording_path(out)
     if not recording:
         it.fail("no recording path printed")
+    # No reader of any service refused a sample for a resource limit (each heartbeat counts them as
+    # lost and the service logs it): a depth-1 reader whose max_samples left no room for the changes
+    # it knew it missed refused samples at every session start.
+    refused = [l for l in out.splitlines() if "refused by a reader's resource limits" in l]
+    if refused:
+        it.fail("samples refused by readers' resource limits:\n" + "\n".join(refused))
+    print("ok: no sample refused by a reader's resource limits")
 
     counts = it.channel_counts(recording)
     by_service = {

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <set>
@@ -127,6 +128,38 @@ TEST(DdsInstances, KeysBeyondTheLimitAreCountedAsRefused) {
   EXPECT_GE(reader_side.rejected_samples(), refused);
 }
 
+TEST(DdsInstances, ALateReaderOfADeepWriterRefusesNothing) {
+  // A writer of a volatile stream keeps kWriterRepairDepth samples; a reader matching it while it
+  // writes learns of those (missing to it) before the writer's GAP says they are not for it. Fast
+  // DDS refuses a sample while held + missing reach max_samples: a depth-1 status reader sized at
+  // exactly keys x depth refused samples at every start.
+  dds::Participant writer_side(options(bed_name(8)));
+  auto writer = writer_side.make_writer<msg::StimulatorStatus>(topics::kStimStatus);
+  std::atomic<bool> stop{false};
+  std::thread pump([&] {
+    msg::StimulatorStatus st;
+    for (int i = 0; i < 20000 && !stop; ++i) {  // at most 20 s
+      st.source_timestamp_ns(0);
+      writer->write(st);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  std::uint32_t refused = 0;
+  std::uint64_t received = 0;
+  for (int r = 0; r < 8; ++r) {
+    dds::Participant reader_side(options(bed_name(8)));
+    auto reader = reader_side.make_reader<msg::StimulatorStatus>(topics::kStimStatus, {});
+    reader->wait_for_matched(1, std::chrono::seconds(5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    refused += reader->counters().rejected.load();
+    received += reader->counters().samples.load();
+  }
+  stop = true;
+  pump.join();
+  EXPECT_GT(received, 0u);
+  EXPECT_EQ(refused, 0u) << "samples refused by late readers of a writer keeping " << dds::kWriterRepairDepth;
+}
+
 TEST(DdsInstances, ReaderLimitsAreConsistent) {
   // Fast DDS refuses a reader whose max_samples < max_instances x max_samples_per_instance.
   for (const auto* t : topics::all_topics()) {
@@ -136,7 +169,10 @@ TEST(DdsInstances, ReaderLimitsAreConsistent) {
         EXPECT_GE(rl.max_instances, every_bed ? dds::kMaxBeds * dds::kMaxKeysPerBed : dds::kMaxKeysPerBed)
             << t->name;
         EXPECT_GE(rl.max_samples_per_instance, q.history().depth) << t->name;
-        EXPECT_GE(rl.max_samples, rl.max_instances * rl.max_samples_per_instance) << t->name;
+        // Fast DDS refuses a sample while held + missing changes of its writer reach max_samples:
+        // room for a writer's whole repair history missing, beyond every key's depth.
+        EXPECT_GE(rl.max_samples, rl.max_instances * rl.max_samples_per_instance + dds::kWriterRepairDepth)
+            << t->name;
       }
     }
   }

@@ -61,6 +61,8 @@ fdds::DataWriterQos writer_qos(const topics::QosContract& c);
 // two beds heard 5 of each bed's 8 services' heartbeats.
 inline constexpr int kMaxKeysPerBed = 32;
 inline constexpr int kMaxBeds = 64;
+// Room in a reader's max_samples, beyond keys x depth, for the changes it knows it is missing.
+inline constexpr int kReaderGapAllowance = 5000;
 fdds::DataReaderQos reader_qos(const topics::QosContract& c, bool all_beds = false);
 // For a reader that keeps everything (the recorder): the contract, but a deep history and no
 // lifespan, so a reader that falls behind (a loaded host) still gets every sample the writer has.
