@@ -3,6 +3,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "rehab/common/change_gate.hpp"
 #include "rehab/common/node.hpp"
 #include "rehab/robot/robot_device.hpp"
 
@@ -66,8 +67,12 @@ int run(int argc, char** argv) {
   auto status_writer = participant.make_writer<msg::RobotStatus>(topics::kRobotStatus);
   msg::RobotStatus status;
   bool have_reading = false;
+  // Written on every event (a command, whose sequence number it acknowledges; a lost stream; an
+  // emergency stop) and on a tick only when it changed (at start, at target, a timeout) or 50 ms
+  // after the last one (readers' deadline: 100 ms).
+  dds::ChangeGate<msg::RobotStatus> status_gate(std::chrono::milliseconds(50));
   // With the mutex held: the status of what was just applied.
-  const auto publish_status = [&] {
+  const auto publish_status = [&](bool event) {
     status.source_timestamp_ns(0);
     status.mode(core.mode());
     status.armed(core.armed());
@@ -76,7 +81,7 @@ int run(int argc, char** argv) {
     status.last_command_sequence(core.last_command_sequence());
     status.safe_reason(core.safe_reason());
     status.rejected_commands(core.rejected());
-    status_writer->write(status);
+    if (status_gate.should_write(status, SteadyClock::now(), event)) status_writer->write(status);
   };
 
   std::string last_refusal;
@@ -101,22 +106,22 @@ int run(int argc, char** argv) {
          }
          apply_now();
          // Event-driven, like the stimulator's: the command's effect is visible without waiting
-         // for the 50 Hz status.
-         publish_status();
+         // for the next tick.
+         publish_status(true);
        },
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
          apply_now();
-         publish_status();
+         publish_status(true);
        },
        [&](int, bool lost) {
          if (!lost) return;
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command writer liveliness lost");
          apply_now();
-         publish_status();
+         publish_status(true);
        }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
@@ -124,7 +129,7 @@ int run(int argc, char** argv) {
         core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
         if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
         apply_now();
-        publish_status();
+        publish_status(true);
       }});
   auto joint_writer = participant.make_writer<msg::JointState>(topics::kJointState);
 
@@ -151,7 +156,7 @@ int run(int argc, char** argv) {
         health.set_state(device_fault ? msg::HEALTH_FAULT : msg::HEALTH_OK,
                          device_fault ? "device fault: " + reading.fault_reason : "");
       }
-      if (loop.count() % 2 == 0) publish_status();
+      publish_status(false);
     }
     if (have_reading && reading.position.size() >= cfg.joints.size()) {
       js.source_timestamp_ns(0);

@@ -24,8 +24,10 @@ void SimulatedRobotDevice::apply(const DriveSetpoint& sp) {
   drive_.target_position(sp.target);
   drive_.max_speed(sp.max_speed);
   drive_.resistance(sp.resistance);
-  writer_->write(drive_);
+  if (gate_.should_write(drive_, SteadyClock::now())) writer_->write(drive_);
 }
+
+SimulatedRobotDevice::~SimulatedRobotDevice() { writer_->wait_for_acks(std::chrono::milliseconds(200)); }
 
 bool SimulatedRobotDevice::read(DeviceReading& out) {
   std::lock_guard<std::mutex> lock(mutex_);

@@ -2,6 +2,7 @@
 // patient envelope, publishes the actual output of every channel, and switches off on its own.
 #include <mutex>
 
+#include "rehab/common/change_gate.hpp"
 #include "rehab/common/node.hpp"
 #include "rehab/stim/stimulator.hpp"
 
@@ -38,9 +39,13 @@ int run(int argc, char** argv) {
   msg::StimulatorStatus status;
   status.amplitude_unit(cfg.profile.amplitude_unit);
   std::string last_reason = core.safe_reason();
+  // The status is written on every event (a command, whose sequence number it acknowledges; a lost
+  // stream; an emergency stop; a calibration) and on a tick only when it changed (a ramp, a
+  // timeout) or 50 ms after the last one (readers' deadline: 100 ms).
+  dds::ChangeGate<msg::StimulatorStatus> status_gate(std::chrono::milliseconds(50));
 
   // With the mutex held: apply the output now and publish the status, so "off" is visible at once.
-  const auto apply_now = [&] {
+  const auto apply_now = [&](bool event) {
     const auto& out = core.update(now_s());
     device->apply(out);
     status.source_timestamp_ns(0);
@@ -58,7 +63,7 @@ int run(int argc, char** argv) {
     status.safe_reason(core.safe_reason());
     status.rejected_commands(core.rejected());
     status.amplitude_ceiling(core.ceilings());
-    status_writer->write(status);
+    if (status_gate.should_write(status, SteadyClock::now(), event)) status_writer->write(status);
     if (core.safe_reason() != last_reason) {
       last_reason = core.safe_reason();
       if (!last_reason.empty()) {
@@ -95,26 +100,26 @@ int run(int argc, char** argv) {
            last_refusal.clear();
            if (!was_armed) log->info("armed by command {}", c.sequence_number());
          }
-         apply_now();
+         apply_now(true);
        },
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
-         apply_now();
+         apply_now(true);
        },
        [&](int, bool lost) {
          if (!lost) return;
          std::lock_guard<std::mutex> lock(mutex);
          core.on_command_stream_lost("command writer liveliness lost");
-         apply_now();
+         apply_now(true);
        }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
         if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
-        apply_now();
+        apply_now(true);
       }});
 
   // The per-patient ceiling of the FES channels from the session's calibration (latched topic, so a
@@ -133,7 +138,7 @@ int run(int argc, char** argv) {
                       cfg.profile.amplitude_unit);
           }
         }
-        apply_now();
+        apply_now(true);
       }});
 
   node::PeriodicLoop loop(std::chrono::milliseconds(10));
@@ -154,7 +159,7 @@ int run(int argc, char** argv) {
         health.set_state(device_fault ? msg::HEALTH_FAULT : msg::HEALTH_OK,
                          device_fault ? "device fault: " + fault_reason : "");
       }
-      apply_now();
+      apply_now(false);
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
@@ -164,7 +169,7 @@ int run(int argc, char** argv) {
   {
     std::lock_guard<std::mutex> lock(mutex);
     core.on_command_stream_lost("bridge shutting down");
-    for (int i = 0; i < 3; ++i) apply_now();
+    for (int i = 0; i < 3; ++i) apply_now(true);
   }
   log->info("stopped: every output at 0");
   return 0;

@@ -15,8 +15,10 @@ void SimulatedStimulator::apply(const std::vector<ChannelOutput>& outputs) {
     sample_.pulse_width_us()[i] = outputs[i].pulse_width_us;
   }
   sample_.source_timestamp_ns(0);
-  writer_->write(sample_);
+  if (gate_.should_write(sample_, SteadyClock::now())) writer_->write(sample_);
 }
+
+SimulatedStimulator::~SimulatedStimulator() { writer_->wait_for_acks(std::chrono::milliseconds(200)); }
 
 // The simulated output stage has no failure of its own; the fault tests make it report one.
 bool SimulatedStimulator::fault(std::string& reason) {

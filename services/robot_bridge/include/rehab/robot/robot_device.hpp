@@ -5,6 +5,7 @@
 #include <memory>
 #include <mutex>
 
+#include "rehab/common/change_gate.hpp"
 #include "rehab/common/dds.hpp"
 #include "rehab/robot/robot_bridge.hpp"
 
@@ -23,7 +24,12 @@ class SimulatedRobotDevice : public RobotDevice {
   // Encoder silence after which the simulated drive reports a fault (the plant sends every 20 ms
   // or faster).
   static constexpr std::chrono::milliseconds kSensorTimeout{100};
+  // The drive link carries a setpoint when it changes, else at least every 15 ms: the simulated
+  // drive holds on its own after 50 ms without one (plant_simulator), as a real drive's watchdog.
+  static constexpr std::chrono::milliseconds kLinkRefresh{15};
   explicit SimulatedRobotDevice(dds::Participant& participant);
+  // Waits (at most 200 ms) until the plant has every setpoint written: the last one is "hold".
+  ~SimulatedRobotDevice() override;
   void apply(const DriveSetpoint& setpoint) override;
   bool read(DeviceReading& out) override;
 
@@ -33,6 +39,7 @@ class SimulatedRobotDevice : public RobotDevice {
   SteadyClock::time_point latest_time_{};
   bool have_ = false;
   sim::SimRobotDrive drive_;
+  dds::ChangeGate<sim::SimRobotDrive> gate_{kLinkRefresh};
   std::unique_ptr<dds::Writer<sim::SimRobotDrive>> writer_;
   std::unique_ptr<dds::Reader<sim::SimRobotSensors>> reader_;
 };

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "rehab/common/change_gate.hpp"
 #include "rehab/common/dds.hpp"
 #include "rehab/stim/stim_bridge.hpp"
 
@@ -21,13 +22,19 @@ class Stimulator {
 
 class SimulatedStimulator : public Stimulator {
  public:
+  // The output stage's link carries the outputs when they change, else at least every 15 ms: the
+  // simulated stage switches off on its own after 50 ms without them (plant_simulator).
+  static constexpr std::chrono::milliseconds kLinkRefresh{15};
   explicit SimulatedStimulator(dds::Participant& participant);
+  // Waits (at most 200 ms) until the plant has every output written: the last one is all off.
+  ~SimulatedStimulator() override;
   void apply(const std::vector<ChannelOutput>& outputs) override;
   bool fault(std::string& reason) override;
 
  private:
   std::unique_ptr<dds::Writer<sim::SimStimOutput>> writer_;
   sim::SimStimOutput sample_;
+  dds::ChangeGate<sim::SimStimOutput> gate_{kLinkRefresh};
 };
 
 std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant);
