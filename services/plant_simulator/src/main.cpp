@@ -1,5 +1,7 @@
 // plant_simulator: the simulated patient and devices as one process. It plays the EMG amplifier,
 // the robot drive and the stimulator output stage for the services' simulated device backends.
+#include <algorithm>
+#include <cmath>
 #include <mutex>
 
 #include "rehab/common/node.hpp"
@@ -9,8 +11,9 @@ namespace rehab {
 namespace {
 
 // A real drive and stimulator stop on their own when their host link goes quiet; so does the model.
-// 50 ms (5 of the bridges' 10 ms updates): with a bridge that dies, the output stops within the
-// 100 ms the system allows from any fault.
+// 50 ms (5 of the bridges' 10 ms updates; a bridge's link writes a setpoint when it changes and at
+// least every 15 ms): with a bridge that dies, the output stops within the 100 ms the system
+// allows from any fault.
 constexpr auto kLinkTimeout = std::chrono::milliseconds(50);
 
 plant::DriveMode to_drive_mode(msg::RobotMode m) {
@@ -84,6 +87,8 @@ int run(int argc, char** argv) {
 
   const double period_s = cfg.emg.chunk_samples / cfg.emg.sample_rate_hz;
   node::PeriodicLoop loop(std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9)));
+  const auto sensor_every =
+      static_cast<std::uint64_t>(std::max(1L, std::lround(1.0 / (period_s * cfg.encoder_rate_hz))));
   log->info("running: {} joint(s), EMG {} ch at {} Hz in chunks of {}, seed {}", cfg.joints.size(),
             cfg.emg.channels, cfg.emg.sample_rate_hz, cfg.emg.chunk_samples, cfg.seed);
   health.set_state(msg::HEALTH_OK);
@@ -159,20 +164,23 @@ int run(int argc, char** argv) {
                 plant::to_string(plant.behaviour()));
     }
 
-    const auto readings = plant.joints();
-    sensors.position().resize(readings.size());
-    sensors.velocity().resize(readings.size());
-    sensors.motor_current_a().resize(readings.size());
-    for (std::size_t i = 0; i < readings.size(); ++i) {
-      sensors.position()[i] = readings[i].position;
-      sensors.velocity()[i] = readings[i].velocity;
-      sensors.motor_current_a()[i] = readings[i].motor_current_a;
+    // The drive reports at its encoder rate: every `sensor_every`-th update.
+    if (loop.count() % sensor_every == 0) {
+      const auto readings = plant.joints();
+      sensors.position().resize(readings.size());
+      sensors.velocity().resize(readings.size());
+      sensors.motor_current_a().resize(readings.size());
+      for (std::size_t i = 0; i < readings.size(); ++i) {
+        sensors.position()[i] = readings[i].position;
+        sensors.velocity()[i] = readings[i].velocity;
+        sensors.motor_current_a()[i] = readings[i].motor_current_a;
+      }
+      // The fault tests' device fault: the drive reports one (the robot bridge must go SAFE).
+      sensors.fault(fault::device_fault_armed());
+      sensors.fault_reason(sensors.fault() ? "drive fault (fault hook)" : "");
+      sensors.source_timestamp_ns(0);
+      sensor_writer->write(sensors);
     }
-    // The fault tests' device fault: the drive reports one (the robot bridge must go SAFE).
-    sensors.fault(fault::device_fault_armed());
-    sensors.fault_reason(sensors.fault() ? "drive fault (fault hook)" : "");
-    sensors.source_timestamp_ns(0);
-    sensor_writer->write(sensors);
 
     if (now >= next_truth) {
       next_truth = now + std::chrono::milliseconds(50);

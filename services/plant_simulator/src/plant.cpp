@@ -132,6 +132,13 @@ PlantConfig load_plant_config(config::JsonObject root) {
     }
   }
   c.gravity_comp_ramp_s = root.number("gravity_comp_ramp_s", 0, 5);
+  // Optional: absent means 100 Hz, the rate the robot bridge reads the drive at by default.
+  c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 1, 10000).value_or(100.0);
+  const double update_rate_hz = c.emg.sample_rate_hz / c.emg.chunk_samples;
+  if (c.encoder_rate_hz > update_rate_hz * (1 + 1e-9)) {
+    root.fail("encoder_rate_hz", "above the simulator's update rate, emg.sample_rate_hz / emg.chunk_samples = " +
+                                     std::to_string(update_rate_hz) + " Hz");
+  }
   root.finish();
   return c;
 }

@@ -90,6 +90,24 @@ TEST(PlantConfig, LoadsTheDeployedPatient) {
   EXPECT_EQ(c.script, (std::vector<Behaviour>{Behaviour::kVoluntary, Behaviour::kWeak}));
 }
 
+TEST(PlantConfig, EncoderRateIsOptionalAndAtMostTheUpdateRate) {
+  auto j = patient_json();
+  j["script"] = {"voluntary"};
+  EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 100.0);
+  // 1 kHz in chunks of 5: the simulator updates at 200 Hz, so 200 Hz is the most the drive reports.
+  j["encoder_rate_hz"] = 200;
+  EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 200.0);
+  j["encoder_rate_hz"] = 250;
+  try {
+    rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json"));
+    FAIL() << "accepted an encoder rate above the update rate";
+  } catch (const rehab::config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("at encoder_rate_hz: above the simulator's update rate"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(PlantConfig, UnknownBehaviourIsNamed) {
   auto j = patient_json();
   j["script"] = {"voluntary", "jump"};
