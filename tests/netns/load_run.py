@@ -9,7 +9,8 @@ support level. Once every bed's session runs, `netns_probe health` on the monito
 bed for --minutes: its own readers of both command streams (deadline 50 ms, per bed), and every
 service's heartbeat (its cumulative deadline-miss count). Passes when, over the window, no deadline
 was missed on any command stream (at the monitor, and at either bridge of any bed), no command
-sequence number was skipped, and no session faulted.
+sequence number was skipped, and no session faulted. Prints, too, the CPU the machine and each of
+our executables used over the window, and what one bed costs.
 
 usage: load_run.py BIN SRC [--beds 4] [--minutes 10] [--json FILE] [--keep]
 """
@@ -25,6 +26,62 @@ from netns import (NetnsError, Network, last_json, make_cross_host_deployment, n
 import rehab_it
 
 PHASE_FAULTED, PHASE_ESTOPPED = 4, 5
+
+
+# The processes a bed is made of, as their CPU time is counted (by the name of their executable).
+COUNTED = ("sensor_gateway", "feature_service", "fuzzy_inference", "aan_coordinator", "robot_bridge",
+           "stimulator_bridge", "session_recorder", "plant_simulator", "rehab", "netns_probe")
+
+
+def cpu_snapshot():
+    """(monotonic time, {pid: (executable, utime+stime ticks)}, the machine's /proc/stat cpu line)."""
+    procs = {}
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                name = os.path.basename(f.read().split(b"\0")[0].decode(errors="replace"))
+            if name not in COUNTED:
+                continue
+            with open("/proc/%s/stat" % pid) as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # gone meanwhile
+        procs[pid] = (name, int(fields[11]) + int(fields[12]))
+    with open("/proc/stat") as f:
+        machine = [int(x) for x in f.readline().split()[1:]]
+    return time.monotonic(), procs, machine
+
+
+def cpu_usage(a, b, beds):
+    """Cores used between two snapshots: by the machine (user, system, softirq) and by each of our
+    executables, summed over the processes alive at both."""
+    dt = b[0] - a[0]
+    hz = os.sysconf("SC_CLK_TCK")
+    per = {}
+    for pid, (name, ticks) in b[1].items():
+        if pid in a[1] and a[1][pid][0] == name:
+            per[name] = per.get(name, 0.0) + (ticks - a[1][pid][1]) / hz / dt
+    d = [y - x for x, y in zip(a[2], b[2])]
+    total = sum(d) or 1
+    cores = os.cpu_count() or 1
+    user, system, idle, iowait, softirq = d[0] + d[1], d[2], d[3], d[4], d[6]
+    ours = sum(per.values())
+    monitor = per.get("netns_probe", 0.0)
+    return {"seconds": dt, "cores": cores, "machine_busy_cores": cores * (total - idle - iowait) / total,
+            "machine_user_cores": cores * user / total, "machine_system_cores": cores * system / total,
+            "machine_softirq_cores": cores * softirq / total, "ours_cores": ours,
+            "ours_per_bed_cores": (ours - monitor) / beds,
+            "per_executable_cores": dict(sorted(per.items(), key=lambda kv: -kv[1]))}
+
+
+def print_cpu(c):
+    print("CPU over %.0f s (cores of %d): machine busy %.2f (user %.2f, system %.2f, softirq %.2f); our processes "
+          "%.2f, %.2f per bed (without the monitor's probe)" % (c["seconds"], c["cores"], c["machine_busy_cores"], c["machine_user_cores"],
+                                  c["machine_system_cores"], c["machine_softirq_cores"], c["ours_cores"],
+                                  c["ours_per_bed_cores"]))
+    print("  by executable: " + ", ".join("%s %.3f" % kv for kv in c["per_executable_cores"].items()))
 
 
 def window_misses(recording, window_ns):
@@ -83,12 +140,17 @@ def main():
         health = start(net, "monitor", [os.path.join(rehab_it.BIN, "netns_probe"), "health", "--domain", str(domain),
                                         "--bed", "monitor", "--dds-profile", "rehab_participant_udp",
                                         "--duration", str(a.minutes * 60)], folder, "health")
+        # CPU is counted over the window, from the probe's start + 3 s to its end.
+        time.sleep(3)
+        cpu0 = cpu_snapshot()
         health.proc.wait(timeout=a.minutes * 60 + 120)
+        result_cpu = cpu_usage(cpu0, cpu_snapshot(), a.beds)
         window_ns[1] = time.time_ns()
         health.finish()
         result = last_json(health)
         result["wall_s"] = time.time() - t0
         result["load_avg_1min"] = os.getloadavg()[0]
+        result["cpu"] = result_cpu
         for name, o in outs.items():
             if o.proc.poll() is not None:
                 failures.append("launcher %s exited early (%s)" % (name, o.proc.returncode))
@@ -131,6 +193,7 @@ def main():
     print("monitor readers over the network: stim deadline misses %d, robot %d, sequence gaps stim %d, robot %d; "
           "load average %.2f" % (mon["stim_command_deadline_misses"], mon["robot_command_deadline_misses"],
                                  mon["stim_command_gaps"], mon["robot_command_gaps"], result["load_avg_1min"]))
+    print_cpu(result["cpu"])
     if a.json:
         result["failures"] = failures
         with open(a.json, "w") as f:
