@@ -132,9 +132,11 @@ PlantConfig load_plant_config(config::JsonObject root) {
     }
   }
   c.gravity_comp_ramp_s = root.number("gravity_comp_ramp_s", 0, 5);
-  // Optional: absent means 100 Hz, the rate the robot bridge reads the drive at by default.
-  c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 1, 10000).value_or(100.0);
+  // Optional: absent means at every update of the simulator (200 Hz for 1 kHz EMG in chunks of 5).
+  // Every 10 ms would do for the robot bridge's 100 Hz reads, but halves the margin of its 100 ms
+  // encoder timeout on a loaded host (a 2-bed load run faulted on "no encoder data for 102 ms").
   const double update_rate_hz = c.emg.sample_rate_hz / c.emg.chunk_samples;
+  c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 1, 10000).value_or(update_rate_hz);
   if (c.encoder_rate_hz > update_rate_hz * (1 + 1e-9)) {
     root.fail("encoder_rate_hz", "above the simulator's update rate, emg.sample_rate_hz / emg.chunk_samples = " +
                                      std::to_string(update_rate_hz) + " Hz");

@@ -83,7 +83,7 @@ struct PlantConfig {
   PatientProfile patient;
   std::vector<Behaviour> script;      // one per repetition, repeated cyclically
   double gravity_comp_ramp_s = 0.3;   // drive's gravity compensation ramp after a position mode
-  double encoder_rate_hz = 100;       // the drive's sensor reports (encoders, currents) per second
+  double encoder_rate_hz = 200;       // the drive's sensor reports (encoders, currents) per second
 };
 
 // Loads a simulator config; errors name the file and key. Device presets: "lower_limb_end_effector"
