@@ -136,7 +136,8 @@ PlantConfig load_plant_config(config::JsonObject root) {
   // Every 10 ms would do for the robot bridge's 100 Hz reads, but halves the margin of its 100 ms
   // encoder timeout on a loaded host (a 2-bed load run faulted on "no encoder data for 102 ms").
   const double update_rate_hz = c.emg.sample_rate_hz / c.emg.chunk_samples;
-  c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 1, 10000).value_or(update_rate_hz);
+  // At least 50 Hz: the robot bridge faults a drive whose encoders are quiet for 100 ms.
+  c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 50, 10000).value_or(update_rate_hz);
   if (c.encoder_rate_hz > update_rate_hz * (1 + 1e-9)) {
     root.fail("encoder_rate_hz", "above the simulator's update rate, emg.sample_rate_hz / emg.chunk_samples = " +
                                      std::to_string(update_rate_hz) + " Hz");

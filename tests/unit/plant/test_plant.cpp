@@ -99,6 +99,13 @@ TEST(PlantConfig, EncoderRateIsOptionalAndAtMostTheUpdateRate) {
   EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 100.0);
   j["encoder_rate_hz"] = 200;
   EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 200.0);
+  j["encoder_rate_hz"] = 49;
+  try {
+    rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json"));
+    FAIL() << "accepted an encoder rate the robot bridge would fault on";
+  } catch (const rehab::config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("at encoder_rate_hz:"), std::string::npos) << e.what();
+  }
   j["encoder_rate_hz"] = 250;
   try {
     rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json"));
