@@ -280,6 +280,10 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
   while (SteadyClock::now() < give_up && !(stim_safe && robot_safe)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  // The stop was written as soon as the bridges matched; before leaving, let every other reader
+  // (a monitoring station, the recorder) discover this writer and take the latched sample, or a
+  // reader still discovering it would never hear of the stop.
+  wait_for_discovery(*estop_writer_);
   estop_writer_->wait_for_acks(std::chrono::seconds(1));
   report = std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
            (robot_safe ? "SAFE (confirmed)" : "NOT confirmed");
