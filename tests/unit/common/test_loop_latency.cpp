@@ -15,13 +15,17 @@ TEST(PeriodicLoop, KeepsItsPhaseAfterAnOverrun) {
   node::PeriodicLoop loop(kPeriod);
   const auto first = loop.next_deadline();
   loop.wait();
-  EXPECT_EQ(loop.next_deadline() - first, kPeriod);
-  EXPECT_EQ(loop.overruns(), 0u);
-  std::this_thread::sleep_for(std::chrono::milliseconds(7));  // misses at least two deadlines
+  // On time or (on a loaded host) late, the next deadline stays on the grid: nothing here depends
+  // on how soon this thread runs.
+  EXPECT_EQ((loop.next_deadline() - first) % kPeriod, SteadyClock::duration::zero());
+  EXPECT_GT(loop.next_deadline(), first);
+  const auto overruns = loop.overruns();
+  // The next deadline is at most one period away: this misses at least two.
+  std::this_thread::sleep_for(std::chrono::milliseconds(7));
   const auto before = SteadyClock::now();
   loop.wait();
   const auto after = SteadyClock::now();
-  EXPECT_EQ(loop.overruns(), 1u);
+  EXPECT_EQ(loop.overruns(), overruns + 1) << "one late wake-up counts once";
   const auto offset = loop.next_deadline() - first;
   EXPECT_EQ(offset % kPeriod, SteadyClock::duration::zero()) << "the deadlines left the grid";
   // The next deadline is the first one on the grid after the late wake-up, not a burst of old ones.
