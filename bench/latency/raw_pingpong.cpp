@@ -54,6 +54,7 @@
 #include <vector>
 
 #include "rehab/common/cli.hpp"
+#include "rehab/common/node.hpp"
 
 extern char** environ;
 
@@ -637,6 +638,8 @@ int main_body(int argc, char** argv) {
               "recorder and monitors)", std::string("0"));
   args.option("--rt-priority", "N", "SCHED_FIFO priority of every process of the baseline (0: normal)",
               std::string("0"));
+  args.option("--cpus", "LIST", "CPUs of every process of the baseline, e.g. 0 (default: any; `rehab bench\n"
+              "latency` gives the CPUs of our EMG chain)");
   args.flag("--echo", "run as the echo process (started by the ping process)");
   args.flag("--listen", "run as a listener process (started by the ping process)");
   args.option("--max-seconds", "S", "echo: exit after this long at the latest", std::string("900"));
@@ -661,6 +664,11 @@ int main_body(int argc, char** argv) {
     sp.sched_priority = prio;
     if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
       std::fprintf(stderr, "bench_raw_pingpong: SCHED_FIFO %d not set: %s\n", prio, std::strerror(errno));
+  }
+  if (const auto cpus = args.get("--cpus"); !cpus.empty()) {
+    // Inherited, like the priority, by the echo and listener processes.
+    if (const auto why = rehab::node::set_cpu_affinity(cpus); !why.empty())
+      std::fprintf(stderr, "bench_raw_pingpong: --cpus %s not set: %s\n", cpus.c_str(), why.c_str());
   }
   if (args.get_flag("--echo") || args.get_flag("--listen"))
     return run_echo(o, topics, args.get_int("--max-seconds", 1, 86400), args.get_flag("--listen"));

@@ -6,6 +6,7 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -38,6 +39,9 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.flag("--check-config", "validate the configuration, print the result and exit (no DDS)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority for time-critical processes (0: off)",
               std::string("0"));
+  args.option("--cpus", "LIST", "run on these CPUs only, e.g. 0 or 0,2-3 (default: any); the\n"
+              "DDS threads inherit it. One core for a whole latency chain saves a cross-core\n"
+              "wake-up per hop (README \"Latency\")");
   args.flag("--restart-after-freeze",
             "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
             "with status 75 to be restarted (the launcher gives it to services it restarts)");
@@ -102,7 +106,51 @@ std::string setup_realtime(int priority, bool lock_memory) {
   return why;
 }
 
+std::vector<int> parse_cpu_list(const std::string& list, int cpu_count) {
+  const auto bad = [&](const std::string& why) {
+    return cli::UsageError("--cpus: '" + list + "': " + why);
+  };
+  const auto number = [&](const std::string& s) {
+    if (s.empty() || s.size() > 4 || s.find_first_not_of("0123456789") != std::string::npos) {
+      throw bad("'" + s + "' is not a CPU number");
+    }
+    const int n = std::stoi(s);
+    if (n >= cpu_count) {
+      throw bad("CPU " + s + " does not exist (this host has CPUs 0-" + std::to_string(cpu_count - 1) + ")");
+    }
+    return n;
+  };
+  std::vector<int> cpus;
+  std::size_t start = 0;
+  while (start <= list.size()) {
+    const auto end = std::min(list.find(',', start), list.size());
+    const auto item = list.substr(start, end - start);
+    const auto dash = item.find('-');
+    const int first = number(item.substr(0, dash));
+    const int last = dash == std::string::npos ? first : number(item.substr(dash + 1));
+    if (last < first) throw bad("range '" + item + "' is backwards");
+    for (int c = first; c <= last; ++c) {
+      if (std::find(cpus.begin(), cpus.end(), c) == cpus.end()) cpus.push_back(c);
+    }
+    start = end + 1;
+  }
+  std::sort(cpus.begin(), cpus.end());
+  return cpus;
+}
+
+std::string set_cpu_affinity(const std::string& list) {
+  const int count = static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF)));
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const int c : parse_cpu_list(list, count)) CPU_SET(c, &set);
+  if (::sched_setaffinity(0, sizeof(set), &set) != 0) return std::strerror(errno);
+  return "";
+}
+
 void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log, bool lock_memory) {
+  if (const auto list = args.get("--cpus"); !list.empty()) {
+    if (const auto why = set_cpu_affinity(list); !why.empty()) log.warn("--cpus {}: not applied: {}", list, why);
+  }
   const int prio = args.get_int("--rt-priority", 0, 99);
   if (prio <= 0) return;
   if (const auto why = setup_realtime(prio, lock_memory); !why.empty()) log.warn("real-time setup incomplete: {}", why);

@@ -24,6 +24,20 @@ foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference
            COMMAND sh -c "\"$0\" --no-such-flag; test $? -eq 2" ${CMAKE_BINARY_DIR}/bin/${exe})
 endforeach()
 
+# Every service refuses a --cpus naming a CPU this host lacks (exit 2, the option named), before any
+# DDS participant exists.
+foreach(pair plant_simulator:sim/knee_extension_patient.json robot_bridge:robot/lower_limb.json
+             stimulator_bridge:stim/current_controlled.json sensor_gateway:gateway/simulated_1khz.json
+             feature_service:features/emg_1khz.json fuzzy_inference:fuzzy/pain_model.json
+             session_recorder:recorder/all_topics.json aan_coordinator:coordinator/main.json)
+  string(REPLACE ":" ";" parts "${pair}")
+  list(GET parts 0 exe)
+  list(GET parts 1 cfg)
+  add_test(NAME integration.bad_cpus_${exe}
+           COMMAND sh -c "out=$(\"$0\" --config \"$1\" --cpus 4095 --domain 231 2>&1); rc=$?; echo \"$out\"; test $rc -eq 2 && echo \"$out\" | grep -q \"cpus: '4095': CPU 4095 does not exist\""
+                   ${CMAKE_BINARY_DIR}/bin/${exe} ${CMAKE_SOURCE_DIR}/deploy/${cfg})
+endforeach()
+
 # A crashed coordinator, restarted by the launcher, continues its session from its checkpoint.
 add_test(NAME integration.coordinator_restart_checkpoint
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_test.py

@@ -39,10 +39,7 @@ int run(int argc, char** argv) {
   if (node::check_only(args, config_file)) return 0;
   auto log = node::make_logger("plant_simulator", args.get("--log-level"));
   node::install_signal_handlers();
-  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
-    // Before the participant, so the DDS threads inherit the policy.
-    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
-  }
+  node::apply_rt_priority(args, *log);  // before the participant: the DDS threads inherit it
 
   plant::Plant plant(cfg);
   dds::Participant participant(node::participant_options(args, "plant_simulator"));

@@ -22,10 +22,7 @@ int run(int argc, char** argv) {
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("stimulator_bridge", args.get("--log-level"));
   node::install_signal_handlers();
-  if (const int prio = args.get_int("--rt-priority", 0, 99); prio > 0) {
-    // Before the participant, so the DDS threads inherit the policy.
-    if (const auto why = node::setup_realtime(prio); !why.empty()) log->warn("real-time setup incomplete: {}", why);
-  }
+  node::apply_rt_priority(args, *log);  // before the participant: the DDS threads inherit it
 
   dds::Participant participant(node::participant_options(args, "stimulator_bridge"));
   node::HealthReporter health(participant, "stimulator_bridge");

@@ -21,6 +21,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
@@ -38,6 +39,7 @@
 #include "rehab/common/config.hpp"
 #include "rehab/common/dds.hpp"
 #include "rehab/common/latency.hpp"
+#include "rehab/common/node.hpp"
 
 extern char** environ;
 
@@ -90,6 +92,22 @@ StreamPeriods stream_periods(const std::string& deployment) {
     }
   }
   return p;
+}
+
+// The CPUs our EMG chain runs on: the sensor gateway's --cpus in the deployment ("" = any), which
+// the baseline's processes take too, as they take its priority.
+std::string chain_cpus(const std::string& deployment) {
+  const auto dep = config::load_json_file(deployment);
+  for (const auto& host : dep.at("hosts")) {
+    for (const auto& svc : host.at("services")) {
+      if (svc.value("name", std::string()) != "sensor_gateway" || !svc.contains("args")) continue;
+      const auto& a = svc.at("args");
+      for (std::size_t i = 0; i + 1 < a.size(); ++i) {
+        if (a[i] == "--cpus") return a[i + 1].get<std::string>();
+      }
+    }
+  }
+  return "";
 }
 
 // The baseline's topics: our messages as the default deployment sends them (2 EMG channels,
@@ -220,17 +238,20 @@ int writer_heartbeat_ms() {
 }
 
 Baseline start_baseline(const std::string& exe, const std::string& topics, int samples, int domain,
-                        const std::string& dir, const std::string& tag, int rt_priority) {
+                        const std::string& dir, const std::string& tag, int rt_priority, const std::string& cpus) {
   Baseline b;
   b.json_file = dir + "/baseline_" + tag + ".json";
-  // At the SCHED_FIFO priority of our EMG chain (deploy/single_host.json), as our hops run.
+  // At the SCHED_FIFO priority (and on the CPUs) of our EMG chain, as our hops run.
   b.log = dir + "/baseline_" + tag + ".log";
-  b.pid = spawn({exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
-                 "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
-                 "--heartbeat-ms", std::to_string(writer_heartbeat_ms()),
-                 "--json", b.json_file, "--dds-profiles",
-                 dds::default_profiles_file()},
-                b.log);
+  std::vector<std::string> argv{exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
+                                "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
+                                "--heartbeat-ms", std::to_string(writer_heartbeat_ms()),
+                                "--json", b.json_file, "--dds-profiles", dds::default_profiles_file()};
+  if (!cpus.empty()) {
+    argv.push_back("--cpus");
+    argv.push_back(cpus);
+  }
+  b.pid = spawn(argv, b.log);
   return b;
 }
 
@@ -343,6 +364,38 @@ class Observer {
   std::unique_ptr<dds::Reader<msg::SessionState>> state_r_;
 };
 
+// One EMG sample -> stimulation command chain and its five parts (ns): the simulated amplifier,
+// plant->gateway, gateway->feature, feature->fuzzy, fuzzy->coordinator; they add up to `total`.
+struct ChainParts {
+  std::int64_t total;
+  std::array<std::int64_t, 5> part;
+};
+constexpr std::array<const char*, 5> kChainPartNames = {"amplifier", "plant->gateway", "gateway->feature",
+                                                        "feature->fuzzy", "fuzzy->coordinator"};
+
+// Where the tail goes: the mean of each part over the slowest 1 % of chains (at least one), next to
+// its median over all of them. Printed, and returned for the JSON.
+json print_tail_attribution(std::vector<ChainParts> chains) {
+  if (chains.empty()) return json::object();
+  std::sort(chains.begin(), chains.end(), [](const ChainParts& a, const ChainParts& b) { return a.total > b.total; });
+  const std::size_t slow = std::max<std::size_t>(1, chains.size() / 100);
+  std::printf("  EMG sample->stim command, slowest %zu of %zu chains: mean of each part (us) | median over all\n",
+              slow, chains.size());
+  json out = {{"chains", chains.size()}, {"slowest", slow}, {"parts", json::array()}};
+  for (std::size_t k = 0; k < kChainPartNames.size(); ++k) {
+    double mean = 0;
+    for (std::size_t i = 0; i < slow; ++i) mean += static_cast<double>(chains[i].part[k]) / 1e3;
+    mean /= static_cast<double>(slow);
+    std::vector<std::int64_t> all;
+    for (const auto& c : chains) all.push_back(c.part[k]);
+    std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2), all.end());
+    const double median = static_cast<double>(all[all.size() / 2]) / 1e3;
+    std::printf("    %-24s %9.1f | %9.1f\n", kChainPartNames[k], mean, median);
+    out["parts"].push_back({{"part", kChainPartNames[k]}, {"slowest_mean_us", mean}, {"median_us", median}});
+  }
+  return out;
+}
+
 struct Hop {
   std::string name, link, baseline_topic;
   Stats stats;
@@ -377,6 +430,8 @@ int run_latency(int argc, char** argv) {
   args.option("--bed", "ID", "bed id (default: bench<pid>)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority of the baseline's processes (0: normal); the\n"
               "default deployment runs the EMG chain at 15", std::string("15"));
+  args.option("--baseline-cpus", "LIST", "CPUs of the baseline's processes (default: those of the\n"
+              "deployment's sensor gateway, --cpus, as our EMG chain runs; none: any)");
   args.option("--timeout-s", "S", "give up collecting after this long", std::string("300"));
   args.option("--json", "FILE", "write every figure as JSON");
   args.option("--keep", "DIR", "keep logs, baseline JSON and the recording in DIR (default: a temporary folder, removed)");
@@ -411,7 +466,14 @@ int run_latency(int argc, char** argv) {
   std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n", baseline_samples,
                baseline_domain);
   const auto topics_arg = baseline_topics(bed, stream_periods(deployment));
-  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority);
+  auto baseline_cpus = args.has("--baseline-cpus") ? args.get("--baseline-cpus") : chain_cpus(deployment);
+  if (baseline_cpus == "none") baseline_cpus.clear();
+  if (!baseline_cpus.empty()) {
+    node::parse_cpu_list(baseline_cpus, static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
+    std::fprintf(stderr, "      baseline on CPUs %s, as the deployment's EMG chain\n", baseline_cpus.c_str());
+  }
+  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority,
+                                  baseline_cpus);
   finish_baseline(quiet);
   std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
   // ... and again while our system runs, so that it meets the same load as our hops.
@@ -450,7 +512,8 @@ int run_latency(int argc, char** argv) {
         }
         if (collected && loaded.pid == 0) {
           std::fprintf(stderr, "\n  our hops collected; the baseline again, while our system runs...\n");
-          loaded = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority);
+          loaded = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority,
+                                  baseline_cpus);
         }
         n_pain = obs.pain_.size();
         n_feat = obs.feats_.size();
@@ -534,8 +597,9 @@ int run_latency(int argc, char** argv) {
     }
     for (const auto& p : obs.pain_) pain_dds.emplace(p.source_ts, p.dds);
     std::vector<std::int64_t> a2p, p2g, g2f, f2z, z2c, e2e;
+    std::vector<ChainParts> e2e_parts;  // the same chains, hop by hop (where the chunk was seen)
+    std::unordered_map<std::int64_t, std::int64_t> chunk_dds;
     {
-      std::unordered_map<std::int64_t, std::int64_t> chunk_dds;
       for (const auto& c : obs.chunks_) {
         chunk_dds.emplace(c.source_ts, c.dds);
         a2p.push_back(c.dds - c.newest_ts);
@@ -561,7 +625,14 @@ int run_latency(int argc, char** argv) {
       const auto fr = feat_frame_ts.find(c.cause);
       if (fr == feat_frame_ts.end()) continue;
       const auto newest = frame_newest.find(fr->second);
-      if (newest != frame_newest.end()) e2e.push_back(c.dds - newest->second);
+      if (newest == frame_newest.end()) continue;
+      e2e.push_back(c.dds - newest->second);
+      const auto chunk = chunk_dds.find(fr->second);
+      if (chunk == chunk_dds.end()) continue;
+      const std::int64_t frame_w = frame_dds.at(fr->second), feat_w = feat_dds.at(c.cause);
+      e2e_parts.push_back({c.dds - newest->second,
+                           {chunk->second - newest->second, frame_w - chunk->second, feat_w - frame_w,
+                            pain_dds.at(c.cause) - feat_w, c.dds - pain_dds.at(c.cause)}});
     }
     const auto commands = [](const std::vector<CmdRec>& v) {
       std::vector<Stamped> out;
@@ -586,8 +657,9 @@ int run_latency(int argc, char** argv) {
     std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s | %7s %7s\n", "", "n", "p50", "p99", "p99.9", "max", "x p50",
                 "x p99", "x p50", "x p99");
     for (const auto* b : {&quiet, &loaded}) {
-      std::printf("  raw Fast DDS baseline, %s (%d extra readers per writer):\n",
-                  b == &quiet ? "before our system started" : "while our system ran", kFanout);
+      std::printf("  raw Fast DDS baseline, %s (%d extra readers per writer, SCHED_FIFO %d, CPUs %s):\n",
+                  b == &quiet ? "before our system started" : "while our system ran", kFanout, rt_priority,
+                  baseline_cpus.empty() ? "any" : baseline_cpus.c_str());
       for (const auto& [name, t] : b->by_topic) {
         const auto w = latency::from_json(t.at("one_way"));
         std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d, every %g ms\n", name.c_str(), w.count,
@@ -644,6 +716,7 @@ int run_latency(int argc, char** argv) {
         if (h.name == name) return h.stats;
       throw std::logic_error(std::string("no hop ") + name);
     };
+    const json tail = print_tail_attribution(e2e_parts);
     const auto& e2s = stats_of("EMG sample->stim command");
     const auto& es = stats_of("estop->stim zero");
     std::printf("  targets: each hop <= 1.10x at p50 and <= 1.25x at p99; EMG sample->stim command %.2f ms at p99\n"
@@ -651,8 +724,10 @@ int run_latency(int argc, char** argv) {
                 "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
                 e2s.p99 / 1000, es.p99 / 1000);
     out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain}, {"baseline_domain", baseline_domain}, {"bed", bed},
-           {"deployment", deployment},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
-           {"hops", jhops},                      {"complete", rc == 0}};
+           {"deployment", deployment},           {"baseline_rt_priority", rt_priority},
+           {"baseline_cpus", baseline_cpus.empty() ? "any" : baseline_cpus},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
+           {"hops", jhops},                      {"emg_to_stim_tail", tail},
+           {"complete", rc == 0}};
   } catch (...) {
     ::kill(launcher, SIGINT);
     if (wait_for(launcher, std::chrono::seconds(30)) == -1) ::kill(launcher, SIGKILL);

@@ -32,8 +32,15 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const st
 // compression) should not lock memory: every new page would be faulted in at once, in the kernel,
 // where it can hold a CPU from the real-time control processes.
 std::string setup_realtime(int priority, bool lock_memory = true);
-// --rt-priority N > 0: setup_realtime(N, lock_memory) before the participant exists (so the DDS
-// threads inherit the policy); what could not be set is logged as a warning.
+// --cpus LIST (e.g. "0,2-3"): the CPUs it names, sorted, each once; cli::UsageError naming what is
+// wrong for a malformed item, a backwards range or a CPU at or beyond `cpu_count`.
+std::vector<int> parse_cpu_list(const std::string& list, int cpu_count);
+// Restricts the calling thread, and the threads it creates later, to the CPUs of `list`
+// (parse_cpu_list against this host's CPUs). Returns "" or why the system refused.
+std::string set_cpu_affinity(const std::string& list);
+// Before the participant exists (so the DDS threads inherit both): --cpus LIST restricts the
+// process to those CPUs (a malformed list is a cli::UsageError); --rt-priority N > 0 calls
+// setup_realtime(N, lock_memory). What the system refuses is logged as a warning.
 void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log, bool lock_memory = true);
 
 // SIGINT/SIGTERM only set a flag; loops poll it.
