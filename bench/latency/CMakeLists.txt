@@ -18,3 +18,14 @@ if(TARGET rehab)
                    --json ${CMAKE_CURRENT_BINARY_DIR}/latency_smoke.json)
   set_tests_properties(bench.latency_smoke PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 endif()
+
+# The raw chain (--chain: a timer-driven source and relays in processes of their own) runs end to
+# end (every chain arrives: exit 0), and a malformed chain is refused before anything starts.
+add_test(NAME bench.raw_chain_smoke
+         COMMAND bench_raw_pingpong --topics pain:232:8 --samples 10 --warmup 2 --fanout 1
+                 --chain src:64:8:8:5000,mid:64:8:8:5000,end:64:1:1:20000 --chains 20
+                 --json ${CMAKE_CURRENT_BINARY_DIR}/raw_chain_smoke.json)
+set_tests_properties(bench.raw_chain_smoke PROPERTIES TIMEOUT 120)  # exit 1 if a chain was lost
+add_test(NAME bench.raw_chain_refuses_bad_periods
+         COMMAND sh -c "out=$(\"$0\" --chain a:64:1:1:5000,b:64:1:1:7000 2>&1); rc=$?; echo \"$out\"; test $rc -eq 2 && echo \"$out\" | grep -q \"chain: 'b': every stage needs\""
+                 $<TARGET_FILE:bench_raw_pingpong>)

@@ -126,7 +126,7 @@ struct TopicSpec {
 };
 
 // "name:bytes:depth[:writer_depth[:period_us]],..."
-std::vector<TopicSpec> parse_topics(const std::string& text) {
+std::vector<TopicSpec> parse_topics(const std::string& text, const std::string& option = "--topics") {
   std::vector<TopicSpec> out;
   std::stringstream ss(text);
   std::string item;
@@ -135,7 +135,7 @@ std::vector<TopicSpec> parse_topics(const std::string& text) {
     std::stringstream fs(item);
     for (std::string x; std::getline(fs, x, ':');) f.push_back(x);
     if (f.size() < 3 || f.size() > 5)
-      throw rehab::cli::UsageError("--topics: '" + item + "' is not name:bytes:depth[:writer_depth[:period_us]]");
+      throw rehab::cli::UsageError(option + ": '" + item + "' is not name:bytes:depth[:writer_depth[:period_us]]");
     TopicSpec t;
     t.name = f[0];
     const auto number = [&](const std::string& x) {
@@ -158,14 +158,14 @@ std::vector<TopicSpec> parse_topics(const std::string& text) {
       t.writer_depth = static_cast<int>(writer_depth);
       t.period_us = period_us;
     } catch (const std::exception&) {
-      throw rehab::cli::UsageError("--topics: '" + item +
+      throw rehab::cli::UsageError(option + ": '" + item +
                                    "': bytes must be 16..1048576, depth 1..1000, writer_depth depth..1000 and "
                                    "period_us 0..1000000");
     }
-    if (t.name.empty()) throw rehab::cli::UsageError("--topics: '" + item + "' has no name");
+    if (t.name.empty()) throw rehab::cli::UsageError(option + ": '" + item + "' has no name");
     out.push_back(t);
   }
-  if (out.empty()) throw rehab::cli::UsageError("--topics: no topic given");
+  if (out.empty()) throw rehab::cli::UsageError(option + ": no topic given");
   return out;
 }
 
@@ -301,7 +301,8 @@ class Endpoint : public fdds::DataReaderListener {
   Endpoint& operator=(const Endpoint&) = delete;
   bool write(RawSample& s) { return writer_->write(&s); }
   // The writer has `readers` matched readers and the reader a matched writer.
-  bool matched(int readers) const { return writer_matches_.matched.load() >= readers && reader_matched.load() > 0; }
+  bool matched(int readers) const { return writer_matched() >= readers && reader_matched.load() > 0; }
+  int writer_matched() const { return writer_matches_.matched.load(); }
   std::atomic<int> reader_matched{0};
 
  private:
@@ -465,13 +466,13 @@ class TopicRun {
   Endpoint ep_;  // last: its listener uses the members above
 };
 
-int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::string& topics_arg,
-             std::size_t warmup, std::size_t samples, std::chrono::microseconds period, const std::string& json_file,
-             nlohmann::json* result_out = nullptr) {
-  // Start the echo: this executable again, in its own process, with the same options.
-  std::vector<std::string> a = {"/proc/self/exe", "--echo", "--domain", std::to_string(o.domain), "--topics",
-                                topics_arg, "--transport", o.transport, "--dds-profiles", o.profiles_file,
-                                "--dds-profile", o.profile};
+// The command line of a process this one starts (this executable again, same options): `role`
+// first, so that the caller can replace it (and the value after it) per process.
+std::vector<std::string> child_args(const Options& o, const std::string& role, const std::string& list_option,
+                                    const std::string& list) {
+  std::vector<std::string> a = {"/proc/self/exe", role, "--domain", std::to_string(o.domain), list_option, list,
+                                "--transport", o.transport, "--dds-profiles", o.profiles_file, "--dds-profile",
+                                o.profile};
   if (o.data_sharing) a.push_back("--data-sharing");
   if (o.async_publish) a.push_back("--async");
   if (o.depth_override > 0) {
@@ -482,6 +483,14 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
     a.push_back("--heartbeat-ms");
     a.push_back(std::to_string(o.heartbeat_ms));
   }
+  return a;
+}
+
+int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::string& topics_arg,
+             std::size_t warmup, std::size_t samples, std::chrono::microseconds period, const std::string& json_file,
+             nlohmann::json* result_out = nullptr) {
+  // Start the echo: this executable again, in its own process, with the same options.
+  auto a = child_args(o, "--echo", "--topics", topics_arg);
   std::vector<char*> argv;
   for (auto& s : a) argv.push_back(s.data());
   argv.push_back(nullptr);
@@ -563,6 +572,212 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
 // The Fast DDS options for our sizes, one after the other in one run: the default profile (shared
 // memory + UDPv4 built-ins), shared memory with UDP only for discovery, UDPv4 only, data-sharing,
 // asynchronous publishing, history depth 1 for every topic.
+// --chain: a source on a timer and K relays, each a process of its own, as our EMG chain is (the
+// simulated amplifier, then the sensor gateway, feature service, fuzzy inference and coordinator).
+// Stage 0 is written by the ping process at its deadlines, every period_0 (the acquisition of a
+// chunk's newest sample); relay j (1..K) reads stage j-1 and writes stage j once it has received
+// period_j / period_0 source samples' worth (our feature window completes on every 10th frame),
+// from its listener, synchronously. Bytes 0..7 of every stage: the stage-0 index; 8..15: its deadline
+// (wall clock ns); 16..23: stage 0's DDS source timestamp (set by relay 1). The ping process reads
+// the last stage: end to end = its DDS source timestamp - the deadline, or - stage 0's write.
+struct ChainSpec {
+  std::vector<TopicSpec> stages;
+  std::vector<long> every;  // stage j is written for the source samples i with (i + 1) % every[j] == 0
+};
+
+ChainSpec parse_chain(const std::string& text) {
+  ChainSpec c;
+  c.stages = parse_topics(text, "--chain");
+  if (c.stages.size() < 2) throw rehab::cli::UsageError("--chain: '" + text + "': at least a source and one relay");
+  const long p0 = c.stages[0].period_us;
+  for (const auto& t : c.stages) {
+    if (t.period_us <= 0 || t.period_us % (p0 > 0 ? p0 : 1) != 0 || p0 <= 0 || t.size < 24)
+      throw rehab::cli::UsageError("--chain: '" + t.name + "': every stage needs bytes >= 24 and a period_us, a multiple "
+                                   "of the source's (name:bytes:depth:writer_depth:period_us)");
+    c.every.push_back(t.period_us / p0);
+  }
+  for (std::size_t j = 1; j < c.every.size(); ++j) {
+    if (c.every[j] % c.every[j - 1] != 0)
+      throw rehab::cli::UsageError("--chain: '" + c.stages[j].name + "': its period must be a multiple of the stage before");
+  }
+  return c;
+}
+
+std::string chain_topic(const TopicSpec& t) { return "chain_" + t.name; }
+std::string unused_topic(const TopicSpec& t) { return "unused_" + std::to_string(::getpid()) + "_" + t.name; }
+
+// A relay (--relay J) or, with --listen, a reader of every stage (as our recorder and observer are).
+int run_chain_member(const Options& o, const ChainSpec& c, int relay, int max_seconds) {
+  ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+  signal(SIGTERM, on_signal);
+  signal(SIGINT, on_signal);
+  auto* p = make_participant(o, relay > 0 ? "raw_relay" : "raw_chain_listener");
+  std::vector<std::unique_ptr<Endpoint>> eps;
+  if (relay > 0) {
+    const auto j = static_cast<std::size_t>(relay);
+    if (j >= c.stages.size()) throw rehab::cli::UsageError("--relay: " + std::to_string(relay) + " has no stage");
+    RawSample out;
+    out.bytes.assign(c.stages[j].size, 0x5a);
+    std::atomic<Endpoint*> writer{nullptr};
+    eps.push_back(std::make_unique<Endpoint>(p, o, c.stages[j], chain_topic(c.stages[j]), unused_topic(c.stages[j]),
+                                             [](const RawSample&, const fdds::SampleInfo&) {}));
+    writer = eps.back().get();
+    const long every = c.every[j];
+    eps.push_back(std::make_unique<Endpoint>(
+        p, o, c.stages[j - 1], unused_topic(c.stages[j - 1]), chain_topic(c.stages[j - 1]),
+        [&, j, every](const RawSample& s, const fdds::SampleInfo& info) {
+          std::uint64_t i = 0;
+          std::memcpy(&i, s.bytes.data(), 8);
+          if ((i + 1) % static_cast<std::uint64_t>(every) != 0) return;
+          std::memcpy(out.bytes.data(), s.bytes.data(), 24);
+          if (j == 1) {
+            const std::int64_t first = info.source_timestamp.to_ns();
+            std::memcpy(out.bytes.data() + 16, &first, 8);
+          }
+          writer.load()->write(out);
+        }));
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(max_seconds);
+    while (!g_stop && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    eps.clear();
+  } else {
+    for (const auto& t : c.stages)
+      eps.push_back(std::make_unique<Endpoint>(p, o, t, unused_topic(t), chain_topic(t),
+                                               [](const RawSample&, const fdds::SampleInfo&) {}));
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(max_seconds);
+    while (!g_stop && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    eps.clear();
+  }
+  p->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(p);
+  return 0;
+}
+
+// `chains` end-to-end chains measured (after `warmup` of them), printed, returned as JSON.
+nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string& chain_arg, std::size_t warmup,
+                         std::size_t chains) {
+  auto a = child_args(o, "--relay", "--chain", chain_arg);
+  a.insert(a.begin() + 2, "0");  // the relay number, set per process below
+  std::vector<pid_t> children;
+  const auto stop_children = [&] {
+    for (pid_t pid : children) ::kill(pid, SIGTERM);
+    for (pid_t pid : children) ::waitpid(pid, nullptr, 0);
+  };
+  const auto spawn_member = [&](const std::string& role, const std::string& value) {
+    auto args = a;
+    args[1] = role;
+    args[2] = value;
+    if (role == "--listen") args.erase(args.begin() + 2);
+    std::vector<char*> argv;
+    for (auto& x : args) argv.push_back(x.data());
+    argv.push_back(nullptr);
+    pid_t pid = 0;
+    if (posix_spawn(&pid, "/proc/self/exe", nullptr, nullptr, argv.data(), environ) != 0) {
+      stop_children();
+      throw std::runtime_error("cannot start a chain process");
+    }
+    children.push_back(pid);
+  };
+  for (std::size_t j = 1; j < c.stages.size(); ++j) spawn_member("--relay", std::to_string(j));
+  for (int k = 0; k < o.fanout; ++k) spawn_member("--listen", "");
+  const std::size_t last = c.stages.size() - 1;
+  const auto every_end = static_cast<std::uint64_t>(c.every[last]);
+  const std::uint64_t total = (warmup + chains) * every_end;
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<std::int64_t> from_deadline, from_first, lateness, first_write;
+  std::uint64_t newest_end = 0;
+  std::size_t received = 0;
+  nlohmann::json result;
+  try {
+    auto* p = make_participant(o, "raw_chain_source");
+    {
+      Endpoint source(p, o, c.stages[0], chain_topic(c.stages[0]), unused_topic(c.stages[0]),
+                      [](const RawSample&, const fdds::SampleInfo&) {});
+      Endpoint sink(p, o, c.stages[last], unused_topic(c.stages[last]), chain_topic(c.stages[last]),
+                    [&](const RawSample& s, const fdds::SampleInfo& info) {
+                      std::uint64_t i = 0;
+                      std::int64_t deadline = 0, first = 0;
+                      std::memcpy(&i, s.bytes.data(), 8);
+                      std::memcpy(&deadline, s.bytes.data() + 8, 8);
+                      std::memcpy(&first, s.bytes.data() + 16, 8);
+                      std::lock_guard<std::mutex> l(m);
+                      ++received;
+                      newest_end = std::max(newest_end, i + 1);
+                      if (i + 1 > warmup * every_end) {
+                        const std::int64_t end = info.source_timestamp.to_ns();
+                        from_deadline.push_back(end - deadline);
+                        from_first.push_back(end - first);
+                        first_write.push_back(first - deadline);
+                      }
+                      cv.notify_one();
+                    });
+      const auto match_end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      // The source reaches relay 1 and the listeners; the sink hears the last relay.
+      while (source.writer_matched() < 1 + o.fanout) {
+        if (std::chrono::steady_clock::now() > match_end)
+          throw std::runtime_error("chain: relay 1 and the listeners did not match within 20 s");
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+      while (sink.reader_matched.load() == 0) {
+        if (std::chrono::steady_clock::now() > match_end)
+          throw std::runtime_error("chain: the last relay did not match within 20 s");
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));  // every relay's links settled
+      RawSample s;
+      s.bytes.assign(c.stages[0].size, 0x5a);
+      const auto period = std::chrono::microseconds(c.stages[0].period_us);
+      const auto steady0 = std::chrono::steady_clock::now() + period;
+      const std::int64_t wall0 =
+          wall_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(steady0 - std::chrono::steady_clock::now()).count();
+      for (std::uint64_t i = 0; i < total && !g_stop; ++i) {
+        const auto deadline = steady0 + i * period;
+        std::this_thread::sleep_until(deadline);
+        const auto woke = std::chrono::steady_clock::now();
+        const std::int64_t deadline_wall = wall0 + std::chrono::duration_cast<std::chrono::nanoseconds>(i * period).count();
+        std::memcpy(s.bytes.data(), &i, 8);
+        std::memcpy(s.bytes.data() + 8, &deadline_wall, 8);
+        source.write(s);
+        if (i + 1 > warmup * every_end) lateness.push_back(std::chrono::duration_cast<std::chrono::nanoseconds>(woke - deadline).count());
+      }
+      std::unique_lock<std::mutex> l(m);
+      cv.wait_for(l, std::chrono::seconds(2), [&] { return newest_end >= total; });
+    }
+    p->delete_contained_entities();
+    fdds::DomainParticipantFactory::get_instance()->delete_participant(p);
+  } catch (...) {
+    stop_children();
+    throw;
+  }
+  stop_children();
+  std::lock_guard<std::mutex> l(m);
+  const std::size_t lost = (warmup + chains) > received ? warmup + chains - received : 0;
+  nlohmann::json stages = nlohmann::json::array();
+  for (std::size_t j = 0; j < c.stages.size(); ++j)
+    stages.push_back({{"topic", c.stages[j].name}, {"bytes", c.stages[j].size}, {"depth", c.stages[j].depth},
+                      {"writer_depth", std::max(c.stages[j].depth, c.stages[j].writer_depth)},
+                      {"period_us", c.stages[j].period_us}});
+  result = {{"relays", last},
+            {"fanout", o.fanout},
+            {"stages", stages},
+            {"chains", chains},
+            {"lost", lost},
+            {"from_deadline", to_json(stats_of(from_deadline))},
+            {"from_first_write", to_json(stats_of(from_first))},
+            {"source_write_after_deadline", to_json(stats_of(first_write))},
+            {"timer_lateness", to_json(stats_of(lateness))}};
+  std::printf("raw Fast DDS chain: a source every %ld us and %zu relays (%d extra readers per stage), %zu chains\n",
+              c.stages[0].period_us, last, o.fanout, chains);
+  std::printf("  %-34s %9s %9s %9s %9s\n", "", "p50", "p99", "p99.9", "max");
+  for (const char* k : {"from_deadline", "from_first_write", "source_write_after_deadline", "timer_lateness"}) {
+    const auto& w = result[k];
+    std::printf("  %-34s %9.1f %9.1f %9.1f %9.1f\n", k, w["p50_us"].get<double>(), w["p99_us"].get<double>(),
+                w["p99_9_us"].get<double>(), w["max_us"].get<double>());
+  }
+  if (lost > 0) std::printf("  (%zu chains lost)\n", lost);
+  return result;
+}
+
 int run_variants(const Options& base, const std::vector<TopicSpec>& topics, const std::string& topics_arg,
                  std::size_t warmup, std::size_t samples, std::chrono::microseconds period, const std::string& json_file) {
   struct Variant {
@@ -640,6 +855,12 @@ int main_body(int argc, char** argv) {
               std::string("0"));
   args.option("--cpus", "LIST", "CPUs of every process of the baseline, e.g. 0 (default: any; `rehab bench\n"
               "latency` gives the CPUs of our EMG chain)");
+  args.option("--chain", "LIST", "also measure a chain, name:bytes:depth:writer_depth:period_us,...: the\n"
+              "first stage written on a timer by this process, each later one relayed by a process of\n"
+              "its own once per its period (a multiple of the one before), as our EMG chain is; end to\n"
+              "end from the timer's deadline to the last relay's write");
+  args.option("--chains", "N", "measured chains for --chain (default: --samples)");
+  args.option("--relay", "J", "run as relay J of --chain (started by the ping process)");
   args.flag("--echo", "run as the echo process (started by the ping process)");
   args.flag("--listen", "run as a listener process (started by the ping process)");
   args.option("--max-seconds", "S", "echo: exit after this long at the latest", std::string("900"));
@@ -670,6 +891,10 @@ int main_body(int argc, char** argv) {
     if (const auto why = rehab::node::set_cpu_affinity(cpus); !why.empty())
       std::fprintf(stderr, "bench_raw_pingpong: --cpus %s not set: %s\n", cpus.c_str(), why.c_str());
   }
+  const auto chain_arg = args.get("--chain");
+  if (!chain_arg.empty() && (args.has("--relay") || args.get_flag("--listen")))
+    return run_chain_member(o, parse_chain(chain_arg), args.has("--relay") ? args.get_int("--relay", 1, 64) : 0,
+                            args.get_int("--max-seconds", 1, 86400));
   if (args.get_flag("--echo") || args.get_flag("--listen"))
     return run_echo(o, topics, args.get_int("--max-seconds", 1, 86400), args.get_flag("--listen"));
   if (args.get_flag("--variants"))
@@ -677,10 +902,24 @@ int main_body(int argc, char** argv) {
                         static_cast<std::size_t>(args.get_int("--samples", 10, 1000000)),
                         std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)),
                         args.has("--json") ? args.get("--json") : std::string());
-  return run_ping(o, topics, topics_arg, static_cast<std::size_t>(args.get_int("--warmup", 0, 100000)),
-                  static_cast<std::size_t>(args.get_int("--samples", 10, 1000000)),
-                  std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)),
-                  args.has("--json") ? args.get("--json") : std::string());
+  const auto warmup = static_cast<std::size_t>(args.get_int("--warmup", 0, 100000));
+  const auto samples = static_cast<std::size_t>(args.get_int("--samples", 10, 1000000));
+  const auto json_file = args.has("--json") ? args.get("--json") : std::string();
+  if (chain_arg.empty())
+    return run_ping(o, topics, topics_arg, warmup, samples, std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)),
+                    json_file);
+  const auto chain = parse_chain(chain_arg);  // before anything runs: a bad list stops it at once
+  nlohmann::json result;
+  const int rc = run_ping(o, topics, topics_arg, warmup, samples,
+                          std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)), "", &result);
+  const auto chains = args.has("--chains") ? static_cast<std::size_t>(args.get_int("--chains", 10, 1000000)) : samples;
+  result["chain"] = run_chain(o, chain, chain_arg, std::min<std::size_t>(warmup, 20), chains);
+  if (!json_file.empty()) {
+    std::ofstream out(json_file);
+    out << result.dump(2) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + json_file);
+  }
+  return rc != 0 || result["chain"]["lost"].get<std::size_t>() > 0 ? 1 : 0;
 }
 
 }  // namespace

@@ -116,31 +116,48 @@ std::string chain_cpus(const std::string& deployment) {
 // middleware's best case, with a process that never sleeps long.
 constexpr const char* kHotSuffix = "@1ms";
 
-std::string baseline_topics(const std::string& bed, const StreamPeriods& periods) {
+// One of each of our messages as the default deployment sends them (2 EMG channels, 5 samples per
+// frame, one FES channel, one path joint), for their serialized sizes.
+struct SampleMessages {
+  sim::SimEmgChunk chunk;
   msg::EmgFrame frame;
-  frame.bed_id(bed);
-  frame.channel_count(2);
-  frame.samples_per_channel(5);
-  frame.samples_uv(std::vector<float>(10, 1.0f));
   msg::EmgFeatures features;
-  features.bed_id(bed);
-  features.channels().resize(2);
-  features.normalised().resize(2);
   msg::PainEstimate pain;
-  pain.bed_id(bed);
-  pain.pain_class("moderate");
-  pain.top_rules().resize(6);
-  pain.fis_hash("0123456789abcdef");
   msg::StimulationCommand stim;
-  stim.bed_id(bed);
-  stim.channels().resize(1);
   msg::RobotCommand robot;
-  robot.bed_id(bed);
-  robot.target_position({0.0});
   msg::EmergencyStop estop;
-  estop.bed_id(bed);
-  estop.issuer("rehab bench latency");
-  estop.reason("latency measurement");
+};
+
+SampleMessages sample_messages(const std::string& bed) {
+  SampleMessages m;
+  m.chunk.bed_id(bed);
+  m.chunk.channel_count(2);
+  m.chunk.samples_per_channel(5);
+  m.chunk.samples_uv(std::vector<float>(10, 1.0f));
+  m.frame.bed_id(bed);
+  m.frame.channel_count(2);
+  m.frame.samples_per_channel(5);
+  m.frame.samples_uv(std::vector<float>(10, 1.0f));
+  m.features.bed_id(bed);
+  m.features.channels().resize(2);
+  m.features.normalised().resize(2);
+  m.pain.bed_id(bed);
+  m.pain.pain_class("moderate");
+  m.pain.top_rules().resize(6);
+  m.pain.fis_hash("0123456789abcdef");
+  m.stim.bed_id(bed);
+  m.stim.channels().resize(1);
+  m.robot.bed_id(bed);
+  m.robot.target_position({0.0});
+  m.estop.bed_id(bed);
+  m.estop.issuer("rehab bench latency");
+  m.estop.reason("latency measurement");
+  return m;
+}
+
+std::string baseline_topics(const std::string& bed, const StreamPeriods& periods) {
+  auto m = sample_messages(bed);
+  auto& [chunk, frame, features, pain, stim, robot, estop] = m;
   // The readers' depth is the contract's; the writers' is what our writers keep (dds::writer_qos).
   const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec, long period_us) {
     const auto one = [&](const std::string& n, long us) {
@@ -149,12 +166,33 @@ std::string baseline_topics(const std::string& bed, const StreamPeriods& periods
     };
     return one(name, period_us) + "," + one(std::string(name) + kHotSuffix, 1000);
   };
+  (void)chunk;
   return entry("emg_frame", serialized_size(frame), topics::kEmgFrames, periods.emg_frame) + "," +
          entry("features", serialized_size(features), topics::kEmgFeatures, periods.window) + "," +
          entry("pain", serialized_size(pain), topics::kPainEstimate, periods.window) + "," +
          entry("stim_command", serialized_size(stim), topics::kStimCommand, periods.command) + "," +
          entry("robot_command", serialized_size(robot), topics::kRobotCommand, periods.command) + "," +
          entry("estop", serialized_size(estop), topics::kEmergencyStop, periods.estop);
+}
+
+// The raw chain (bench_raw_pingpong --chain) shaped as our EMG path: the simulated amplifier's
+// chunk on its clock, then the gateway's frame (every chunk), the features, the pain estimate and
+// the stimulation command (once per feature window), each stage with our message's size and depths.
+std::string baseline_chain(const std::string& bed, const StreamPeriods& periods) {
+  auto m = sample_messages(bed);
+  auto& [chunk, frame, features, pain, stim, robot, estop] = m;
+  (void)robot;
+  (void)estop;
+  const auto stage = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec, long period_us) {
+    return std::string(name) + ":" + std::to_string(std::max<std::uint32_t>(size, 24)) + ":" +
+           std::to_string(spec.qos.history_depth) + ":" + std::to_string(dds::writer_qos(spec.qos).history().depth) +
+           ":" + std::to_string(period_us);
+  };
+  return stage("emg_chunk", serialized_size(chunk), topics::kSimEmg, periods.emg_frame) + "," +
+         stage("emg_frame", serialized_size(frame), topics::kEmgFrames, periods.emg_frame) + "," +
+         stage("features", serialized_size(features), topics::kEmgFeatures, periods.window) + "," +
+         stage("pain", serialized_size(pain), topics::kPainEstimate, periods.window) + "," +
+         stage("stim_command", serialized_size(stim), topics::kStimCommand, periods.window);
 }
 
 // A child process; stdout+stderr go to a log file.
@@ -237,7 +275,7 @@ int writer_heartbeat_ms() {
   return static_cast<int>(hb.seconds * 1000 + hb.nanosec / 1000000);
 }
 
-Baseline start_baseline(const std::string& exe, const std::string& topics, int samples, int domain,
+Baseline start_baseline(const std::string& exe, const std::string& topics, const std::string& chain, int samples, int domain,
                         const std::string& dir, const std::string& tag, int rt_priority, const std::string& cpus) {
   Baseline b;
   b.json_file = dir + "/baseline_" + tag + ".json";
@@ -246,7 +284,8 @@ Baseline start_baseline(const std::string& exe, const std::string& topics, int s
   std::vector<std::string> argv{exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
                                 "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
                                 "--heartbeat-ms", std::to_string(writer_heartbeat_ms()),
-                                "--json", b.json_file, "--dds-profiles", dds::default_profiles_file()};
+                                "--json", b.json_file, "--dds-profiles", dds::default_profiles_file(),
+                                "--chain", chain, "--chains", std::to_string(samples)};
   if (!cpus.empty()) {
     argv.push_back("--cpus");
     argv.push_back(cpus);
@@ -466,13 +505,14 @@ int run_latency(int argc, char** argv) {
   std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n", baseline_samples,
                baseline_domain);
   const auto topics_arg = baseline_topics(bed, stream_periods(deployment));
+  const auto chain_arg = baseline_chain(bed, stream_periods(deployment));
   auto baseline_cpus = args.has("--baseline-cpus") ? args.get("--baseline-cpus") : chain_cpus(deployment);
   if (baseline_cpus == "none") baseline_cpus.clear();
   if (!baseline_cpus.empty()) {
     node::parse_cpu_list(baseline_cpus, static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
     std::fprintf(stderr, "      baseline on CPUs %s, as the deployment's EMG chain\n", baseline_cpus.c_str());
   }
-  Baseline quiet = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority,
+  Baseline quiet = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority,
                                   baseline_cpus);
   finish_baseline(quiet);
   std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
@@ -512,7 +552,7 @@ int run_latency(int argc, char** argv) {
         }
         if (collected && loaded.pid == 0) {
           std::fprintf(stderr, "\n  our hops collected; the baseline again, while our system runs...\n");
-          loaded = start_baseline(pingpong, topics_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority,
+          loaded = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority,
                                   baseline_cpus);
         }
         n_pain = obs.pain_.size();
@@ -666,6 +706,12 @@ int run_latency(int argc, char** argv) {
                     w.p50, w.p99, w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
                     t.value("writer_depth", t.at("depth").get<int>()), t.value("period_us", 0) / 1000.0);
       }
+      if (b->raw.contains("chain")) {
+        const auto& c = b->raw.at("chain");
+        const auto w = latency::from_json(c.at("from_deadline"));
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | deadline -> %d relays' writes (as amplifier ... coordinator)\n",
+                    "chain", w.count, w.p50, w.p99, w.p999, w.max, c.at("relays").get<int>());
+      }
     }
     std::printf("  our hops: ratios to the baseline measured while our system ran, at our streams' rates | every 1 ms:\n");
     json jhops = json::array();
@@ -716,6 +762,21 @@ int run_latency(int argc, char** argv) {
         if (h.name == name) return h.stats;
       throw std::logic_error(std::string("no hop ") + name);
     };
+    // The whole path against the raw chain of the same shape, run in the same baseline processes.
+    json vs_chain = json::object();
+    {
+      const auto& e = stats_of("EMG sample->stim command");
+      const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
+      std::printf("  EMG sample->stim command against the raw chain (timer + 4 relays, nothing of ours):");
+      for (const auto* b : {&loaded, &quiet}) {
+        if (!b->raw.contains("chain")) continue;
+        const auto w = latency::from_json(b->raw.at("chain").at("from_deadline"));
+        const char* tag = b == &loaded ? "while our system ran" : "before";
+        std::printf(" %s %.2fx p50 %.2fx p99%s", tag, ratio(e.p50, w.p50), ratio(e.p99, w.p99), b == &loaded ? ";" : "\n");
+        vs_chain[b == &loaded ? "loaded" : "quiet"] = {{"chain_p50_us", w.p50}, {"chain_p99_us", w.p99},
+                                                      {"ratio_p50", ratio(e.p50, w.p50)}, {"ratio_p99", ratio(e.p99, w.p99)}};
+      }
+    }
     const json tail = print_tail_attribution(e2e_parts);
     const auto& e2s = stats_of("EMG sample->stim command");
     const auto& es = stats_of("estop->stim zero");
@@ -727,6 +788,7 @@ int run_latency(int argc, char** argv) {
            {"deployment", deployment},           {"baseline_rt_priority", rt_priority},
            {"baseline_cpus", baseline_cpus.empty() ? "any" : baseline_cpus},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
            {"hops", jhops},                      {"emg_to_stim_tail", tail},
+           {"emg_to_stim_vs_raw_chain", vs_chain},
            {"complete", rc == 0}};
   } catch (...) {
     ::kill(launcher, SIGINT);
