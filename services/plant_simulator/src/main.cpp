@@ -83,7 +83,15 @@ int run(int argc, char** argv) {
       }});
 
   const double period_s = cfg.emg.chunk_samples / cfg.emg.sample_rate_hz;
-  node::PeriodicLoop loop(std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9)));
+  // Two wake-ups per update: on the even ones the amplifier's chunk is acquired and published (and
+  // the physics advanced), on the odd ones, half an update later, the drive reports its encoders.
+  // Written back to back, the encoder reading woke the robot bridge (SCHED_FIFO 20) just as the
+  // gateway (15) woke for the chunk, and the bridge took the gateway's CPU: 70 µs more at p50 on
+  // plant->gateway for the chunks an encoder write followed, measured in one bench run (README
+  // "Latency"). Real devices have clocks of their own; only a simulation lines them up.
+  const auto update = std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9));
+  node::PeriodicLoop loop(update / 2);
+  const auto first_deadline = loop.next_deadline();  // wake-up 1 (odd: the encoders)
   const auto sensor_every =
       static_cast<std::uint64_t>(std::max(1L, std::lround(1.0 / (period_s * cfg.encoder_rate_hz))));
   log->info("running: {} joint(s), EMG {} ch at {} Hz in chunks of {}, seed {}", cfg.joints.size(),
@@ -102,17 +110,19 @@ int run(int argc, char** argv) {
   bool drive_link_lost = true, stim_link_lost = true;
   int last_repetition = 0;
   constexpr int kMaxChunksPerWake = 400;  // 2 s of EMG at 1 kHz in chunks of 5
-  // Sample i is acquired at clock_start + i / fs. The clock is placed so that the loop's wake-ups
-  // fall on the acquisition of each chunk's last sample: chunk j (samples jB .. jB+B-1) ends at
-  // clock_start + (jB+B-1) / fs = the loop's (j+1)-th deadline.
-  const auto clock_start = loop.next_deadline() - std::chrono::duration_cast<SteadyClock::duration>(
-                                                      std::chrono::duration<double>((cfg.emg.chunk_samples - 1) /
-                                                                                    cfg.emg.sample_rate_hz));
+  // Sample i is acquired at clock_start + i / fs. The clock is placed so that the loop's even
+  // wake-ups fall on the acquisition of each chunk's last sample: chunk j (samples jB .. jB+B-1)
+  // ends at clock_start + (jB+B-1) / fs = the loop's 2(j+1)-th deadline.
+  const auto clock_start = first_deadline + (update - update / 2) -
+                           std::chrono::duration_cast<SteadyClock::duration>(std::chrono::duration<double>(
+                               (cfg.emg.chunk_samples - 1) / cfg.emg.sample_rate_hz));
   const std::int64_t clock_start_ns =
       now_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(clock_start - SteadyClock::now()).count();
   while (!node::shutdown_requested()) {
     loop.wait();
     const auto now = SteadyClock::now();
+    // The index of the deadline this wake-up is for (1, 2, ...; a late one skips some).
+    const auto tick = static_cast<std::uint64_t>((loop.next_deadline() - first_deadline) / (update / 2));
     {
       std::lock_guard<std::mutex> lock(mutex);
       const bool drive_lost = now - drive_time > kLinkTimeout;
@@ -161,8 +171,9 @@ int run(int argc, char** argv) {
                 plant::to_string(plant.behaviour()));
     }
 
-    // The drive reports at its encoder rate: every `sensor_every`-th update.
-    if (loop.count() % sensor_every == 0) {
+    // The drive reports at its encoder rate, half an update after the chunk: every
+    // `sensor_every`-th odd wake-up.
+    if (tick % 2 == 1 && (tick / 2) % sensor_every == 0) {
       const auto readings = plant.joints();
       sensors.position().resize(readings.size());
       sensors.velocity().resize(readings.size());
