@@ -455,7 +455,9 @@ int run_latency(int argc, char** argv) {
       "  coordinator->robot  robot command -> first robot status with last_command_sequence = it\n"
       "  EMG->stim command   newest sample of the EMG frame completing the window -> the command\n"
       "  estop->stim zero    E-stop source timestamp -> first status with every channel at 0 (E-stop reason)\n"
-      "Prints p50/p99/p99.9/max and each hop's ratio to the baseline; never fails on time.\n"
+      "Prints p50/p99/p99.9/max and each hop's ratio to the baseline, the EMG path against a raw\n"
+      "chain of its shape (a timer and 4 relay processes, bench_raw_pingpong --chain), and where the\n"
+      "slowest 1 % of those paths spent their time; never fails on time.\n"
       "Exit 1 when a figure could not be measured.");
   args.option("--samples", "N", "pain estimates to observe in the running session (bounds every hop)", std::string("600"));
   args.option("--baseline-samples", "N", "ping-pong exchanges per baseline topic (each topic as often as\n"
