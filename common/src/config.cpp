@@ -3,6 +3,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <vector>
 #include <sstream>
 
 namespace rehab::config {
@@ -27,8 +29,60 @@ std::string range_text(double min, double max) {
 }  // namespace
 
 nlohmann::json parse_json_text(const std::string& text, const std::string& origin) {
+  // Where the parser is (the keys down to the current value), and the keys of every object being
+  // read, so that a duplicate key or a number out of range is named where it is.
+  std::vector<std::set<std::string>> keys;  // per open object
+  std::vector<std::string> path;            // names of the open containers ("[]": an array's element)
+  std::vector<bool> pushed, in_array;       // per open container: added to path; is an array
+  std::string last_key;
+  const auto where = [&](const std::string& key) {
+    std::string w;
+    for (const auto& k : path) w += (w.empty() || k == "[]" ? "" : ".") + k;
+    if (!key.empty()) w += (w.empty() ? "" : ".") + key;
+    return w.empty() ? std::string("the top level") : w;
+  };
+  const nlohmann::json::parser_callback_t track = [&](int, nlohmann::json::parse_event_t event,
+                                                      nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    switch (event) {
+      case E::object_start:
+      case E::array_start: {
+        std::string name = last_key;
+        if (name.empty() && !in_array.empty() && in_array.back()) name = "[]";
+        pushed.push_back(!name.empty());
+        if (!name.empty()) path.push_back(name);
+        in_array.push_back(event == E::array_start);
+        if (event == E::object_start) keys.emplace_back();
+        last_key.clear();
+        break;
+      }
+      case E::object_end:
+      case E::array_end:
+        if (!pushed.empty()) {
+          if (pushed.back()) path.pop_back();
+          pushed.pop_back();
+          in_array.pop_back();
+        }
+        if (event == E::object_end && !keys.empty()) keys.pop_back();
+        last_key.clear();
+        break;
+      case E::key: {
+        const auto k = parsed.get<std::string>();
+        if (!keys.empty() && !keys.back().insert(k).second) {
+          throw ConfigError(origin + ": at " + where(k) + ": duplicate key '" + k +
+                            "' (each key once per object: a second one would silently replace the first)");
+        }
+        last_key = k;
+        break;
+      }
+      case E::value:
+        last_key.clear();
+        break;
+    }
+    return true;
+  };
   try {
-    return nlohmann::json::parse(text);
+    return nlohmann::json::parse(text, track);
   } catch (const nlohmann::json::parse_error& e) {
     // Translate the byte offset into a line and column a person can find.
     std::size_t line = 1, col = 1;
@@ -45,10 +99,24 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& origi
     const auto pos = what.find("syntax error");
     throw ConfigError(origin + ":" + std::to_string(line) + ":" + std::to_string(col) +
                       ": malformed JSON: " + (pos == std::string::npos ? what : what.substr(pos)));
+  } catch (const nlohmann::json::exception& e) {
+    // E.g. a number beyond a double (1e309): named by the key it is the value of.
+    throw ConfigError(origin + ": at " + where(last_key) + ": " + e.what());
   }
 }
 
 std::string read_text_file(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const auto status = fs::status(path, ec);
+  if (ec || !fs::exists(status)) throw ConfigError(path + ": cannot open file (missing or unreadable)");
+  // A device or a FIFO would be read without end; a configuration is a small regular file.
+  if (!fs::is_regular_file(status)) throw ConfigError(path + ": not a regular file");
+  const auto size = fs::file_size(path, ec);
+  if (!ec && size > kMaxTextFileBytes) {
+    throw ConfigError(path + ": " + std::to_string(size) + " bytes, larger than a configuration may be (" +
+                      std::to_string(kMaxTextFileBytes) + ")");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path + ": cannot open file (missing or unreadable)");
   std::ostringstream ss;

@@ -1,6 +1,9 @@
 // Strict JSON configuration: every key typed and range-checked, unknown and missing keys rejected,
 // and every error naming the file, the JSON path and what was allowed.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <cstdio>
 
 #include <cmath>
 #include <cstdint>
@@ -343,6 +346,57 @@ TEST(JsonObject, RawAndFail) {
             "d.json: at hosts[0].missing: missing required key (expected a value)");
   EXPECT_EQ(config_error([&] { o.fail("v", "must be greater than min_position"); }),
             "d.json: at hosts[0].v: must be greater than min_position");
+}
+
+}  // namespace
+
+namespace {
+
+TEST(ParseJson, ADuplicateKeyIsRefusedNamedWhereItIs) {
+  // The second ceiling would otherwise silently win.
+  auto msg = config_error([] {
+    rehab::config::parse_json_text(R"({"amplitude_ceiling": [40, 40], "amplitude_ceiling": [100, 100]})", "stim.json");
+  });
+  EXPECT_EQ(msg, "stim.json: at amplitude_ceiling: duplicate key 'amplitude_ceiling' (each key once per object: a "
+                 "second one would silently replace the first)");
+  msg = config_error([] {
+    rehab::config::parse_json_text(
+        R"({"stimulation": {"fes_channels": [{"channel": 1}, {"channel": 2, "muscle": "q", "channel": 3}]}})",
+        "s.json");
+  });
+  EXPECT_EQ(msg.rfind("s.json: at stimulation.fes_channels[].channel: duplicate key 'channel'", 0), 0u) << msg;
+  // The same key in two objects is no duplicate.
+  const auto j = rehab::config::parse_json_text(R"({"a": {"x": 1}, "b": {"x": 2}, "x": [{"x": 3}, {"x": 4}]})", "t");
+  EXPECT_EQ(j["x"][1]["x"], 4);
+}
+
+TEST(ParseJson, ANumberBeyondADoubleIsNamedByItsKey) {
+  const auto msg = config_error([] {
+    rehab::config::parse_json_text("{\"robot\": {\"max_speed\": 1e309}}", "robot.json");
+  });
+  EXPECT_EQ(msg.rfind("robot.json: at robot.max_speed: ", 0), 0u) << msg;
+  EXPECT_NE(msg.find("1e309"), std::string::npos) << msg;
+}
+
+TEST(ReadTextFile, ADeviceOrAFifoIsRefusedNotReadWithoutEnd) {
+  auto msg = config_error([] { rehab::config::read_text_file("/dev/zero"); });
+  EXPECT_EQ(msg, "/dev/zero: not a regular file");
+  const std::string fifo = std::string(COMMON_TEST_WORK_DIR) + "/config.fifo";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  msg = config_error([&] { rehab::config::read_text_file(fifo); });
+  EXPECT_EQ(msg, fifo + ": not a regular file");
+  std::remove(fifo.c_str());
+  // Larger than a configuration may be.
+  const std::string big = std::string(COMMON_TEST_WORK_DIR) + "/big.json";
+  {
+    std::ofstream out(big, std::ios::binary);
+    out.seekp(static_cast<std::streamoff>(rehab::config::kMaxTextFileBytes));
+    out.put('x');
+  }
+  msg = config_error([&] { rehab::config::read_text_file(big); });
+  EXPECT_NE(msg.find("larger than a configuration may be"), std::string::npos) << msg;
+  std::remove(big.c_str());
 }
 
 }  // namespace

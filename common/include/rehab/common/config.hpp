@@ -23,6 +23,8 @@ class ConfigError : public std::runtime_error {
 // Reads and parses a JSON file; a parse error names the file, line and column.
 nlohmann::json load_json_file(const std::string& path);
 // The whole content of a file; ConfigError naming it when it cannot be read.
+// Refuses what is not a regular file (a device, a FIFO) and files above kMaxTextFileBytes.
+constexpr std::uintmax_t kMaxTextFileBytes = 16u << 20;
 std::string read_text_file(const std::string& path);
 // A path written in a config file, resolved against that file's folder when relative.
 std::string resolve_relative(const std::string& config_file, const std::string& path);
