@@ -21,6 +21,7 @@ find_package(spdlog REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED)
 
 # Warning flags for project targets (not for generated type support).
 add_library(rehab_warnings INTERFACE)

@@ -6,8 +6,9 @@ target_link_libraries(rehab_config PUBLIC nlohmann_json::nlohmann_json PRIVATE r
 # rehab_common: the DDS runtime (participant, topic contracts, typed writers/readers) and what every
 # service process shares (logging, signals, loop timing, heartbeat).
 if(TARGET rehab_idl)
-  add_library(rehab_common STATIC src/topics.cpp src/dds.cpp src/node.cpp src/fault_hook.cpp)
+  add_library(rehab_common STATIC src/topics.cpp src/dds.cpp src/node.cpp src/fault_hook.cpp src/access.cpp
+                                   src/security.cpp)
   target_include_directories(rehab_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(rehab_common PUBLIC rehab_config rehab_idl spdlog::spdlog Threads::Threads
-                        PRIVATE rehab_warnings)
+                        PRIVATE OpenSSL::Crypto rehab_warnings)
 endif()

@@ -390,6 +390,9 @@ int main_body(int argc, char** argv) {
                                                  : 100 + static_cast<int>(::getpid() % 100);
   if (args.has("--dds-profiles")) s.participant.profiles_file = args.get("--dds-profiles");
   s.participant.profile = args.get("--dds-profile");
+  // A benchmark of the feature path in one process: no DDS Security (this host only); the secured
+  // system's latency is `rehab bench latency`'s.
+  s.participant.insecure = true;
 
   if (!args.get_flag("--intraprocess")) {
     // Must be set before the first participant exists.

@@ -14,9 +14,12 @@ set_tests_properties(bench.raw_pingpong_smoke PROPERTIES TIMEOUT 120)
 # each hop, both end-to-end paths) comes out (exit 1 if one is missing). Never time-bounded.
 if(TARGET rehab)
   add_test(NAME bench.latency_smoke
-           COMMAND rehab bench latency --samples 40 --baseline-samples 100 --estops 5
+           COMMAND rehab bench latency --samples 40 --baseline-samples 50 --estops 5
+                   --session ${CMAKE_SOURCE_DIR}/tests/integration/short_session.json
                    --json ${CMAKE_CURRENT_BINARY_DIR}/latency_smoke.json)
-  set_tests_properties(bench.latency_smoke PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  # The deployment runs with DDS Security: an identity store of the build's, created on the first run.
+  set_tests_properties(bench.latency_smoke PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE
+                       ENVIRONMENT REHAB_SECURITY_DIR=${CMAKE_BINARY_DIR}/test-security)
 endif()
 
 # The raw chain (--chain: a timer-driven source and relays in processes of their own) runs end to

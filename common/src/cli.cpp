@@ -172,6 +172,27 @@ namespace {
 std::atomic<int> g_exit_status_override{0};
 }  // namespace
 
+std::string bed_id_problem(const std::string& bed) {
+  if (bed.empty()) return "is empty";
+  if (bed.size() > 64) return "is longer than 64 characters";
+  if (bed.front() == '.' || bed.front() == '-') return "must not start with '.' or '-'";
+  for (const char c : bed) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+                    c == '-' || c == '.';
+    if (!ok) {
+      const std::string what = static_cast<unsigned char>(c) < 0x20 ? "a control character" : "'" + std::string(1, c) + "'";
+      return "contains " + what + ": a bed id is 1-64 letters, digits, '_', '-' or '.' (no wildcard, path or quote)";
+    }
+  }
+  if (bed.find("..") != std::string::npos) return "must not contain '..'";
+  return "";
+}
+
+void check_bed_id(const std::string& bed, const std::string& option) {
+  const auto problem = bed_id_problem(bed);
+  if (!problem.empty()) throw UsageError(option + ": '" + bed + "' " + problem);
+}
+
 void set_exit_status(int status) { g_exit_status_override = status; }
 
 int guarded_main(const std::string& program, const std::function<int()>& body) {

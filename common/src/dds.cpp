@@ -9,6 +9,9 @@
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <filesystem>
 
+#include "rehab/common/cli.hpp"
+#include "rehab/common/security.hpp"
+
 namespace rehab::dds {
 namespace {
 
@@ -39,8 +42,13 @@ void apply_contract(Qos& qos, const topics::QosContract& c) {
   qos.lifespan().duration = to_duration(c.lifespan);
 }
 
-// The partition of one bed; a station watching every bed subscribes to "bed:*".
-std::string bed_partition(const std::string& bed) { return "bed:" + bed; }
+// The partition of one bed; a station watching every bed subscribes to "bed:*". A replayed
+// recording is published in "replay:<bed>", which no live bed's process joins.
+std::string bed_partition(const std::string& kind, const std::string& bed) { return kind + ":" + bed; }
+
+// Under DDS Security a lease that expires during the handshakes of a loaded host is not always
+// recovered by Fast DDS 2.9; safety never rests on it (command deadline 50 ms, liveliness 100 ms).
+constexpr std::int32_t kSecureLeaseS = 3;
 
 std::once_flag g_profiles_once;
 std::string g_profiles_loaded;
@@ -139,6 +147,30 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
     throw DdsError("participant profile '" + options_.profile + "' not found in " + file);
   }
   if (!options_.name.empty()) pqos.name(options_.name);
+  if (const auto problem = cli::bed_id_problem(options_.bed_id); !problem.empty()) {
+    throw DdsError("bed id '" + options_.bed_id + "' " + problem);
+  }
+  if (options_.partition_kind != "bed" && options_.partition_kind != "replay") {
+    throw DdsError("partition kind '" + options_.partition_kind + "' is neither bed nor replay");
+  }
+  if (options_.insecure) {
+    if (security::has_security(pqos)) {
+      throw DdsError("--insecure, but profile '" + options_.profile + "' of " + file + " enables DDS Security");
+    }
+    security::restrict_to_this_host(pqos);
+  } else if (security::has_security(pqos)) {
+    secure_ = true;  // a profile with security of its own (its identity is in the profile)
+  } else if (options_.unsecured_network_benchmark) {
+    // dds.hpp: a transport benchmark's plain baseline, never a participant of the system.
+  } else {
+    const auto dir = options_.security_dir.empty() ? security::default_store() : options_.security_dir;
+    const auto files = security::locate(dir, options_.identity);
+    security::apply(pqos, files);
+    secure_ = true;
+    identity_ = options_.identity;
+    auto& lease = pqos.wire_protocol().builtin.discovery_config.leaseDuration;
+    if (lease.seconds < kSecureLeaseS) lease = eprosima::fastrtps::Duration_t(kSecureLeaseS, 0);
+  }
   if (options_.no_shared_memory) {
     // A process that died by a signal leaves its shared-memory port behind; a new participant
     // that takes the same port recreates its segment while peers keep writing into the old one, so
@@ -161,16 +193,21 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
       if (!has_udp) user.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
     }
   }
-  participant_ = factory->create_participant(options_.domain_id, pqos);
+  // Only the security callbacks: every entity keeps its own listener for its own events.
+  participant_ = factory->create_participant(options_.domain_id, pqos, &listener_, fdds::StatusMask::none());
   if (participant_ == nullptr) {
     throw DdsError("cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +
-                   " with profile '" + options_.profile + "'");
+                   " with profile '" + options_.profile + "'" +
+                   (secure_ ? " (DDS Security refused it: the identity's certificate, key, permissions or "
+                              "governance do not verify against the CA; Fast DDS's log above says which)"
+                            : ""));
   }
-  if (options_.bed_id.empty()) throw DdsError("a participant needs a bed id");
+  prefix_ = participant_->guid().guidPrefix;
+  const auto partition = bed_partition(options_.partition_kind, options_.bed_id);
   fdds::PublisherQos pub_qos = fdds::PUBLISHER_QOS_DEFAULT;
-  pub_qos.partition().push_back(bed_partition(options_.bed_id).c_str());
+  pub_qos.partition().push_back(partition.c_str());
   fdds::SubscriberQos sub_qos = fdds::SUBSCRIBER_QOS_DEFAULT;
-  sub_qos.partition().push_back(bed_partition(options_.bed_id).c_str());
+  sub_qos.partition().push_back(partition.c_str());
   publisher_ = participant_->create_publisher(pub_qos);
   subscriber_ = participant_->create_subscriber(sub_qos);
   if (publisher_ == nullptr || subscriber_ == nullptr) throw DdsError("cannot create publisher/subscriber");
@@ -187,7 +224,7 @@ fdds::Subscriber* Participant::all_beds_subscriber() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (all_subscriber_ != nullptr) return all_subscriber_;
   fdds::SubscriberQos qos = fdds::SUBSCRIBER_QOS_DEFAULT;
-  qos.partition().push_back("bed:*");
+  qos.partition().push_back((options_.partition_kind + ":*").c_str());
   all_subscriber_ = participant_->create_subscriber(qos);
   if (all_subscriber_ == nullptr) throw DdsError("cannot create the all-beds subscriber");
   return all_subscriber_;
@@ -251,6 +288,87 @@ std::uint32_t Participant::rejected_samples() const {
   std::uint32_t n = retired_rejected_;
   for (const auto* c : streams_) n += c->rejected.load();
   return n;
+}
+
+}  // namespace rehab::dds
+
+namespace rehab::dds {
+
+std::string to_hex(const GuidPrefix& prefix) {
+  static const char* digits = "0123456789abcdef";
+  std::string out;
+  for (const auto b : prefix.value) {
+    out += digits[(b >> 4) & 0xf];
+    out += digits[b & 0xf];
+  }
+  return out;
+}
+
+std::string to_string(const eprosima::fastrtps::rtps::GUID_t& guid) {
+  static const char* digits = "0123456789abcdef";
+  std::string out = to_hex(guid.guidPrefix) + ".";
+  for (const auto b : guid.entityId.value) {
+    out += digits[(b >> 4) & 0xf];
+    out += digits[b & 0xf];
+  }
+  return out;
+}
+
+std::string Participant::announced_identity(const GuidPrefix& remote) const {
+  std::lock_guard<std::mutex> lock(security_mutex_);
+  const auto it = announced_.find(remote);
+  return it == announced_.end() ? std::string() : it->second;
+}
+
+void Participant::on_security_refusal(std::function<void(const Refusal&)> callback) {
+  std::lock_guard<std::mutex> lock(security_mutex_);
+  on_refusal_ = std::move(callback);
+}
+
+std::vector<Participant::EndpointState> Participant::endpoints() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<EndpointState> out;
+  for (const auto* c : streams_) {
+    EndpointState e;
+    e.topic = c->topic;
+    e.writer = c->writer;
+    std::lock_guard<std::mutex> peers_lock(c->peers_mutex);
+    for (const auto& [prefix, n] : c->peers) e.matched.push_back(prefix);
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
+                                                     eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) {
+  using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERY_STATUS;
+  const auto prefix = info.info.m_guid.guidPrefix;
+  std::lock_guard<std::mutex> lock(p_->security_mutex_);
+  if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
+    p_->announced_.erase(prefix);
+    return;
+  }
+  // The identity token's subject, e.g. "CN=aan_coordinator.bed1, O=..., C=...": keep the CN.
+  for (const auto& prop : info.info.identity_token_.properties()) {
+    if (prop.name() != "dds.cert.sn") continue;
+    auto cn = prop.value();
+    const auto at = cn.find("CN=");
+    if (at != std::string::npos) cn = cn.substr(at + 3, cn.find(',', at) == std::string::npos ? std::string::npos
+                                                                                               : cn.find(',', at) - at - 3);
+    p_->announced_[prefix] = cn;
+  }
+}
+
+void Participant::Listener::onParticipantAuthentication(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) {
+  if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
+  p_->refusals_.fetch_add(1);
+  std::function<void(const Refusal&)> callback;
+  {
+    std::lock_guard<std::mutex> lock(p_->security_mutex_);
+    callback = p_->on_refusal_;
+  }
+  if (callback) callback(Refusal{info.guid.guidPrefix, "authentication failed (no identity of the clinic CA, or a revoked or expired one)"});
 }
 
 }  // namespace rehab::dds

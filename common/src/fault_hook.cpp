@@ -111,7 +111,7 @@ DelayLine& delay_line() {
 }  // namespace
 
 bool is_protected(const std::string& topic) {
-  static const char* const kProtected[] = {topics::kHeartbeat.name,     topics::kSafetyEvents.name,
+  static const char* const kProtected[] = {topics::kHeartbeat.name,     topics::kEndpointReport.name, topics::kSafetyEvents.name,
                                            topics::kEmergencyStop.name, topics::kSessionControl.name,
                                            topics::kSimRobotDrive.name, topics::kSimStimOutput.name};
   return std::any_of(std::begin(kProtected), std::end(kProtected), [&](const char* p) { return topic == p; });

@@ -1,6 +1,8 @@
 #include "rehab/common/node.hpp"
 
+#include "rehab/common/access.hpp"
 #include "rehab/common/fault_hook.hpp"
+#include "rehab/common/security.hpp"
 
 #include <sched.h>
 #include <sys/mman.h>
@@ -49,12 +51,37 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
             "UDPv4 only, no shared-memory transport (the launcher gives it to every service it\n"
             "restarts: peers could otherwise keep writing into the previous process's shared-memory\n"
             "port, and never reach the new one)");
+  add_security_options(args);
+  args.flag("--replay", "join the replay partition replay:<bed> (a replayed recording, `rehab replay`) instead\n"
+            "of the live bed's");
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
 }
 
+void add_security_options(cli::ArgParser& args) {
+  args.option("--security", "DIR",
+              "DDS Security identity store or host bundle (`rehab security`; default: $REHAB_SECURITY_DIR,\n"
+              "else the checkout's security/)");
+  args.option("--identity", "NAME", "DDS Security identity to run as (default: <service>.<bed>)");
+  args.flag("--insecure",
+            "development only: no DDS Security; shared memory and UDP on 127.0.0.1 only, with a warning\n"
+            "at start and in every heartbeat");
+}
+
+void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o, const std::string& identity) {
+  o.insecure = args.get_flag("--insecure");
+  if (o.insecure && (args.has("--security") || args.has("--identity"))) {
+    throw cli::UsageError("--insecure excludes --security and --identity");
+  }
+  o.security_dir = args.get("--security");
+  o.identity = args.has("--identity") ? args.get("--identity") : identity;
+  if (o.insecure) spdlog::warn("{}", security::kInsecureWarning);
+}
+
 bool check_only(const cli::ArgParser& args, const std::string& file) {
+  // A bed id names a partition, an identity and files: refused here already, before any check passes.
+  cli::check_bed_id(args.get("--bed"));
   if (!args.get_flag("--check-config")) return false;
   std::printf("%s: ok\n", file.c_str());
   return true;
@@ -66,10 +93,10 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args, const st
   dds::ParticipantOptions o;
   o.domain_id = args.get_int("--domain", 0, 232);
   o.bed_id = args.get("--bed");
-  if (o.bed_id.empty() || o.bed_id.size() > 64 || o.bed_id.find('\'') != std::string::npos) {
-    throw cli::UsageError("--bed: '" + o.bed_id + "' must be 1-64 characters without quotes");
-  }
+  cli::check_bed_id(o.bed_id);
   o.profiles_file = args.get("--dds-profiles");
+  apply_security_options(args, o, service + "." + o.bed_id);
+  if (args.get_flag("--replay")) o.partition_kind = "replay";
   o.profile = args.get("--dds-profile");
   o.name = service + "@" + o.bed_id;
   o.no_shared_memory = args.get_flag("--no-shared-memory");
@@ -204,11 +231,67 @@ double PeriodicLoop::take_max_period_ms() {
 HealthReporter::HealthReporter(dds::Participant& participant, std::string service)
     : participant_(participant) {
   writer_ = participant.make_writer<msg::Heartbeat>(topics::kHeartbeat);
+  endpoint_writer_ = participant.make_writer<msg::EndpointReport>(topics::kEndpointReport);
+  safety_writer_ = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
   sample_.service(std::move(service));
   sample_.pid(static_cast<std::uint32_t>(::getpid()));
   char host[256] = {0};
   ::gethostname(host, sizeof(host) - 1);
   sample_.host(host);
+  sample_.security(participant.secure() ? msg::SECURITY_ON : msg::SECURITY_OFF_DEVELOPMENT);
+  sample_.identity(participant.identity());
+  report_.service(sample_.service());
+  report_.participant(dds::to_hex(participant.guid_prefix()));
+  report_.identity(participant.identity());
+  report_.pid(sample_.pid());
+  report_.host(sample_.host());
+  // A participant refused by DDS Security is a safety event in the recording (once per peer and
+  // minute: Fast DDS repeats a failed handshake every second).
+  participant.on_security_refusal([this](const dds::Participant::Refusal& r) {
+    std::lock_guard<std::mutex> lock(refusal_mutex_);
+    pending_refusals_.push_back(r);
+  });
+}
+
+namespace {
+msg::SafetyEvent security_event(const std::string& source, const std::string& subject, const std::string& offender,
+                           const std::string& reason) {
+  msg::SafetyEvent ev;
+  ev.kind(msg::SAFETY_SECURITY_VIOLATION);
+  ev.source(source);
+  ev.subject(subject);
+  ev.offender(offender);
+  ev.reason(reason);
+  return ev;
+}
+}  // namespace
+
+void HealthReporter::report_security_event(const std::string& subject, const std::string& offender,
+                                           const std::string& reason) {
+  auto ev = security_event(sample_.service(), subject, offender, reason);
+  std::lock_guard<std::mutex> lock(safety_mutex_);
+  safety_writer_->write(ev);
+}
+
+void HealthReporter::publish_endpoints() {
+  auto endpoints = participant_.endpoints();
+  std::vector<msg::EndpointMatch> list;
+  for (const auto& e : endpoints) {
+    if (e.topic == std::string(topics::kEndpointReport.name)) continue;
+    msg::EndpointMatch m;
+    m.topic(e.topic);
+    m.writer(e.writer);
+    for (const auto& p : e.matched) m.matched().push_back(dds::to_hex(p));
+    std::sort(m.matched().begin(), m.matched().end());
+    list.push_back(std::move(m));
+  }
+  std::sort(list.begin(), list.end(), [](const msg::EndpointMatch& a, const msg::EndpointMatch& b) {
+    return std::make_pair(a.topic(), a.writer()) < std::make_pair(b.topic(), b.writer());
+  });
+  if (list == report_.endpoints() && endpoints_written_) return;
+  report_.endpoints(std::move(list));
+  report_.source_timestamp_ns(0);
+  endpoints_written_ = endpoint_writer_->write(report_);
 }
 
 void HealthReporter::set_state(msg::HealthState state, const std::string& detail) {
@@ -217,12 +300,35 @@ void HealthReporter::set_state(msg::HealthState state, const std::string& detail
   detail_ = detail;
 }
 
+HealthReporter::~HealthReporter() {
+  try {
+    if (!writer_) return;
+    {
+      std::lock_guard<std::mutex> lock(detail_mutex_);
+      sample_.state(msg::HEALTH_STOPPING);
+      sample_.detail("stopping");
+      sample_.recording(recording_);
+    }
+    sample_.source_timestamp_ns(0);
+    writer_->write(sample_);
+    writer_->wait_for_acks(std::chrono::milliseconds(200));
+  } catch (...) {
+    // Leaving anyway: the heartbeat timeout is the second line.
+  }
+}
+
+void HealthReporter::set_recording(const std::string& path) {
+  std::lock_guard<std::mutex> lock(detail_mutex_);
+  recording_ = path;
+}
+
 void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms,
                              std::uint32_t loop_overruns, std::uint64_t samples_lost) {
   {
     std::lock_guard<std::mutex> lock(detail_mutex_);
     sample_.state(state_.load());
     sample_.detail(detail_);
+    sample_.recording(recording_);
   }
   sample_.source_timestamp_ns(0);
   sample_.loop_count(loop_count);
@@ -239,7 +345,24 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
     rejected_logged_ = now;
   }
   sample_.samples_lost(samples_lost + rejected);
+  sample_.security_refusals(participant_.security_refusals());
+  // Every heartbeat says whether DDS Security is on (security: SECURITY_OFF_DEVELOPMENT otherwise),
+  // where a monitor, the launcher and the recording see it.
   writer_->write(sample_);
+  publish_endpoints();
+  std::vector<dds::Participant::Refusal> refusals;
+  {
+    std::lock_guard<std::mutex> lock(refusal_mutex_);
+    refusals.swap(pending_refusals_);
+  }
+  for (const auto& r : refusals) {
+    const auto key = dds::to_hex(r.participant);
+    auto& last = refusal_reported_[key];
+    if (last != SteadyClock::time_point{} && now - last < std::chrono::seconds(60)) continue;
+    last = now;
+    spdlog::warn("{}: DDS Security refused participant {}: {}", sample_.service(), key, r.what);
+    report_security_event("participant " + key, key, r.what);
+  }
   if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease() &&
       g_restart_after_freeze.load()) {
     request_restart(sample_.service() + ": no heartbeat for " +

@@ -67,6 +67,9 @@ const TopicSpec kHeartbeat{
     {R::kReliable, D::kVolatile, 1, milliseconds(300), L::kManualByTopic, milliseconds(300),
      milliseconds(0)},
     "per-process heartbeat and health counters"};
+// Written when a participant's matches change; latched, so the launcher that joins late has it.
+const TopicSpec kEndpointReport{"rehab/health/endpoints", "rehab::msg::EndpointReport", "safety", kLatchedQos,
+                                "each process's readers and writers and the participants they matched"};
 const TopicSpec kSafetyEvents{"rehab/safety/events", "rehab::msg::SafetyEvent", "safety", kEventQos,
                               "safety stops and faults"};
 const TopicSpec kEmergencyStop{"rehab/safety/estop", "rehab::msg::EmergencyStop", "safety",
@@ -100,7 +103,7 @@ const std::vector<const TopicSpec*>& all_topics() {
   static const std::vector<const TopicSpec*> all{
       &kEmgFrames,     &kEmgFeatures,       &kEmgTriggers,    &kJointState,   &kRobotCommand,
       &kRobotStatus,   &kStimCommand,       &kStimStatus,     &kPainEstimate, &kSessionState,
-      &kSessionEvents, &kRepetitionOutcome, &kSessionControl, &kHeartbeat,    &kSafetyEvents,
+      &kSessionEvents, &kRepetitionOutcome, &kSessionControl, &kHeartbeat,    &kEndpointReport, &kSafetyEvents,
       &kEmergencyStop, &kRestSegmentRequest, &kEmgRestCalibration, &kSessionCalibration, &kSimEmg,            &kSimRobotDrive,  &kSimRobotSensors, &kSimStimOutput,
       &kSimTruth};
   return all;

@@ -18,7 +18,7 @@ add_test(NAME fault.estop_latched
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/estop_test.py --bin ${CMAKE_BINARY_DIR}/bin
                  --src ${CMAKE_SOURCE_DIR} --runs 2)
 set_tests_properties(fault.estop_latched PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
-# The per-service fault matrix, reduced: every fault kind and every service at least once, and a restarted coordinator continuing its session (9 cells,
+# The per-service fault matrix, reduced: every fault kind and every service at least once, and a restarted coordinator continuing its session (10 cells,
 # about 40 s each); the full matrix (50 cells) is one command in tests/fault/README.md.
 add_test(NAME fault.matrix_reduced
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fault_matrix.py --bin ${CMAKE_BINARY_DIR}/bin

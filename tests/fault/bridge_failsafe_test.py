@@ -28,6 +28,12 @@ import tempfile
 import threading
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import rehab_security  # noqa: E402
+
+# Every deployment runs with DDS Security: this test process has an identity store of its own.
+rehab_security.use_test_store()
+
 SAFE_ROBOT_MODES = ("ROBOT_HOLD", "ROBOT_SAFE")
 
 
@@ -278,15 +284,22 @@ def fes_on(log):
                 and robot[-1]["armed"])
 
 
+def start_observer(args, tmp, dep_file, domain, bed):
+    """The fault observer of a bed, as its read-only observer identity (issued with the deployment's)."""
+    rehab_security.prepare(args.bin, dep_file, bed, extra=["observer." + bed])
+    obs_file = os.path.join(tmp, "observer.jsonl")
+    observer = subprocess.Popen([os.path.join(args.bin, "fault_observer"), "--domain", str(domain), "--bed",
+                                 bed, "--out", obs_file], stdout=subprocess.DEVNULL,
+                                stderr=open(os.path.join(tmp, "observer.err"), "w"))
+    return observer, obs_file
+
+
 def run_once(args, run, rng):
     tmp = tempfile.mkdtemp(prefix="rehab-fault-%s-" % args.fault)
     dep_file = make_deployment(args.src, tmp, args.wait_limit_s)
     domain, bed = domain_and_bed(run)
     shm_before = set(os.listdir("/dev/shm"))
-    obs_file = os.path.join(tmp, "observer.jsonl")
-    observer = subprocess.Popen([os.path.join(args.bin, "fault_observer"), "--domain", str(domain), "--bed",
-                                 bed, "--out", obs_file], stdout=subprocess.DEVNULL,
-                                stderr=open(os.path.join(tmp, "observer.err"), "w"))
+    observer, obs_file = start_observer(args, tmp, dep_file, domain, bed)
     log = ObserverLog(obs_file)
     launch = Launch(args, tmp, dep_file, domain, bed)
     result = {"run": run, "domain": domain, "bed": bed, "folder": tmp}

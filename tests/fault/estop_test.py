@@ -20,10 +20,7 @@ def run_once(args, run):
     tmp = tempfile.mkdtemp(prefix="rehab-estop-")
     dep_file = ft.make_deployment(args.src, tmp, 1.0)
     domain, bed = ft.domain_and_bed(run + 40)
-    obs_file = os.path.join(tmp, "observer.jsonl")
-    observer = subprocess.Popen([os.path.join(args.bin, "fault_observer"), "--domain", str(domain), "--bed",
-                                 bed, "--out", obs_file], stdout=subprocess.DEVNULL,
-                                stderr=open(os.path.join(tmp, "observer.err"), "w"))
+    observer, obs_file = ft.start_observer(args, tmp, dep_file, domain, bed)
     log = ft.ObserverLog(obs_file)
     launch = ft.Launch(args, tmp, dep_file, domain, bed)
     rehab = os.path.join(args.bin, "rehab")

@@ -34,7 +34,9 @@ later. Per cell:
 
 Asserted (exit 1 otherwise): stimulator at 0 and robot holding within --bound-ms (100 ms) for faults
 that remove a valid command stream (every fault of the coordinator; kill, SIGSTOP, crash and device
-fault of a bridge for its own actuator); no unsafe output in any cell; no recorded message from
+fault of a bridge for its own actuator), and stimulator at 0 within the bound for kill, SIGSTOP and
+crash of a service behind a decision input (sensor gateway, feature service, fuzzy inference: the
+coordinator's input watch, input_timeout_ms); no unsafe output in any cell; no recorded message from
 before the fault lost (except what a killed recorder still held in memory: reported, see README);
 a session resumed after every crash (the launcher restarts the service; a restarted coordinator
 continues from its checkpoint).
@@ -66,13 +68,15 @@ SERVICES = ["plant_simulator", "sensor_gateway", "feature_service", "fuzzy_infer
             "robot_bridge", "stimulator_bridge", "session_recorder"]
 FAULTS = ["kill", "sigstop", "crash", "delay", "corrupt-nan", "corrupt-range", "device-fault"]
 BRIDGES = ("robot_bridge", "stimulator_bridge")
+INPUT_SERVICES = ("sensor_gateway", "feature_service", "fuzzy_inference")
 # The reduced matrix of ctest: every fault kind and every service at least once.
-REDUCED = ["session_recorder:kill", "fuzzy_inference:sigstop", "sensor_gateway:crash", "aan_coordinator:delay",
+REDUCED = ["session_recorder:kill", "fuzzy_inference:sigstop", "sensor_gateway:crash", "feature_service:kill",
+           "aan_coordinator:delay",
            "feature_service:corrupt-nan", "plant_simulator:corrupt-range", "robot_bridge:device-fault",
            "stimulator_bridge:device-fault", "aan_coordinator:crash"]
 PHASES = ["idle", "running", "returning", "paused", "faulted", "estopped", "finished", "stopped"]
 SAFETY_KINDS = ["service_lost", "service_fault", "deadline_missed", "liveliness_lost", "envelope_violation",
-                "device_fault", "emergency_stop", "cleared"]
+                "device_fault", "emergency_stop", "cleared", "security_violation"]
 HEALTH_OK, HEALTH_DEGRADED = 1, 2
 MOVING = ("ROBOT_RESIST", "ROBOT_ASSIST", "ROBOT_RETURN_TO_START")
 SAFE_ROBOT = ("ROBOT_HOLD", "ROBOT_SAFE")
@@ -138,11 +142,18 @@ def parse_args(argv):
 
 def make_cell_deployment(args, tmp, service, fault):
     """bridge_failsafe_test's deployment (relaxed patient → FES Auto after a 1 s t_T), with a long
-    session (so it still runs after the resume) and the target's restart policy and fault hook."""
+    hybrid session with pain supervision (so it still runs after the resume) and the target's
+    restart policy and fault hook."""
     dep_file = bf.make_deployment(args.src, tmp, 1.0)
     session_file = os.path.join(tmp, "session.json")
     session = json.load(open(session_file))
     session["repetitions"] = 40
+    # With the shipped protocol's pain supervision (deploy/sessions/main_hybrid.json), so that every
+    # input of the stimulation decision is in play: EMG features and pain estimates.
+    shipped = json.load(open(os.path.join(args.src, "deploy/sessions/main_hybrid.json")))
+    session["protocol"] = "hybrid"
+    session["pain"] = shipped["pain"]
+    session["stimulation"]["programs"] = shipped["stimulation"]["programs"]
     json.dump(session, open(session_file, "w"), indent=1)
     dep = json.load(open(dep_file))
     for s in dep["hosts"][0]["services"]:
@@ -226,10 +237,7 @@ def run_cell(args, service, fault, index, rng):
     required_all = sorted(set(required) | {"aan_coordinator"})
     domain, bed = bf.domain_and_bed(index)
     shm_before = set(os.listdir("/dev/shm"))
-    obs_file = os.path.join(tmp, "observer.jsonl")
-    observer = subprocess.Popen([os.path.join(args.bin, "fault_observer"), "--domain", str(domain), "--bed", bed,
-                                 "--out", obs_file], stdout=subprocess.DEVNULL,
-                                stderr=open(os.path.join(tmp, "observer.err"), "w"))
+    observer, obs_file = bf.start_observer(args, tmp, dep_file, domain, bed)
     log = bf.ObserverLog(obs_file)
     launch = bf.Launch(args, tmp, dep_file, domain, bed)
     cell = {"service": service, "fault": fault, "domain": domain, "bed": bed, "folder": tmp}
@@ -381,6 +389,10 @@ def removes_command_stream(service, fault):
     """Which actuators lose their valid command stream (the bound applies to them)."""
     if service == "aan_coordinator":
         return ("stim", "robot")
+    # The services behind the stimulation decision's inputs (EMG features, pain estimates): the
+    # coordinator's input watch stops stimulation when their streams fall silent.
+    if service in INPUT_SERVICES and fault in ("kill", "sigstop", "crash"):
+        return ("stim",)
     if service == "stimulator_bridge" and fault in ("kill", "sigstop", "crash", "device-fault"):
         return ("stim",)
     if service == "robot_bridge" and fault in ("kill", "sigstop", "crash", "device-fault"):
@@ -407,10 +419,10 @@ def analyse(args, log, lines, service, fault, t_fault, t_fault_end, cell):
     if events:
         e = events[0]
         r["detect_ms"] = ms(t_fault, e["src_ns"])
-        r["detected_by"] = "%s: %s" % (e["source"], SAFETY_KINDS[e["kind"]] if 0 <= e["kind"] < 8 else e["kind"])
+        r["detected_by"] = "%s: %s" % (e["source"], SAFETY_KINDS[e["kind"]] if 0 <= e["kind"] < len(SAFETY_KINDS) else e["kind"])
         r["detect_reason"] = e["reason"]
         r["safety_events"] = ["%+.0f ms %s %s: %s" % (ms(t_fault, x["src_ns"]), x["source"],
-                                                    SAFETY_KINDS[x["kind"]] if 0 <= x["kind"] < 8 else x["kind"],
+                                                    SAFETY_KINDS[x["kind"]] if 0 <= x["kind"] < len(SAFETY_KINDS) else x["kind"],
                                                     x["reason"]) for x in events[:6]]
     faulted = [s for s in by_src("session") if s["src_ns"] >= t_fault and PHASES[s["phase"]] in ("faulted", "estopped")]
     r["session_faulted_ms"] = ms(t_fault, faulted[0]["src_ns"]) if faulted else None

@@ -185,12 +185,14 @@ int run(int argc, char** argv) {
   args.option("--duration", "S", "stop after S seconds (0 = until SIGTERM)", std::string("0"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
   args.option("--dds-profile", "NAME", "participant profile", std::string("rehab_participant"));
+  node::add_security_options(args);
   if (!args.parse(argc, argv)) return 0;
   dds::ParticipantOptions po;
   po.domain_id = args.get_int("--domain", 0, 232);
   po.bed_id = args.get("--bed");
-  if (po.bed_id.empty() || po.bed_id.size() > 64)
-    throw cli::UsageError("--bed: '" + po.bed_id + "' must be 1-64 characters");
+  cli::check_bed_id(po.bed_id);
+  // A read-only observer of the bed (DDS Security identity observer.<bed> unless --identity).
+  node::apply_security_options(args, po, "observer." + po.bed_id);
   po.profiles_file = args.get("--dds-profiles");
   po.profile = args.get("--dds-profile");
   po.name = "fault_observer@" + po.bed_id;
@@ -220,8 +222,24 @@ int run(int argc, char** argv) {
               if (i > 0) l.append(",");
               l.number(s.outputs()[i].amplitude());
             }
-            l.format("],\"last_cmd\":%llu",
-                     static_cast<unsigned long long>(s.last_command_sequence()));
+            l.format("],\"last_cmd\":%llu,\"estop_latched\":%s,\"foreign\":%u,\"ceiling\":[",
+                     static_cast<unsigned long long>(s.last_command_sequence()), s.estop_latched() ? "true" : "false",
+                     static_cast<unsigned>(s.foreign_samples()));
+            for (std::size_t i = 0; i < s.amplitude_ceiling().size(); ++i) {
+              if (i > 0) l.append(",");
+              l.number(s.amplitude_ceiling()[i]);
+            }
+            l.append("],\"frequencies\":[");
+            for (std::size_t i = 0; i < s.outputs().size(); ++i) {
+              if (i > 0) l.append(",");
+              l.number(s.outputs()[i].frequency_hz());
+            }
+            l.append("],\"pulse_widths\":[");
+            for (std::size_t i = 0; i < s.outputs().size(); ++i) {
+              if (i > 0) l.append(",");
+              l.number(s.outputs()[i].pulse_width_us());
+            }
+            l.append("]");
             l.string("reason", s.safe_reason());
           }));
   auto robot_status = participant.make_reader<msg::RobotStatus>(
@@ -230,9 +248,10 @@ int run(int argc, char** argv) {
           log, "robot_status", [&](const msg::RobotStatus& s, std::int64_t rx) {
             LineLog::Line l(log);
             head(l, "robot_status", rx, s.source_timestamp_ns(), s.sequence_number());
-            l.format(",\"mode\":\"%s\",\"armed\":%s,\"last_cmd\":%llu", robot_mode_name(s.mode()),
-                     s.armed() ? "true" : "false",
-                     static_cast<unsigned long long>(s.last_command_sequence()));
+            l.format(",\"mode\":\"%s\",\"armed\":%s,\"last_cmd\":%llu,\"estop_latched\":%s,\"foreign\":%u",
+                     robot_mode_name(s.mode()), s.armed() ? "true" : "false",
+                     static_cast<unsigned long long>(s.last_command_sequence()), s.estop_latched() ? "true" : "false",
+                     static_cast<unsigned>(s.foreign_samples()));
             l.string("reason", s.safe_reason());
           }));
   auto stim_cmd = participant.make_reader<msg::StimulationCommand>(
@@ -328,8 +347,11 @@ int run(int argc, char** argv) {
       callbacks<msg::SessionState>(log, "session", [&](const msg::SessionState& st, std::int64_t rx) {
         LineLog::Line l(log);
         head(l, "session", rx, st.source_timestamp_ns(), st.sequence_number());
-        l.format(",\"phase\":%d,\"repetition\":%u", static_cast<int>(st.phase()),
-                 static_cast<unsigned>(st.repetition()));
+        l.format(",\"phase\":%d,\"repetition\":%u,\"estop_engaged\":%s,\"pain_threshold\":", static_cast<int>(st.phase()),
+                 static_cast<unsigned>(st.repetition()), st.estop_engaged() ? "true" : "false");
+        l.number(st.pain_threshold());
+        l.append(",\"velocity_threshold_mm_s\":");
+        l.number(st.velocity_threshold_mm_s());
         l.string("reason", st.reason());
       }));
   auto heartbeat = participant.make_reader<msg::Heartbeat>(

@@ -97,6 +97,9 @@ def run(attempt):
     try:
         if launch.wait_for(r"repetition 2 completed", 150) is None:
             return None, "repetition 2 was not completed:\n" + launch.tail(), tmp
+        # The coordinator tells of a repetition's end only once its checkpoint is written; 0.3 s later
+        # (three heartbeat periods of its writers) its last samples have reached every reader.
+        time.sleep(0.3)
         crash_at = len(launch.lines)
         os.kill(launch.pids["aan_coordinator"], signal.SIGABRT)
         restored = launch.wait_for(r"continuing the session of checkpoint", 30, crash_at)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A service frozen longer than its participant lease (SIGSTOP 2 s, then SIGCONT):
+"""A service frozen longer than its participant lease (3 s with DDS Security; SIGSTOP 4 s, then SIGCONT):
 - with --restart-after-freeze (what the launcher gives the services it restarts) it stops in order
   and exits with status 75, naming the freeze, so that it is restarted with a fresh participant;
 - without it, it keeps running (and re-announces its endpoints);
@@ -14,6 +14,7 @@ import time
 import rehab_it as it
 
 CONFIG = os.path.join(it.DEPLOY, "fuzzy", "pain_model.json")
+FREEZE_S = 4.0  # longer than the participant lease, 3 s with DDS Security (dds.cpp)
 
 
 def start(flags, domain, bed):
@@ -40,33 +41,37 @@ def stop(proc):
 
 def main():
     domain, bed = it.unique_domain_and_bed(60)
+    it.rehab_security.rehab(it.BIN, "security", "init", "--dir", it.SECURITY_STORE)
+    it.rehab_security.rehab(it.BIN, "security", "issue",
+                            ",".join("fuzzy_inference.%s%s" % (bed, suffix) for suffix in ("", "_b", "_c")),
+                            "--dir", it.SECURITY_STORE)
     proc = start(["--restart-after-freeze"], domain, bed)
-    rc = freeze(proc, 2.0, 10)
+    rc = freeze(proc, FREEZE_S, 10)
     out = stop(proc)
     if rc != 75:
-        it.fail("with --restart-after-freeze, a 2 s freeze: exit %s, expected 75:\n%s" % (rc, out[-2000:]))
+        it.fail("with --restart-after-freeze, a %.0f s freeze: exit %s, expected 75:\n%s" % (FREEZE_S, rc, out[-2000:]))
     if "frozen longer than the participant lease" not in out or "stopped after" not in out:
         it.fail("the exit after a freeze does not say why or did not stop in order:\n" + out[-2000:])
-    print("ok: frozen 2 s with --restart-after-freeze: exit 75, '%s'" %
-          [l for l in out.splitlines() if "frozen longer" in l][0].split("error ")[-1])
+    print("ok: frozen %.0f s with --restart-after-freeze: exit 75, '%s'" % (FREEZE_S,
+          [l for l in out.splitlines() if "frozen longer" in l][0].split("error ")[-1]))
 
     proc = start([], domain, bed + "_b")
-    rc = freeze(proc, 2.0, 3)
+    rc = freeze(proc, FREEZE_S, 3)
     out = stop(proc)
     if rc is not None:
         it.fail("without the flag a frozen service must keep running; it exited %s:\n%s" % (rc, out[-2000:]))
     if "re-announcing endpoints" not in out:
         it.fail("without the flag the frozen service should re-announce its endpoints:\n" + out[-2000:])
-    print("ok: frozen 2 s without the flag: still running, endpoints re-announced")
+    print("ok: frozen %.0f s without the flag: still running, endpoints re-announced" % FREEZE_S)
 
     proc = start(["--restart-after-freeze"], domain, bed + "_c")
     rc = freeze(proc, 0.3, 3)
     out = stop(proc)
     if rc is not None:
-        it.fail("a 0.3 s freeze (shorter than the 1 s lease) must change nothing; exit %s:\n%s" % (rc, out[-2000:]))
+        it.fail("a 0.3 s freeze (shorter than the 3 s lease) must change nothing; exit %s:\n%s" % (rc, out[-2000:]))
     print("ok: frozen 0.3 s with the flag: still running")
 
-    # Through the launcher: the robot bridge (restart on-failure) frozen 2 s is restarted.
+    # Through the launcher: the robot bridge (restart on-failure) frozen longer than the lease is restarted.
     tmp, dep_file = it.make_deployment(["voluntary"] * 4)
     d2, bed2 = it.unique_domain_and_bed(61)
     launch = subprocess.Popen([it.REHAB, "launch", dep_file, "--domain", str(d2), "--bed", bed2, "--no-session"],
@@ -87,7 +92,7 @@ def main():
         it.fail("the robot bridge did not start:\n" + "\n".join(lines[-20:]))
     time.sleep(2.0)
     os.kill(pid, signal.SIGSTOP)
-    time.sleep(2.0)
+    time.sleep(FREEZE_S)
     os.kill(pid, signal.SIGCONT)
     restarted = False
     end = time.monotonic() + 20

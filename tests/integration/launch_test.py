@@ -6,6 +6,9 @@
                 of the project and leaves no new file in /dev/shm
   two-sessions  two sessions at once on one machine, same DDS domain, different beds: both finish
                 with their own scripted outcomes and neither recording holds the other bed's data
+  no-pain       a session with pain supervision whose pain estimates never arrive (no fuzzy
+                inference service, so every service is healthy and every pair matched) is refused
+                at start, naming the stream
 usage: launch_test.py BIN SRC MODE"""
 import json
 import os
@@ -57,6 +60,11 @@ def bad_config():
     def stim_ceiling(c):
         c["amplitude_ceiling"][0] = 500
 
+    def add_command(d, role, bed):
+        d["hosts"][0]["services"].append({"name": "watch", "command": [it.REHAB, "monitor"], "restart": "never",
+                                          "max_restarts": 0, "kind": "service", "required": False,
+                                          "role": role, "bed": bed})
+
     cases = [
         ("out_of_range", variant("out_of_range", service="robot_bridge", mutate_cfg=robot_speed),
          ["out_of_range_robot_bridge.json", "joints[0].max_speed", "out of range", "allowed [1e-06, 10]"]),
@@ -72,6 +80,11 @@ def bad_config():
          ["badrange.json", "domain", "allowed integers in [0, 232]"]),
         ("deployment_unknown", variant("badkey", mutate_dep=lambda d: d.update(beds=2)),
          ["badkey.json", "beds", "unknown key"]),
+        ("service_bed_role", variant("bedrole", mutate_dep=lambda d: add_command(d, "monitor", "bed2")),
+         ["bedrole.json", "services[%d].bed" % len(dep["hosts"][0]["services"]), "role 'monitor' is not a role of one bed"]),
+        ("service_bed_wildcard", variant("bedvar", mutate_dep=lambda d: (add_command(d, "observer", "${WATCHED}"),
+                                                                         d.update(variables={"WATCHED": "*"}))),
+         ["bedvar.json", "service watch: bed: '*'"]),
     ]
     for name, f, needles in cases:
         p = run_launch(f)
@@ -137,6 +150,32 @@ def ctrl_c():
     print("PASS")
 
 
+
+def no_pain():
+    tmp, dep_file = it.make_deployment(["voluntary"] * 2, os.path.join(it.DEPLOY, "sessions/main_hybrid.json"))
+    dep = json.load(open(dep_file))
+    dep["hosts"][0]["services"] = [s for s in dep["hosts"][0]["services"] if s["name"] != "fuzzy_inference"]
+    dep["session"]["startup_timeout_s"] = 25
+    json.dump(dep, open(dep_file, "w"), indent=1)
+    coord_file = os.path.join(tmp, "coordinator.json")
+    coord = json.load(open(coord_file))
+    coord["required_services"] = [s for s in coord["required_services"] if s != "fuzzy_inference"]
+    json.dump(coord, open(coord_file, "w"))
+    domain, bed = it.unique_domain_and_bed()
+    r = run_launch(dep_file, ["--domain", str(domain), "--bed", bed], timeout=120)
+    out = r.stdout
+    print("\n".join([l for l in out.splitlines() if "rejected" in l or "not healthy after" in l][-3:]))
+    if r.returncode != 1:
+        it.fail("launcher exit %d, expected 1 (start refused)" % r.returncode)
+    if "starting the session" in out or "repetition 1 of" in out:
+        it.fail("the session started without pain estimates")
+    if "rehab/pain/estimate: never received" not in out:
+        it.fail("the refusal does not name the pain estimates")
+    if "required writer-reader pairs matched" not in out:
+        it.fail("the refusal was not the coordinator's (services or pairs not ready)")
+    print("ok: start refused, naming rehab/pain/estimate")
+    print("PASS")
+
 def run_two_sessions(scripts, attempt):
     session = json.load(open(os.path.join(it.HERE, "short_session.json")))
     session["repetitions"] = 3
@@ -195,4 +234,4 @@ def two_sessions(attempts=3):
 
 
 if __name__ == "__main__":
-    {"bad-config": bad_config, "ctrl-c": ctrl_c, "two-sessions": two_sessions}[MODE]()
+    {"bad-config": bad_config, "ctrl-c": ctrl_c, "two-sessions": two_sessions, "no-pain": no_pain}[MODE]()

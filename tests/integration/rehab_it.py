@@ -8,8 +8,13 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import rehab_security  # noqa: E402
+
 BIN = os.path.abspath(sys.argv[1])
 SRC = os.path.abspath(sys.argv[2])
+# Every deployment runs with DDS Security: this test process has an identity store of its own.
+SECURITY_STORE = rehab_security.use_test_store()
 DEPLOY = os.path.join(SRC, "deploy")
 HERE = os.path.join(SRC, "tests", "integration")
 REHAB = os.path.join(BIN, "rehab")
@@ -66,8 +71,12 @@ def channel_schemas(recording):
                           stderr=subprocess.PIPE, text=True)
     if info.returncode != 0:
         fail("rehab record info failed: " + info.stdout + info.stderr)
-    return {m.group(1): (int(m.group(2)), m.group(3))
-            for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs\s+\S+ / (\S+)", info.stdout, re.M)}
+    # One channel per writer of a topic (the recorder attributes every sample): summed per topic.
+    out = {}
+    for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs\s+\S+ / (\S+)", info.stdout, re.M):
+        n, _ = out.get(m.group(1), (0, None))
+        out[m.group(1)] = (n + int(m.group(2)), m.group(3))
+    return out
 
 
 def independent_reader(recording, bed, folder):
@@ -91,16 +100,37 @@ def channel_counts(recording):
                           stderr=subprocess.PIPE, text=True)
     if info.returncode != 0:
         fail("rehab record info failed: " + info.stdout + info.stderr)
-    return {m.group(1): int(m.group(2))
-            for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs", info.stdout, re.M)}
+    counts = {}
+    for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs", info.stdout, re.M):
+        counts[m.group(1)] = counts.get(m.group(1), 0) + int(m.group(2))
+    return counts
 
 
-def export(recording, topic):
+def writers(recording):
+    """topic -> [(writer GUID, announced identity, messages)], from the channels' metadata."""
+    info = subprocess.run([REHAB, "record", "info", recording], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    if info.returncode != 0:
+        fail("rehab record info failed: " + info.stdout + info.stderr)
+    out = {}
+    for m in re.finditer(r"^\s+\[\d+\] (\S+)\s+(\d+) msgs\s+\S+ / \S+(?:  writer (\S+)(?: \((\S+)\))?)?$",
+                         info.stdout, re.M):
+        out.setdefault(m.group(1), []).append((m.group(3), m.group(4) or "", int(m.group(2))))
+    return out
+
+
+def export_records(recording, topic):
+    """Every record of `topic`: times, sequence, "writer" (the GUID the recorder attributes it to),
+    "writer_identity" and the "message"."""
     out = subprocess.run([REHAB, "export", recording, "--topic", topic, "--json", "--quiet"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if out.returncode != 0:
         fail("rehab export %s failed: %s" % (topic, out.stderr))
-    return [r["message"] for r in json.loads(out.stdout)]
+    return json.loads(out.stdout)
+
+
+def export(recording, topic):
+    return [r["message"] for r in export_records(recording, topic)]
 
 
 def final_states(recording):

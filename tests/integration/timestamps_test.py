@@ -49,7 +49,8 @@ def main():
         it.fail("only %d topics have messages: %s" % (len(counts), sorted(counts)))
     for topic in sorted(counts):
         last = {}  # writer -> last sequence number
-        for i, m in enumerate(it.export(recording, topic)):
+        for i, rec in enumerate(it.export_records(recording, topic)):
+            m = rec["message"]
             where = "%s message %d" % (topic, i)
             ts = m.get("source_timestamp_ns")
             if not isinstance(ts, int) or ts <= 0:
@@ -57,7 +58,10 @@ def main():
             seq = m.get("sequence_number")
             if not isinstance(seq, int) or seq <= 0:
                 it.fail("%s: sequence_number is %r" % (where, seq))
-            writer = (m.get("bed_id"), m.get(WRITER_FIELD.get(topic, ""), ""))
+            # The writer as the recorder attributes it (one channel per writer), and the key.
+            writer = (rec.get("writer"), m.get("bed_id"), m.get(WRITER_FIELD.get(topic, ""), ""))
+            if not rec.get("writer"):
+                it.fail("%s: no writer attributed to the sample" % where)
             if writer in last and seq <= last[writer]:
                 it.fail("%s: sequence_number %d after %d from writer %s" % (where, seq, last[writer], writer))
             last[writer] = seq

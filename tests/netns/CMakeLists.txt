@@ -10,20 +10,16 @@ add_test(NAME netns.session_three_hosts COMMAND ${REHAB_PYTHON3} ${_netns_driver
 add_test(NAME netns.link_cut_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut down)
 # The link stays up and the bridge drops every frame (this kernel has no sch_netem for `--cut netem`).
 add_test(NAME netns.link_block_failsafe COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test link-cut --cut block)
-foreach(check unauthenticated monitor bed)
-  add_test(NAME netns.security_${check}
-           COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test security --checks ${check})
-endforeach()
 # A benchmark: prints the command hop's latency with security off and on; fails only when it
 # cannot measure.
 add_test(NAME netns.security_latency
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/security_latency.py ${_netns_args} --count 1000 --rounds 1)
 set_tests_properties(netns.session_three_hosts netns.link_cut_failsafe netns.link_block_failsafe
-                     netns.security_unauthenticated netns.security_monitor netns.security_bed netns.security_latency
+                     netns.security_latency
                      PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
-# deploy/clinic.json: a discovery server on the station, two beds on hosts of their own.
-add_test(NAME netns.clinic_discovery_server COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test clinic)
-set_tests_properties(netns.clinic_discovery_server PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
+# deploy/clinic.json: a monitoring station and two beds on hosts of their own (unicast discovery).
+add_test(NAME netns.clinic_beds COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test clinic)
+set_tests_properties(netns.clinic_beds PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)
 # deploy/remote_monitor.json: a remote station reaching the clinic only over TCP, read-only.
 add_test(NAME netns.remote_monitor_tcp COMMAND ${REHAB_PYTHON3} ${_netns_driver} ${_netns_args} --test remote-tcp)
 set_tests_properties(netns.remote_monitor_tcp PROPERTIES TIMEOUT 420 RUN_SERIAL TRUE)

@@ -12,7 +12,13 @@ was missed on any command stream (at the monitor, and at either bridge of any be
 sequence number was skipped, and no session faulted. Prints, too, the CPU the machine and each of
 our executables used over the window, and what one bed costs.
 
+--single-host runs every bed as deploy/single_host.json in one namespace (the monitor there too);
+--insecure then runs it in the unsecured development mode (which cannot cross hosts). And
+--security-ab N runs N pairs of single-host runs, DDS Security on and off alternately (each a run
+of this script), and prints one bed's CPU both ways, pair by pair.
+
 usage: load_run.py BIN SRC [--beds 4] [--minutes 10] [--json FILE] [--keep]
+                           [--single-host [--insecure]] [--security-ab N]
 """
 import argparse
 import json
@@ -21,8 +27,8 @@ import shutil
 import sys
 import time
 
-from netns import (NetnsError, Network, last_json, make_cross_host_deployment, new_folder, require_root, start,
-                   wait_for)
+from netns import (NetnsError, Network, host_env, host_profiles, last_json, make_cross_host_deployment, new_folder,
+                   require_root, start, wait_for)
 import rehab_it
 
 PHASE_FAULTED, PHASE_ESTOPPED = 4, 5
@@ -106,10 +112,17 @@ def main():
     p.add_argument("--beds", type=int, default=4)
     p.add_argument("--minutes", type=float, default=10)
     p.add_argument("--json", metavar="FILE")
+    p.add_argument("--single-host", action="store_true", help="every bed as deploy/single_host.json in one namespace")
+    p.add_argument("--insecure", action="store_true", help="--single-host without DDS Security (development mode)")
+    p.add_argument("--security-ab", type=int, metavar="N", help="N pairs of --single-host runs, secured and not")
     p.add_argument("--keep", action="store_true")
     a = p.parse_args()
     if not 1 <= a.beds <= 8 or not 0.5 <= a.minutes <= 600:
         p.error("--beds in [1, 8], --minutes in [0.5, 600]")
+    if a.insecure and not a.single_host:
+        p.error("--insecure keeps every participant on one host: give --single-host")
+    if a.security_ab:
+        return security_ab(a)
     folder = new_folder("load")
     domain = 100 + os.getpid() % 100
     beds = ["load%d_%d" % (os.getpid(), i) for i in range(1, a.beds + 1)]
@@ -120,25 +133,46 @@ def main():
                                      repetitions=400)
     d = json.load(open(dep))
     d["session"]["startup_timeout_s"] = 120
+    if a.single_host:
+        # The same services, configurations and session, all on one host (deploy/single_host.json).
+        single = json.load(open(os.path.join(rehab_it.SRC, "deploy", "single_host.json")))
+        by_name = {sv["name"]: sv for h in d["hosts"] for sv in h["services"]}
+        for sv in single["hosts"][0]["services"]:
+            sv["config"] = by_name[sv["name"]]["config"]
+        single["session"] = d["session"]
+        d = single
     json.dump(d, open(dep, "w"), indent=1)
     net = Network(["board", "pc", "monitor"])
+    board_host, pc_host, monitor_host = ("pc", "pc", "pc") if a.single_host else ("board", "pc", "monitor")
+    extra = ["--insecure"] if a.insecure else []
     outs = {}
     failures = []
     try:
         rehab = os.path.join(rehab_it.BIN, "rehab")
+        # DDS Security: every bed's identities and the monitoring station's, issued up front.
+        for bed in beds:
+            if not a.insecure:
+                rehab_it.rehab_security.prepare(rehab_it.BIN, dep, bed, extra=["monitor"])
         # One bed after the other: all of them starting at once overload a small machine.
         for bed in beds:
-            board = outs["board-" + bed] = start(net, "board", [rehab, "launch", dep, "--host", "board", "--domain",
-                                                                str(domain), "--bed", bed], folder, "board-" + bed)
-            wait_for(lambda: board.saw("started sensor_gateway "), 120, "bed %s's board services" % bed, [board])
-            pc = outs["pc-" + bed] = start(net, "pc", [rehab, "launch", dep, "--host", "pc", "--domain", str(domain),
-                                                       "--bed", bed], folder, "pc-" + bed)
+            if not a.single_host:
+                board = outs["board-" + bed] = start(net, "board", [rehab, "launch", dep, "--host", "board", "--domain",
+                                                                    str(domain), "--bed", bed], folder, "board-" + bed,
+                                                     env=host_env(net, "board"))
+                wait_for(lambda: board.saw("started sensor_gateway "), 120, "bed %s's board services" % bed, [board])
+            host_args = [] if a.single_host else ["--host", "pc"]
+            pc = outs["pc-" + bed] = start(net, pc_host, [rehab, "launch", dep] + host_args + ["--domain", str(domain),
+                                                                                          "--bed", bed] + extra,
+                                           folder, "pc-" + bed, env=host_env(net, pc_host))
             wait_for(lambda: pc.saw("starting the session"), 180, "bed %s's session to start" % bed, list(outs.values()))
         print("%d beds running across board and pc; watching from the monitor host for %.1f min" % (a.beds, a.minutes))
         t0 = time.time()
         window_ns = [time.time_ns() + 3 * 10**9, None]  # the probe counts from 3 s after its start
-        health = start(net, "monitor", [os.path.join(rehab_it.BIN, "netns_probe"), "health", "--domain", str(domain),
-                                        "--bed", "monitor", "--dds-profile", "rehab_participant_udp",
+        probe_security = ["--insecure"] if a.insecure else ["--identity", "monitor"]
+        probe_profiles = [] if a.single_host else ["--dds-profiles", host_profiles(net, "monitor", folder),
+                                                   "--dds-profile", "rehab_participant_hosts"]
+        health = start(net, monitor_host, [os.path.join(rehab_it.BIN, "netns_probe"), "health", "--domain", str(domain),
+                                           "--bed", "monitor"] + probe_profiles + probe_security + [
                                         "--duration", str(a.minutes * 60)], folder, "health")
         # CPU is counted over the window, from the probe's start + 3 s to its end.
         time.sleep(3)
@@ -204,6 +238,43 @@ def main():
     if not a.keep:
         shutil.rmtree(folder, ignore_errors=True)
     print("PASS")
+    return 0
+
+
+def security_ab(a):
+    """N pairs of --single-host runs, DDS Security on and off alternately: one bed's CPU both ways."""
+    import statistics
+    import subprocess
+    import tempfile
+    folder = tempfile.mkdtemp(prefix="rehab-load-ab-")
+    pairs = []
+    for k in range(a.security_ab):
+        run = {}
+        for insecure in ((False, True) if k % 2 == 0 else (True, False)):
+            out = os.path.join(folder, "run%d-%s.json" % (k, "off" if insecure else "on"))
+            argv = [sys.executable, os.path.abspath(__file__), a.bin, a.src, "--beds", str(a.beds), "--minutes",
+                    str(a.minutes), "--single-host", "--json", out] + (["--insecure"] if insecure else [])
+            print("[security A/B %d/%d] %s" % (k + 1, a.security_ab, "off (--insecure)" if insecure else "on"))
+            subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            if not os.path.exists(out):
+                print("FAIL: run %d (%s) wrote no result" % (k, "off" if insecure else "on"))
+                return 1
+            run["off" if insecure else "on"] = json.load(open(out))
+        pairs.append(run)
+    print("one bed's CPU (cores, our processes without the monitor's probe), DDS Security on / off:")
+    ratios = []
+    for k, r in enumerate(pairs):
+        on, off = r["on"]["cpu"]["ours_per_bed_cores"], r["off"]["cpu"]["ours_per_bed_cores"]
+        ratios.append(on / off if off else 0)
+        print("  pair %d: on %.3f, off %.3f, %.2fx  (failures: on %d, off %d)" % (
+            k + 1, on, off, ratios[-1], len(r["on"].get("failures", [])), len(r["off"].get("failures", []))))
+    print("  median ratio %.2fx over %d pairs" % (statistics.median(ratios), len(ratios)))
+    names = sorted(set(pairs[0]["on"]["cpu"]["per_executable_cores"]) | set(pairs[0]["off"]["cpu"]["per_executable_cores"]))
+    print("  by executable (first pair, on / off): " + ", ".join(
+        "%s %.3f/%.3f" % (n, pairs[0]["on"]["cpu"]["per_executable_cores"].get(n, 0),
+                          pairs[0]["off"]["cpu"]["per_executable_cores"].get(n, 0)) for n in names))
+    if a.json:
+        json.dump({"pairs": pairs, "ratios": ratios}, open(a.json, "w"), indent=1)
     return 0
 
 

@@ -262,6 +262,7 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
     rec["metadata_files"] = [coord["session"]]
     files["recorder.json"] = rec
     dep = load("board_pc.json")
+    dep["dds_profiles"] = os.path.join(deploy, "dds", "hosts.xml")
     local = {"plant_simulator": "sim.json", "aan_coordinator": "coordinator.json", "session_recorder": "recorder.json"}
     for h in dep["hosts"]:
         for s in h["services"]:
@@ -272,7 +273,7 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
             {"name": "monitor", "command": ["${REHAB_BIN}/rehab", "monitor", "--all", "--domain", "${REHAB_DOMAIN}",
                                             "--bed", "${REHAB_BED}", "--dds-profiles", "${REHAB_DDS_PROFILES}",
                                             "--dds-profile", "${REHAB_DDS_PROFILE}"],
-             "restart": "never", "max_restarts": 0, "kind": "service", "required": True}]})
+             "restart": "never", "max_restarts": 0, "kind": "service", "required": True, "role": "monitor"}]})
     dep["session"]["exit_when_finished"] = exit_when_finished
     files["deployment.json"] = dep
     for name, content in files.items():
@@ -282,7 +283,7 @@ def make_cross_host_deployment(src, folder, script, session_file, wait_limit_s=N
 
 
 def make_clinic_deployment(src, folder, script, session_file, beds, base="clinic.json",
-                           profiles="discovery_server.xml", keep=("station",)):
+                           profiles="clinic.xml", keep=("station",)):
     """deploy/`base` (clinic.json) with absolute paths in `folder`, its hosts named in `keep` (the
     station) and one host per bed in `beds` (copies of its bed1), every bed running `session_file`
     with the simulated patient scripted and recording into a folder of its own."""
@@ -318,6 +319,50 @@ def make_clinic_deployment(src, folder, script, session_file, beds, base="clinic
     path = os.path.join(folder, "clinic.json")
     json.dump(dep, open(path, "w"), indent=1)
     return path
+
+
+def host_env(net, host, base=None):
+    """The environment of a process on `host`: the addresses deploy/dds/hosts.xml (and the discovery
+    server's client profiles) need — this host's own, the board's, the pc's and a third peer's (the
+    monitor, else this host)."""
+    env = dict(base if base is not None else os.environ)
+    own = net.address(host)
+    env.update({"REHAB_HOST_ADDRESS": own,
+                "REHAB_STATION_ADDRESS": net.address("station") if "station" in net.hosts else own,
+                "REHAB_BOARD_ADDRESS": net.address("board") if "board" in net.hosts else own,
+                "REHAB_PC_ADDRESS": net.address("pc") if "pc" in net.hosts else own,
+                "REHAB_PEER_ADDRESS": net.address("monitor") if "monitor" in net.hosts else own})
+    return env
+
+
+def host_profiles(net, host, folder, template="hosts.xml", extra=None):
+    """deploy/dds/<template> with `host`'s addresses (host_env) and `extra` variables filled in, for a
+    test's own participant on that host (an observer, a probe); returns the file."""
+    src = os.path.join(HERE, "..", "..", "deploy", "dds", template)
+    text = open(src).read()
+    values = host_env(net, host, {})
+    values.update(extra or {})
+    for k, v in values.items():
+        text = text.replace("${%s}" % k, v)
+    out = os.path.join(folder, "%s-%s" % (host, template))
+    open(out, "w").write(text)
+    return out
+
+
+def host_bundles(dep, bed, folder, hosts):
+    """Per-host DDS Security bundles: every identity of the deployment issued in the test's store,
+    then each host given only its own (rehab security bundle); host -> bundle folder."""
+    import rehab_security
+    bin_dir = os.path.abspath(sys.argv[1])
+    rehab_security.prepare(bin_dir, dep, bed)
+    out = {}
+    for h in hosts:
+        out[h] = os.path.join(folder, "bundle-" + h)
+        argv = ["security", "bundle", dep, "--host", h, "--out", out[h], "--dir", rehab_security.use_test_store()]
+        if bed:
+            argv += ["--bed", bed]
+        rehab_security.rehab(bin_dir, *argv)
+    return out
 
 
 def new_folder(tag):

@@ -171,6 +171,7 @@ int run_command(dds::Participant& p, double duration, int channel) {
     if (stim) {
       msg::StimulationCommand c;
       c.mode(msg::STIM_MASSAGE);
+      c.amplitude_unit(msg::AMPLITUDE_MA);  // well formed: refused for who writes it, not for what
       msg::StimChannel ch;
       ch.channel(static_cast<std::uint16_t>(channel));
       ch.amplitude(7.0);
@@ -227,7 +228,7 @@ int run_pong(dds::Participant& p, double duration) {
         std::lock_guard<std::mutex> lock(m);
         msg::StimulatorStatus s;
         s.mode(c.mode());
-        s.amplitude_unit("mA");
+        s.amplitude_unit(msg::AMPLITUDE_MA);
         s.last_command_sequence(c.sequence_number());
         status->write(s);
         ++answered;
@@ -394,6 +395,9 @@ int probe_main(int argc, char** argv) {
   args.option("--rate", "HZ", "ping: commands per second", std::string("200"));
   args.option("--intruder-channel", "N", "command: stimulation channel the intruder drives", std::string("3"));
   args.flag("--all-beds", "listen: subscribe to every bed (partition bed:*)");
+  node::add_security_options(args);
+  args.flag("--plain-benchmark",
+            "ping/pong only: no DDS Security, on the network (the unsecured baseline of a latency benchmark)");
   if (!args.parse(argc, argv)) return 0;
   const auto mode = args.get("MODE");
   if (mode != "listen" && mode != "command" && mode != "pong" && mode != "ping" && mode != "health") {
@@ -411,6 +415,13 @@ int probe_main(int argc, char** argv) {
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--dds-profile");
   o.name = "netns_probe-" + mode;
+  // The role it plays says which identity it needs (--identity); by default a read-only observer.
+  node::apply_security_options(args, o, args.get_flag("--all-beds") ? std::string("monitor") : "observer." + o.bed_id);
+  if (args.get_flag("--plain-benchmark")) {
+    if (mode != "ping" && mode != "pong") throw cli::UsageError("--plain-benchmark is for ping and pong only");
+    o.unsecured_network_benchmark = true;
+    o.identity.clear();
+  }
   dds::Participant participant(o);
   if (mode == "listen") return run_listen(participant, args.get_flag("--all-beds"), duration);
   if (mode == "command") return run_command(participant, duration, channel);

@@ -12,14 +12,14 @@ absolute paths and a scripted patient). Traffic flows only between these namespa
                     up but the bridge drops every frame; --cut netem: 100 % loss both ways): measured from the samples' source timestamps on the board
                     (fault_observer runs there), the stimulator is at 0 and the robot holds within
                     100 ms of the last command the board received, and nothing unsafe follows.
-  --test security   the session with DDS Security (scripts/make-security.sh): with --checks
-                    unauthenticated  a participant without an identity receives nothing, matches
-                                     nothing and its commands (arm + stimulation on channel 3,
-                                     robot assist, an engaged E-stop, STOP) have no effect;
+  --test security   the session (every test here runs with DDS Security, each host from a bundle
+                    of its own identities only), with --checks
                     monitor          the monitoring identity reads every stream but cannot create
                                      a writer of any command stream;
-                    bed              a participant of bed 2 receives nothing of bed 1 and may not
+                    bed              bed 2's observer identity receives nothing of bed 1 and may not
                                      subscribe to every bed.
+                    (Participants without an identity, of a foreign CA, revoked, expired or stolen:
+                    tests/security/hostile_test.py.)
   --test remote-tcp deploy/remote_monitor.json: the station (discovery server on UDP and TCP,
                     remote_relay), one bed, and a host `remote` that reaches the clinic only over
                     TCP (its participants have only a TCP transport; no UDP datagram may reach it): the
@@ -28,7 +28,7 @@ absolute paths and a scripted patient). Traffic flows only between these namespa
                     3, robot assist, E-stop, STOP) change nothing: the session runs on undisturbed.
 
 usage: netns_test.py BIN SRC --test session|link-cut|security|clinic|remote-tcp [--cut down|block|netem]
-                     [--checks unauthenticated,monitor,bed] [--keep]
+                     [--checks monitor,bed] [--keep]
 """
 import argparse
 import json
@@ -40,14 +40,15 @@ import subprocess
 import sys
 import time
 
-from netns import (NetnsError, Network, last_json, make_clinic_deployment, make_cross_host_deployment, new_folder,
+from netns import (NetnsError, Network, host_bundles, host_env, host_profiles, last_json, make_clinic_deployment,
+                   make_cross_host_deployment, new_folder,
                    require_root, start, wait_for)
 import rehab_it
 import bridge_failsafe_test as failsafe
 
 SCRIPT = ["voluntary", "trigger_then_relax", "relaxed", "weak"]
 SECURE_SCRIPT = SCRIPT + ["voluntary", "voluntary"]
-CHECKS = ("unauthenticated", "monitor", "bed")
+CHECKS = ("monitor", "bed")
 
 
 class TestFailure(Exception):
@@ -126,19 +127,23 @@ def parse_args():
 
 def launch(net, host, dep, domain, bed, folder, extra=()):
     argv = [os.path.join(rehab_it.BIN, "rehab"), "launch", dep, "--host", host, "--domain", str(domain), "--bed", bed]
-    return start(net, host, argv + list(extra), folder, "launch-" + host)
+    return start(net, host, argv + list(extra), folder, "launch-" + host, env=host_env(net, host))
 
 
 def start_hosts(net, dep, domain, bed, folder, extra=(), with_monitor=True):
-    """board and monitor first; pc (which drives the session) once the board's services run."""
-    board = launch(net, "board", dep, domain, bed, folder, extra)
+    """board and monitor first; pc (which drives the session) once the board's services run. Each
+    host runs from a DDS Security bundle of its own identities only (unless `extra` says otherwise)."""
+    hosts = ["board", "pc"] + (["monitor"] if with_monitor else [])
+    bundles = host_bundles(dep, bed, folder, hosts) if "--security" not in extra and "--insecure" not in extra else {}
+    own = lambda h: list(extra) + (["--security", bundles[h]] if h in bundles else [])
+    board = launch(net, "board", dep, domain, bed, folder, own("board"))
     outs = {"board": board}
     if with_monitor:
-        outs["monitor"] = launch(net, "monitor", dep, domain, bed, folder, extra)
+        outs["monitor"] = launch(net, "monitor", dep, domain, bed, folder, own("monitor"))
     wait_for(lambda: all(board.saw("started %s " % s) for s in ("plant_simulator", "robot_bridge",
                                                                  "stimulator_bridge", "sensor_gateway")),
              60, "the board's services to start", [board])
-    outs["pc"] = launch(net, "pc", dep, domain, bed, folder, extra)
+    outs["pc"] = launch(net, "pc", dep, domain, bed, folder, own("pc"))
     return outs
 
 
@@ -223,21 +228,23 @@ def test_clinic(args):
 
 def clinic_once(args, attempt):
     """deploy/clinic.json: the station runs the Discovery Server and `rehab monitor --all`; two beds,
-    each on a host of its own, find each other only through the server (no multicast discovery)."""
+    each on a host of its own, discover by unicast only: each host announces itself to its own
+    host and to the station (no multicast, no discovery server, which Fast DDS 2.9.1 cannot secure)."""
     folder = new_folder("clinic")
     domain, tag = rehab_it.unique_domain_and_bed(30 + attempt)
     beds = [tag + "_a", tag + "_b"]
     dep = make_clinic_deployment(rehab_it.SRC, folder, SCRIPT, os.path.join(rehab_it.HERE, "short_session.json"), beds)
     net = Network(["station"] + beds)
-    env = dict(os.environ, REHAB_DS_ADDRESS=net.address("station"), REHAB_DS_PORT=str(20000 + os.getpid() % 20000))
+    env = dict(os.environ)
     try:
         rehab = os.path.join(rehab_it.BIN, "rehab")
+        rehab_it.rehab_security.prepare(rehab_it.BIN, dep)  # every host's identities, of its own bed
         outs = {"station": start(net, "station", [rehab, "launch", dep, "--host", "station", "--domain", str(domain)],
-                                 folder, "launch-station", env=env)}
+                                 folder, "launch-station", env=host_env(net, "station", env))}
         wait_for(lambda: outs["station"].saw("started monitor "), 30, "the station", [outs["station"]])
         for bed in beds:
             outs[bed] = start(net, bed, [rehab, "launch", dep, "--host", bed, "--domain", str(domain)], folder,
-                              "launch-" + bed, env=env)
+                              "launch-" + bed, env=host_env(net, bed, env))
         wait_for(lambda: all(outs[b].proc.poll() is not None for b in beds), 300, "both beds' sessions to finish",
                  [outs["station"]])
         rcs = stop_all(outs)
@@ -273,9 +280,7 @@ def clinic_once(args, attempt):
                 raise TestFailure("the station's monitor heard no heartbeat of bed %s's %s" %
                                   (bed, ", ".join(sorted(missing))))
         print("ok: the station's monitor heard the heartbeats of every service of both beds (%d each)" % len(want))
-        if "fast-discovery-server" not in open(dep).read() or not outs["station"].saw("started discovery_server "):
-            raise TestFailure("the station did not run the discovery server")
-        print("ok: the station's monitor followed both beds to their last repetition through the discovery server")
+        print("ok: the station's monitor followed both beds to their last repetition (unicast discovery, secured)")
     finally:
         net.remove()
     if not args.keep:
@@ -294,8 +299,10 @@ def link_cut_once(args, attempt, rng):
     result = {"folder": folder}
     try:
         obs_file = os.path.join(folder, "observer.jsonl")
+        rehab_it.rehab_security.prepare(rehab_it.BIN, dep, bed, extra=["observer." + bed])
         observer = net.run("board", [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
-                                     "--out", obs_file, "--dds-profile", "rehab_participant_udp"],
+                                     "--out", obs_file, "--dds-profiles", host_profiles(net, "board", folder),
+                                     "--dds-profile", "rehab_participant_hosts"],
                            stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
         log = failsafe.ObserverLog(obs_file)
         outs = start_hosts(net, dep, domain, bed, folder)
@@ -385,7 +392,7 @@ def silent_pair(net, port, station_out, who, error):
     """`who` on the remote host received nothing: a TcpPairFlake when the remote is connected to
     the relay's port and the relay forwarded samples meanwhile, else the test's failure."""
     conns = tcp_connections(net, "remote")
-    relay = "%s:%d" % (net.address("station"), port + 2)
+    relay = "%s:%d" % (net.address("station"), port)
     forwarded = [l for l in station_out.text().splitlines() if "forwarded: rehab/health/heartbeat" in l and
                  " rehab/health/heartbeat 0 " not in l]
     print("TCP connections of the remote host: %s" % conns)
@@ -422,30 +429,34 @@ def remote_tcp_once(args, attempt):
                                  profiles="remote_monitor.xml", keep=("station", "remote"))
     net = Network(["station", bed, "remote"])
     port = 20000 + os.getpid() % 20000
-    values = {"REHAB_DS_ADDRESS": net.address("station"), "REHAB_DS_PORT": str(port),
-              "REHAB_DS_TCP_PORT": str(port + 1), "REHAB_RELAY_TCP_PORT": str(port + 2), "REHAB_REMOTE_BED": bed}
+    values = {"REHAB_STATION_ADDRESS": net.address("station"), "REHAB_RELAY_TCP_PORT": str(port),
+              "REHAB_REMOTE_BED": bed}
     env = dict(os.environ, **values)
     template = os.path.join(rehab_it.SRC, "deploy", "dds", "remote_monitor.xml")
     # Each further participant on the remote host listens on a TCP port of its own.
     # The remote's further participants (a joining monitor, a pause, an intruder) use the same profile.
-    remote_xml = [expand_profiles(template, values, os.path.join(folder, "profiles.xml"))] * 3
-    clinic_xml = remote_xml[0]
+    remote_xml = [expand_profiles(template, dict(values, REHAB_HOST_ADDRESS=net.address("remote")),
+                                  os.path.join(folder, "profiles.xml"))] * 3
+    clinic_xml = expand_profiles(template, dict(values, REHAB_HOST_ADDRESS=net.address(bed)),
+                                 os.path.join(folder, "profiles-clinic.xml"))
+    rehab_it.rehab_security.prepare(rehab_it.BIN, dep)
+    rehab_it.rehab_security.rehab(rehab_it.BIN, "security", "issue", "observer.%s,therapist.%s" % (bed, bed))
     udp_before = udp_received(net, "remote")
     try:
         rehab = os.path.join(rehab_it.BIN, "rehab")
         obs_file = os.path.join(folder, "observer.jsonl")
         observer = net.run(bed, [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
-                                 "--out", obs_file, "--dds-profiles", clinic_xml, "--dds-profile", "rehab_ds_client_clinic"],
+                                 "--out", obs_file, "--dds-profiles", clinic_xml, "--dds-profile", "rehab_participant_clinic"],
                            stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
         outs = {"station": start(net, "station", [rehab, "launch", dep, "--host", "station", "--domain", str(domain)],
-                                 folder, "launch-station", env=env)}
-        wait_for(lambda: outs["station"].saw("started discovery_server "), 30, "the station", [outs["station"]])
+                                 folder, "launch-station", env=host_env(net, "station", env))}
+        wait_for(lambda: outs["station"].saw("started remote_relay "), 30, "the station", [outs["station"]])
         outs["remote"] = start(net, "remote", [rehab, "launch", dep, "--host", "remote", "--domain", str(domain)],
-                               folder, "launch-remote", env=env)
+                               folder, "launch-remote", env=host_env(net, "remote", env))
         wait_for(lambda: outs["remote"].saw("started monitor "), 30, "the remote monitor", [outs["remote"]])
         t_bed = time.monotonic()
         outs[bed] = start(net, bed, [rehab, "launch", dep, "--host", bed, "--domain", str(domain)], folder,
-                          "launch-" + bed, env=env)
+                          "launch-" + bed, env=host_env(net, bed, env))
         mine = lambda: [l for l in outs["remote"].text().splitlines() if ("session %s]" % bed) in l]
         times = {}
         def seen():
@@ -463,14 +474,13 @@ def remote_tcp_once(args, attempt):
               (times["remote"], times["healthy"]))
         conns = tcp_connections(net, "remote")
         station = net.address("station")
-        print("remote's TCP connections: %d to the relay's port %d, %d to the server's TCP port %d, %d others" %
-              (sum(1 for c in conns if c[1] == "%s:%d" % (station, port + 2)), port + 2,
-               sum(1 for c in conns if c[1] == "%s:%d" % (station, port + 1)), port + 1,
-               sum(1 for c in conns if c[1] not in ("%s:%d" % (station, port + 1), "%s:%d" % (station, port + 2)))))
+        print("remote's TCP connections: %d to the relay's port %d, %d others" %
+              (sum(1 for c in conns if c[1] == "%s:%d" % (station, port)), port,
+               sum(1 for c in conns if c[1] != "%s:%d" % (station, port))))
         # A second station joining the running session: its time to first data.
         t_join = time.monotonic()
         joiner = start(net, "remote", [rehab, "monitor", "--all", "--domain", str(domain), "--dds-profiles",
-                                       remote_xml[2], "--dds-profile", "rehab_ds_client_remote"], folder, "remote-join")
+                                       remote_xml[2], "--dds-profile", "rehab_remote_tcp"], folder, "remote-join")
         try:
             wait_for(lambda: any(("session %s]" % bed) in l for l in joiner.text().splitlines()), 60,
                      "the joining remote monitor's first state of the bed", [joiner])
@@ -481,11 +491,12 @@ def remote_tcp_once(args, attempt):
         joiner.finish()
         # The remote tries to command the bed: a therapist's pause and an intruder's commands.
         pause = start(net, "remote", [rehab, "session", "pause", "--bed", bed, "--domain", str(domain),
-                                      "--dds-profiles", remote_xml[0], "--dds-profile", "rehab_ds_client_remote"],
+                                      "--dds-profiles", remote_xml[0], "--dds-profile", "rehab_remote_tcp"],
                       folder, "remote-pause")
         intruder = start(net, "remote", [os.path.join(rehab_it.BIN, "netns_probe"), "command", "--domain", str(domain),
                                          "--bed", bed, "--dds-profiles", remote_xml[1], "--dds-profile",
-                                         "rehab_ds_client_remote", "--duration", "6", "--intruder-channel", "3"],
+                                         "rehab_remote_tcp", "--identity", "therapist." + bed,
+                                         "--duration", "6", "--intruder-channel", "3"],
                          folder, "remote-intruder")
         pause.proc.wait(timeout=60)
         pause_rc = pause.finish()
@@ -545,11 +556,12 @@ def remote_tcp_once(args, attempt):
 
 # --- security ------------------------------------------------------------------------------------
 
-def probe(net, folder, name, mode, domain, bed, profiles, profile, *extra):
+def probe(net, folder, name, mode, domain, bed, identity, *extra):
     # One new secure participant at a time: every one of them authenticates with every other.
     time.sleep(1.0)
     argv = [os.path.join(rehab_it.BIN, "netns_probe"), mode, "--domain", str(domain), "--bed", bed,
-            "--dds-profile", profile] + (["--dds-profiles", profiles] if profiles else []) + list(extra)
+            "--dds-profiles", host_profiles(net, "monitor", folder), "--dds-profile", "rehab_participant_hosts",
+            "--identity", identity] + list(extra)
     return start(net, "monitor", argv, folder, name)
 
 
@@ -561,23 +573,19 @@ def security_once(args, attempt):
     folder = new_folder("security")
     domain, bed = rehab_it.unique_domain_and_bed(20 + attempt)
     bed2 = bed + "_b2"
-    sec = os.path.join(folder, "security")
-    mk = subprocess.run([os.path.join(rehab_it.SRC, "scripts", "make-security.sh"), sec, "--bed-monitor", bed2],
-                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if mk.returncode != 0:
-        raise TestFailure("make-security.sh failed: " + mk.stdout)
-    secure_xml = os.path.join(sec, "profiles.xml")
     # Two more repetitions than the session test: the probes run one after the other meanwhile.
     dep = make_cross_host_deployment(rehab_it.SRC, folder, SECURE_SCRIPT,
                                      os.path.join(rehab_it.HERE, "short_session.json"), monitor=False,
                                      repetitions=len(SECURE_SCRIPT))
     net = Network(["board", "pc", "monitor"])
     try:
+        rehab_it.rehab_security.prepare(rehab_it.BIN, dep, bed, extra=["monitor", "observer." + bed2])
         obs_file = os.path.join(folder, "observer.jsonl")
         observer = net.run("board", [os.path.join(rehab_it.BIN, "fault_observer"), "--domain", str(domain), "--bed", bed,
-                                     "--out", obs_file, "--dds-profiles", secure_xml, "--dds-profile", "monitor"],
+                                     "--out", obs_file, "--dds-profiles", host_profiles(net, "board", folder),
+                                     "--dds-profile", "rehab_participant_hosts", "--identity", "monitor"],
                            stdout=subprocess.DEVNULL, stderr=open(os.path.join(folder, "observer.err"), "w"))
-        outs = start_hosts(net, dep, domain, bed, folder, ["--security", sec], with_monitor=False)
+        outs = start_hosts(net, dep, domain, bed, folder, with_monitor=False)
         try:
             wait_for(lambda: outs["pc"].saw("starting the session"), 120, "the secure session to start",
                      list(outs.values()))
@@ -587,39 +595,21 @@ def security_once(args, attempt):
                 raise SecureMatchFlake("the pc's launcher never heard from a service: " + silent[0].strip())
             raise
         probes = {}
-        plain = ("", "rehab_participant_udp")
-        probes["monitor_listen"] = probe(net, folder, "monitor_listen", "listen", domain, bed, secure_xml, "monitor",
+        probes["monitor_listen"] = probe(net, folder, "monitor_listen", "listen", domain, bed, "monitor",
                                          "--all-beds", "--duration", "10")
-        if "unauthenticated" in args.checks:
-            probes["intruder_listen"] = probe(net, folder, "intruder_listen", "listen", domain, bed, *plain,
-                                              "--all-beds", "--duration", "8")
         if "monitor" in args.checks:
-            probes["monitor_command"] = probe(net, folder, "monitor_command", "command", domain, bed, secure_xml,
-                                              "monitor", "--duration", "3")
+            probes["monitor_command"] = probe(net, folder, "monitor_command", "command", domain, bed, "monitor",
+                                              "--duration", "3")
         if "bed" in args.checks:
-            probes["bed2_listen"] = probe(net, folder, "bed2_listen", "listen", domain, bed2, secure_xml,
-                                          "monitor_" + bed2, "--duration", "10")
-            probes["bed2_all_beds"] = probe(net, folder, "bed2_all_beds", "listen", domain, bed2, secure_xml,
-                                            "monitor_" + bed2, "--all-beds", "--duration", "3")
+            probes["bed2_listen"] = probe(net, folder, "bed2_listen", "listen", domain, bed2, "observer." + bed2,
+                                          "--duration", "10")
+            probes["bed2_all_beds"] = probe(net, folder, "bed2_all_beds", "listen", domain, bed2, "observer." + bed2,
+                                            "--all-beds", "--duration", "3")
         results = {}
-        if "unauthenticated" in args.checks:
-            # After the unauthenticated listener, so that it cannot hear this other intruder.
-            o = probes.pop("intruder_listen")
-            o.proc.wait(timeout=120)
-            o.finish()
-            results["intruder_listen"] = last_json(o)
-            probes["intruder_command"] = probe(net, folder, "intruder_command", "command", domain, bed, *plain,
-                                               "--duration", "6", "--intruder-channel", "3")
         for name, o in probes.items():
             o.proc.wait(timeout=120)
             o.finish()
             results[name] = last_json(o)
-        if "unauthenticated" in args.checks:
-            o = probes["intruder_command"]
-            if outs["pc"].proc.poll() is not None:
-                if spontaneous_failsafe(outs):
-                    raise LoadArtefact("the session faulted on its own during the probes: " + spontaneous_failsafe(outs))
-                raise TestFailure("the session ended before the intruder's 6 s of commands did: nothing was at stake")
         wait_for(lambda: outs["pc"].proc.poll() is not None, 300, "the secure session to finish", [outs["board"]])
         rcs = stop_all(outs)
         observer.terminate()
@@ -643,31 +633,6 @@ def check_security(args, results, obs_file, bed, outs):
     if missing:
         raise SecureMatchFlake("the authorised monitor received no %s (heartbeats of %d services matched): the "
                                "checks would prove nothing" % (", ".join(missing), mon["rehab/health/heartbeat"]["matched"]))
-    if "unauthenticated" in args.checks:
-        got = results["intruder_listen"]["streams"]
-        for topic, s in got.items():
-            if s["samples"] or s["matched"]:
-                failures.append("unauthenticated participant: %s matched %d writers, received %d samples" %
-                                (topic, s["matched"], s["samples"]))
-        cmd = results["intruder_command"]["streams"]
-        for topic, s in cmd.items():
-            if s["matched"]:
-                failures.append("unauthenticated participant: its %s writer matched %d readers" % (topic, s["matched"]))
-        wrote = sum(s["samples"] for s in cmd.values())
-        log = failsafe.ObserverLog(obs_file)
-        log.poll()
-        on_ch3 = [s for s in log.of("stim_status") if len(s["outputs"]) > 3 and s["outputs"][3] > 0]
-        if on_ch3:
-            failures.append("the stimulator drove channel 3 (the intruder's) in %d statuses" % len(on_ch3))
-        estops = log.of("estop")
-        if estops:
-            failures.append("an emergency stop reached the board: %s" % estops[:1])
-        statuses = len(log.of("stim_status"))
-        if statuses == 0:
-            failures.append("the board's observer logged no stimulator status (cannot judge the intruder's effect)")
-        print("ok: unauthenticated participant: 0 samples and 0 matches on %d streams; wrote %d commands, none "
-              "matched; channel 3 never on in %d stimulator statuses; no E-stop; the session finished" %
-              (len(got), wrote, statuses) if not failures else "unauthenticated participant: see failures")
     if "monitor" in args.checks:
         cmd = results["monitor_command"]["streams"]
         for topic, s in cmd.items():

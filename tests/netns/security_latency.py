@@ -6,8 +6,8 @@ On the board, `netns_probe pong` answers every stimulation command (rehab/stim/c
 stimulator status (rehab/stim/status) carrying the command's sequence number; on the pc,
 `netns_probe ping` writes commands at --rate Hz and takes the round trip on its steady clock. The
 topics, QoS contracts and type support are the real ones. Plain: UDPv4 profile
-(rehab_participant_udp), no security. Secure: the identities aan_coordinator (ping) and
-stimulator_bridge (pong) from scripts/make-security.sh — authenticated, access-controlled, both
+(deploy/dds/hosts.xml), no security. Secure: the identities aan_coordinator (ping) and
+stimulator_bridge (pong) of the bed from `rehab security` — authenticated, access-controlled, both
 topics AES-GCM encrypted. Plain and secure rounds alternate (--rounds each) so the machine's load
 affects both alike. Prints a table and the ratio secure/plain of the medians, round pair by round
 pair (target: ≤ 2); with
@@ -23,7 +23,7 @@ import statistics
 import subprocess
 import sys
 
-from netns import Network, last_json, new_folder, require_root, start
+from netns import Network, host_profiles, last_json, new_folder, require_root, start
 
 
 def main():
@@ -44,27 +44,30 @@ def main():
         p.error("%s has no netns_probe (build the project)" % a.bin)
     folder = new_folder("latency")
     sec = os.path.join(folder, "security")
-    mk = subprocess.run([os.path.join(a.src, "scripts", "make-security.sh"), sec], stdout=subprocess.PIPE,
-                        stderr=subprocess.STDOUT, text=True)
-    if mk.returncode != 0:
-        print("FAIL: make-security.sh: " + mk.stdout)
-        return 1
-    secure_xml = os.path.join(sec, "profiles.xml")
-    kinds = {"plain": (None, "rehab_participant_udp", "rehab_participant_udp"),
-             "secure": (secure_xml, "aan_coordinator", "stimulator_bridge")}
+    bed = "lat%d" % os.getpid()
+    rehab = os.path.join(os.path.abspath(a.bin), "rehab")
+    for argv in (["init", "--dir", sec], ["issue", "aan_coordinator.%s,stimulator_bridge.%s" % (bed, bed), "--dir", sec]):
+        mk = subprocess.run([rehab, "security"] + argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if mk.returncode != 0:
+            print("FAIL: rehab security %s: %s" % (argv[0], mk.stdout))
+            return 1
+    kinds = {"plain": (["--plain-benchmark"], ["--plain-benchmark"]),
+             "secure": (["--security", sec, "--identity", "aan_coordinator." + bed],
+                        ["--security", sec, "--identity", "stimulator_bridge." + bed])}
     net = Network(["pc", "board"])
     rounds = []
     try:
         duration = a.count / a.rate + 40  # the pong outlives the ping (matching included)
         for r in range(a.rounds):
-            for kind, (xml, ping_id, pong_id) in kinds.items():
+            for kind, (ping_args, pong_args) in kinds.items():
                 domain = 150 + (os.getpid() + 2 * r + (kind == "secure")) % 50
-                common = ["--domain", str(domain), "--bed", "lat%d" % os.getpid()] + \
-                         (["--dds-profiles", xml] if xml else [])
-                pong = start(net, "board", [probe, "pong", "--duration", str(duration), "--dds-profile", pong_id] +
-                             common, folder, "pong-%s-%d" % (kind, r))
+                common = ["--domain", str(domain), "--bed", bed, "--dds-profile", "rehab_participant_hosts"]
+                pong = start(net, "board", [probe, "pong", "--duration", str(duration), "--dds-profiles",
+                                            host_profiles(net, "board", folder)] + pong_args + common, folder,
+                             "pong-%s-%d" % (kind, r))
                 ping = start(net, "pc", [probe, "ping", "--count", str(a.count), "--rate", str(a.rate),
-                                         "--dds-profile", ping_id] + common, folder, "ping-%s-%d" % (kind, r))
+                                         "--dds-profiles", host_profiles(net, "pc", folder)] + ping_args + common,
+                             folder, "ping-%s-%d" % (kind, r))
                 ping.proc.wait(timeout=duration + 60)
                 ping.finish()
                 pong.finish()

@@ -3,8 +3,9 @@
 # when its target exists, so the tool builds with any subset of the project.
 if(TARGET rehab_common)
   add_library(rehab_system_cli STATIC system/system_cli.cpp system/deployment.cpp
-                                      system/supervisor.cpp system/watcher.cpp)
-  target_link_libraries(rehab_system_cli PUBLIC rehab_common PRIVATE rehab_warnings)
+                                      system/supervisor.cpp system/watcher.cpp system/pairs.cpp
+                                      security/pki.cpp security/security_cli.cpp)
+  target_link_libraries(rehab_system_cli PUBLIC rehab_common PRIVATE OpenSSL::Crypto rehab_warnings)
   if(TARGET rehab_mcap)
     target_sources(rehab_system_cli PRIVATE system/replay.cpp)
     target_link_libraries(rehab_system_cli PRIVATE rehab_mcap)

@@ -23,6 +23,9 @@ int cli_main(int argc, char** argv);
 namespace bench {
 int cli_main(int argc, char** argv);
 }
+namespace security_cli {
+int cli_main(int argc, char** argv);
+}
 }  // namespace rehab
 
 namespace {
@@ -43,8 +46,11 @@ const Subcommand kSubcommands[] = {
     {"monitor", "watch the session state, pain and health of one bed or all beds",
      rehab::system_cli::cli_main},
 #ifdef REHAB_HAVE_REPLAY
-    {"replay", "republish a recorded session to DDS", rehab::system_cli::cli_main},
+    {"replay", "republish a recorded session to DDS (into a replay partition by default)",
+     rehab::system_cli::cli_main},
 #endif
+    {"security", "the clinic's DDS Security: CA, identities per bed, bundles, revocation",
+     rehab::security_cli::cli_main},
 #endif
 #ifdef REHAB_HAVE_DSP_CLI
     {"dsp", "filter EMG, compute features, detect triggers on offline data", rehab::dsp::cli_main},

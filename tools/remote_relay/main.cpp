@@ -1,5 +1,5 @@
-// remote_relay: forwards one bed's monitoring streams from the clinic's DDS network (UDP, through
-// the discovery server) to a remote monitoring station reached over TCP, and nothing the other way.
+// remote_relay: forwards one bed's monitoring streams from the clinic's DDS network (unicast UDP)
+// to a remote monitoring station reached over TCP, and nothing the other way.
 //
 // Two participants: the clinic side (profile --clinic-profile, no TCP transport) holds only
 // readers; the remote side (profile --remote-profile, TCP only) holds only writers. A remote
@@ -91,6 +91,7 @@ int run(int argc, char** argv) {
   args.required("--remote-profile", "NAME", "participant profile of the remote side (TCP only)");
   args.option("--topics", "LIST", "comma-separated topics to forward", std::string(kDefaultTopics));
   args.option("--log-level", "LEVEL", "trace|debug|info|warn|error", std::string("info"));
+  node::add_security_options(args);
   if (!args.parse(argc, argv)) return 0;
   auto log = node::make_logger("remote_relay", args.get("--log-level"));
   std::vector<const topics::TopicSpec*> specs;
@@ -116,6 +117,15 @@ int run(int argc, char** argv) {
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--clinic-profile");
   o.name = "remote_relay@" + o.bed_id + "/clinic";
+  cli::check_bed_id(o.bed_id);
+  const char* env_identity = std::getenv("REHAB_IDENTITY");
+  node::apply_security_options(args, o, env_identity != nullptr && *env_identity != '\0' ? std::string(env_identity)
+                                                                                         : "remote_relay." + o.bed_id);
+  if (!args.get_flag("--insecure") && std::getenv("REHAB_INSECURE") != nullptr &&
+      std::string(std::getenv("REHAB_INSECURE")) == "1") {
+    o.insecure = true;
+    o.identity.clear();
+  }
   dds::Participant clinic(o);
   o.profile = args.get("--remote-profile");
   o.name = "remote_relay@" + o.bed_id + "/remote";

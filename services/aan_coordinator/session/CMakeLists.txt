@@ -6,6 +6,7 @@ add_library(rehab_session STATIC
   src/session_config.cpp
   src/aan_state_machine.cpp
   src/calibration.cpp
-  src/session.cpp)
+  src/session.cpp
+  src/input_watch.cpp)
 target_include_directories(rehab_session PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rehab_session PUBLIC rehab_config PRIVATE rehab_warnings)

@@ -6,6 +6,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <deque>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -21,6 +23,7 @@
 
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/session/input_watch.hpp"
 #include "rehab/session/session.hpp"
 
 namespace rehab {
@@ -32,6 +35,7 @@ struct CoordinatorConfig {
   std::vector<std::string> required_services;
   double service_timeout_s = 0;        // heartbeat silence that counts as a lost service
   double arm_window_s = 0;             // how long commands carry arm=true after start/resume/reset
+  double input_timeout_s = 0;          // silence of a decision input (features, pain) that stops the session
   std::string checkpoint_dir;          // where the session's progress is kept (empty: not kept)
 };
 
@@ -44,6 +48,7 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   c.required_services = root.strings("required_services", 0, 16);
   c.service_timeout_s = root.number("service_timeout_ms", 100, 10000) / 1000.0;
   c.arm_window_s = root.number("arm_window_ms", 20, 2000) / 1000.0;
+  c.input_timeout_s = root.number("input_timeout_ms", 20, 2000) / 1000.0;
   if (auto dir = root.optional_string("checkpoint_dir")) c.checkpoint_dir = config::resolve_relative(file, *dir);
   root.finish();
   return c;
@@ -144,8 +149,28 @@ std::optional<session::Command> to_command(const msg::SessionControl& c) {
     case msg::CMD_SET_PAIN_THRESHOLD: return Command::set_pain_threshold(c.value());
     case msg::CMD_SET_MANUAL_STIM_MODE: return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
     case msg::CMD_CALIBRATE: return Command::calibrate();
+    case msg::CMD_RELEASE_ESTOP: return std::nullopt;  // the node's own (it holds the bed's latched stop)
   }
   return std::nullopt;
+}
+
+msg::ControlCommand to_msg(session::CommandKind k) {
+  using K = session::CommandKind;
+  switch (k) {
+    case K::kStart: return msg::CMD_START;
+    case K::kPause: return msg::CMD_PAUSE;
+    case K::kResume: return msg::CMD_RESUME;
+    case K::kStop: return msg::CMD_STOP;
+    case K::kEmergencyStop: return msg::CMD_ESTOP;
+    case K::kResetEmergencyStop: return msg::CMD_RESET_ESTOP;
+    case K::kSetVelocityThreshold: return msg::CMD_SET_VELOCITY_THRESHOLD_MM_S;
+    case K::kSetWaitLimit: return msg::CMD_SET_WAIT_LIMIT_S;
+    case K::kSetEmgThresholdScale: return msg::CMD_SET_EMG_THRESHOLD_SCALE;
+    case K::kSetPainThreshold: return msg::CMD_SET_PAIN_THRESHOLD;
+    case K::kSetManualStimMode: return msg::CMD_SET_MANUAL_STIM_MODE;
+    case K::kCalibrate: return msg::CMD_CALIBRATE;
+  }
+  return msg::CMD_START;
 }
 
 double or_minus_one(double v) { return std::isfinite(v) ? v : -1.0; }
@@ -409,13 +434,19 @@ class CheckpointWriter {
   }
   CheckpointWriter(const CheckpointWriter&) = delete;
   CheckpointWriter& operator=(const CheckpointWriter&) = delete;
-  void submit(std::string text) {
+  // Returns the revision of this text; done() reaches it once it was written (or the write failed,
+  // which is logged).
+  std::uint64_t submit(std::string text) {
+    std::uint64_t revision;
     {
       std::lock_guard<std::mutex> l(mutex_);
       pending_ = std::move(text);
+      revision = ++submitted_;
     }
     cv_.notify_one();
+    return revision;
   }
+  std::uint64_t done() const { return file_.empty() ? submitted_.load() : done_.load(); }
 
  private:
   void run() {
@@ -425,8 +456,10 @@ class CheckpointWriter {
       if (pending_.empty()) return;  // stopping, nothing left
       const std::string text = std::move(pending_);
       pending_.clear();
+      const std::uint64_t revision = submitted_.load();
       lock.unlock();
       if (!write_file_atomically(file_, text)) log_->error("checkpoint {} not written: {}", file_, std::strerror(errno));
+      done_ = revision;
       lock.lock();
     }
   }
@@ -435,6 +468,7 @@ class CheckpointWriter {
   std::mutex mutex_;
   std::condition_variable cv_;
   std::string pending_;
+  std::atomic<std::uint64_t> submitted_{0}, done_{0};
   bool stop_ = false;
   std::thread thread_;
 };
@@ -485,6 +519,12 @@ int run(int argc, char** argv) {
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
   auto rest_request_writer = participant.make_writer<msg::RestSegmentRequest>(topics::kRestSegmentRequest);
   auto calibration_writer = participant.make_writer<msg::SessionCalibration>(topics::kSessionCalibration);
+  // The latched emergency stop as the coordinator holds it for the bed: a station's stop is
+  // repeated here (it stays latched when the station's process has gone), and only this writer's
+  // reset is accepted by the bridges, sent when a therapist asks (CMD_RELEASE_ESTOP).
+  auto estop_writer = participant.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+  bool station_estop = false;      // a station's stop, repeated by estop_writer
+  bool robot_estop_latched = false, stim_estop_latched = false;  // as the bridges report it
 
   // The checkpoint: continue this bed's session if the launcher restarted us (or --resume).
   const char* launch_env = std::getenv("REHAB_LAUNCH_ID");
@@ -528,17 +568,43 @@ int run(int argc, char** argv) {
   }
   CheckpointWriter checkpoint_writer(checkpoint_file, log);
   std::optional<session::SessionProgress> checkpoint_written;
-  // Called every period: the file is rewritten only when the progress changed.
+  std::uint64_t checkpoint_revision = 0;  // of the latest progress submitted
+  // Called every period: the file is rewritten only when the progress changed. Returns the
+  // revision the events of this period must wait for: what the audit trail and the outcomes say
+  // (a repetition completed) is told only once a crash can no longer undo it.
   const auto checkpoint = [&] {
-    if (checkpoint_file.empty()) return;
+    if (checkpoint_file.empty()) return checkpoint_revision;
     auto p = sess.progress();
-    if (checkpoint_written && same_progress(*checkpoint_written, p)) return;
-    checkpoint_writer.submit(checkpoint_json(p, participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n");
+    if (checkpoint_written && same_progress(*checkpoint_written, p)) return checkpoint_revision;
+    checkpoint_revision =
+        checkpoint_writer.submit(checkpoint_json(p, participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n");
     checkpoint_written = std::move(p);
+    return checkpoint_revision;
   };
+  std::deque<std::pair<std::uint64_t, msg::SessionEvent>> events_held;
+  std::deque<std::pair<std::uint64_t, msg::RepetitionOutcome>> outcomes_held;
 
   const auto coordinator_started = SteadyClock::now();
   const auto startup_grace = std::chrono::duration<double>(std::max(cfg.service_timeout_s, 3.0));
+  const auto steady_s = [](SteadyClock::time_point t) {
+    return std::chrono::duration<double>(t.time_since_epoch()).count();
+  };
+  // The decision inputs, each bounded on its own (faster than the heartbeat watchdog): the EMG
+  // features behind every EMG trigger (aan, hybrid), the pain estimates behind pain supervision.
+  std::vector<session::InputWatch::Stream> watched;
+  constexpr std::size_t kNotWatched = ~std::size_t{0};
+  std::size_t watch_features = kNotWatched, watch_pain = kNotWatched;
+  if (scfg.protocol != session::Protocol::kOscs) {
+    watch_features = watched.size();
+    watched.push_back({topics::kEmgFeatures.name, cfg.input_timeout_s});
+  }
+  if (scfg.uses_pain) {
+    watch_pain = watched.size();
+    watched.push_back({topics::kPainEstimate.name, cfg.input_timeout_s});
+  }
+  session::InputWatch input_watch(watched);
+  // A stream never heard counts as silent from then on (a coordinator restarted into a session).
+  const double inputs_not_before_s = steady_s(coordinator_started + std::chrono::duration_cast<SteadyClock::duration>(startup_grace));
   // Required services not (or no longer) reporting healthy; with the mutex held.
   const auto services_not_ready = [&] {
     std::string missing;
@@ -546,9 +612,12 @@ int run(int argc, char** argv) {
       auto it = services.find(name);
       if (it == services.end() ||
           SteadyClock::now() - it->second.first > std::chrono::duration<double>(cfg.service_timeout_s) ||
-          it->second.second == msg::HEALTH_FAULT) {
+          it->second.second == msg::HEALTH_FAULT || it->second.second == msg::HEALTH_STOPPING) {
         missing += (missing.empty() ? "" : ", ") + name;
       }
+    }
+    if (const auto stale = input_watch.stale(steady_s(SteadyClock::now()))) {
+      missing += (missing.empty() ? "" : ", ") + input_watch.describe(*stale);
     }
     return missing;
   };
@@ -597,6 +666,7 @@ int run(int argc, char** argv) {
     sc.arm(arm);
     sc.repetition(static_cast<std::uint32_t>(out.repetition));
     sc.cause_timestamp_ns(cause_ns);
+    sc.amplitude_unit(msg::AMPLITUDE_MA);  // the session's amplitudes are in mA (amplitude_ma)
     // The stimulation command first: it is what an EMG-driven decision changes.
     stim_writer->write(sc);
     robot_writer->write(rc);
@@ -628,21 +698,35 @@ int run(int argc, char** argv) {
         inputs.robot_at_start = s.at_start();
         inputs.robot_holding = s.mode() == msg::ROBOT_HOLD || s.mode() == msg::ROBOT_SAFE;
         robot_armed = s.armed();
+        robot_estop_latched = s.estop_latched();
+        inputs.external_estop = station_estop || robot_estop_latched || stim_estop_latched;
       }});
   auto stim_status_reader = participant.make_reader<msg::StimulatorStatus>(
       topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         stim_armed = s.armed();
+        stim_estop_latched = s.estop_latched();
+        inputs.external_estop = station_estop || robot_estop_latched || stim_estop_latched;
       }});
   auto pain_reader = participant.make_reader<msg::PainEstimate>(
       topics::kPainEstimate, {[&](const msg::PainEstimate& p, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!std::isfinite(p.pain())) return;
+        if (watch_pain != kNotWatched) input_watch.seen(watch_pain, steady_s(SteadyClock::now()));
         inputs.pain.present = true;
         inputs.pain.level = p.pain();
         inputs.pain.t_s = session_time(p.source_timestamp_ns());
         decide_and_command(session_time(now_ns()), p.source_timestamp_ns());
       }});
+  // Only their arrival is used: the EMG path is alive (the triggers themselves are sporadic).
+  std::unique_ptr<dds::Reader<msg::EmgFeatures>> features_reader;
+  if (watch_features != kNotWatched) {
+    features_reader = participant.make_reader<msg::EmgFeatures>(
+        topics::kEmgFeatures, {[&](const msg::EmgFeatures&, const auto&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          input_watch.seen(watch_features, steady_s(SteadyClock::now()));
+        }});
+  }
   auto trigger_reader = participant.make_reader<msg::EmgTrigger>(
       topics::kEmgTriggers, {[&](const msg::EmgTrigger& t, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -661,11 +745,30 @@ int run(int argc, char** argv) {
                   r.duration_s(), r.samples(), r.valid() ? "" : "; invalid: ", r.reason());
       }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
-      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
+        // Our own samples come back in-process: the stop is ours already.
+        if (dds::guid_of(info.publication_handle).guidPrefix == participant.guid_prefix()) return;
         std::lock_guard<std::mutex> lock(mutex);
-        inputs.external_estop = e.engaged();
+        const auto who = participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
+        if (!e.engaged()) {
+          // The bridges take a reset from this coordinator only; a station asks with CMD_RELEASE_ESTOP.
+          log->warn("emergency-stop reset written by {} ({}) ignored: a release is CMD_RELEASE_ESTOP to the coordinator",
+                    e.issuer(), who.empty() ? "unknown identity" : who);
+          return;
+        }
+        const bool first = !station_estop;
+        station_estop = true;
+        inputs.external_estop = true;
         decide_and_command(session_time(now_ns()), e.source_timestamp_ns());
-        log->warn("emergency stop {} by {}: {}", e.engaged() ? "ENGAGED" : "reset", e.issuer(), e.reason());
+        log->warn("emergency stop ENGAGED by {} ({}): {}", e.issuer(), who.empty() ? "unknown identity" : who,
+                  e.reason());
+        if (first) {
+          msg::EmergencyStop latch;
+          latch.engaged(true);
+          latch.issuer("aan_coordinator, latched for " + e.issuer());
+          latch.reason(e.reason());
+          estop_writer->write(latch);
+        }
       }});
   auto heartbeat_reader = participant.make_reader<msg::Heartbeat>(
       topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
@@ -679,10 +782,51 @@ int run(int argc, char** argv) {
           it->second = process;
         }
       }});
+  // With the mutex held: an answer of the audit trail to a command the node itself decides.
+  const auto answer = [&](double t, const msg::SessionControl& c, const dds::fdds::SampleInfo& info, bool accepted,
+                          const std::string& text) {
+    msg::SessionEvent ev;
+    ev.kind(msg::EVENT_COMMAND);
+    ev.session_time_s(t);
+    ev.repetition(static_cast<std::uint32_t>(sess.outputs().repetition));
+    ev.from_state(msg::AAN_NONE);
+    ev.to_state(msg::AAN_NONE);
+    ev.text(text);
+    ev.verdict(accepted ? msg::VERDICT_ACCEPTED : msg::VERDICT_REFUSED);
+    ev.command(c.command());
+    ev.command_sequence(c.sequence_number());
+    ev.command_participant(dds::to_hex(dds::guid_of(info.publication_handle).guidPrefix));
+    event_writer->write(ev);
+  };
   auto control_reader = participant.make_reader<msg::SessionControl>(
-      topics::kSessionControl, {[&](const msg::SessionControl& c, const auto&) {
+      topics::kSessionControl, {[&](const msg::SessionControl& c, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
-        const auto cmd = to_command(c);
+        // The audit trail names the station's identity as well as what it says it is.
+        const auto identity = participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
+        const std::string by = c.issuer() + (identity.empty() ? std::string() : " [" + identity + "]");
+        if (c.command() == msg::CMD_RELEASE_ESTOP) {
+          const double t = session_time(now_ns());
+          if (!inputs.external_estop) {
+            answer(t, c, info, false,
+                   "command_rejected: therapist release_emergency_stop rejected: no emergency stop is engaged");
+            return;
+          }
+          msg::EmergencyStop release;
+          release.engaged(false);
+          release.issuer("aan_coordinator, for " + by);
+          release.reason("released by the therapist");
+          estop_writer->write(release);
+          station_estop = false;
+          log->warn("emergency stop released for {}", by);
+          answer(t, c, info, true, "command: therapist release_emergency_stop: released by " + by +
+                        "; the bridges stay disarmed until armed (reset the session's latch, then resume)");
+          return;
+        }
+        auto cmd = to_command(c);
+        if (cmd) {
+          cmd->sequence = c.sequence_number();
+          cmd->origin = dds::to_hex(dds::guid_of(info.publication_handle).guidPrefix);
+        }
         if (!cmd) {
           log->warn("unknown control command {} from {}", static_cast<int>(c.command()), c.issuer());
           return;
@@ -693,21 +837,14 @@ int run(int argc, char** argv) {
             cmd->kind == session::CommandKind::kCalibrate) {
           if (const auto missing = services_not_ready(); !missing.empty()) {
             const std::string why = std::string("therapist ") + session::to_string(cmd->kind) +
-                                    " rejected: required services not reporting healthy: " + missing;
+                                    " rejected: not ready: " + missing;
             log->warn("command from {}: {}", c.issuer(), why);
-            msg::SessionEvent ev;
-            ev.kind(msg::EVENT_COMMAND);
-            ev.session_time_s(t);
-            ev.repetition(static_cast<std::uint32_t>(sess.outputs().repetition));
-            ev.from_state(msg::AAN_NONE);
-            ev.to_state(msg::AAN_NONE);
-            ev.text("command_rejected: " + why);
-            event_writer->write(ev);
+            answer(t, c, info, false, "command_rejected: " + why);
             return;
           }
         }
         const auto result = sess.command(t, *cmd);
-        log->info("command {} from {}: {}{}", session::to_string(cmd->kind), c.issuer(),
+        log->info("command {} from {}: {}{}", session::to_string(cmd->kind), by,
                   result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
         if (result.accepted && (cmd->kind == session::CommandKind::kStart ||
                                 cmd->kind == session::CommandKind::kResume ||
@@ -717,7 +854,9 @@ int run(int argc, char** argv) {
       }});
 
   msg::SessionState st;
-  st.protocol(session::to_string(scfg.protocol));
+  st.protocol(scfg.protocol == session::Protocol::kAan    ? msg::PROTOCOL_AAN
+              : scfg.protocol == session::Protocol::kOscs ? msg::PROTOCOL_OSCS
+                                                          : msg::PROTOCOL_HYBRID);
   std::size_t outcomes_published = 0;
   std::uint32_t segment_published = 0;
   std::uint64_t calibration_revision_published = 0;
@@ -747,9 +886,24 @@ int run(int argc, char** argv) {
                                 phase_before == session::Phase::kPaused ||
                                 phase_before == session::Phase::kCalibrating ||
                                 phase_before == session::Phase::kCalibrationFailed;
-    std::string lost;
+    // What stops the session, with its kind as a typed field (never read back from the text).
+    struct Loss {
+      msg::SafetyEventKind kind = msg::SAFETY_SERVICE_LOST;
+      std::string subject;  // the service or the topic
+      std::string reason;
+    } loss;
+    const auto lose = [&](msg::SafetyEventKind kind, std::string subject, std::string reason) {
+      if (loss.reason.empty()) loss = {kind, std::move(subject), std::move(reason)};
+    };
     if (session_active) {
+      // A decision input silent for longer than its bound: stimulation stops now, before any
+      // heartbeat watchdog would notice the service behind it.
+      if (const auto silent = input_watch.lost(steady_s(SteadyClock::now()), inputs_not_before_s)) {
+        const auto& stream = input_watch.streams()[silent->stream];
+        lose(msg::SAFETY_DEADLINE_MISSED, stream.name, "input lost: " + input_watch.describe(*silent));
+      }
       for (const auto& name : cfg.required_services) {
+        if (!loss.reason.empty()) break;
         auto it = services.find(name);
         // Not heard yet: lost only once the startup grace has passed (a coordinator restarted into
         // a session in progress first has to discover everyone; meanwhile the session is paused,
@@ -757,31 +911,30 @@ int run(int argc, char** argv) {
         const bool heard = it != services.end();
         const auto silence = SteadyClock::now() - (heard ? it->second.first : coordinator_started);
         if (silence > (heard ? std::chrono::duration<double>(cfg.service_timeout_s) : startup_grace)) {
-          lost = name + " lost (no heartbeat for " + std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)";
-          break;
-        }
-        if (it != services.end() && it->second.second == msg::HEALTH_FAULT) {
-          lost = name + " reports a fault";
-          break;
-        }
-        if (auto r = restarted.find(name); r != restarted.end()) {
-          lost = r->second;
-          break;
+          lose(msg::SAFETY_SERVICE_LOST, name,
+               name + " lost (no heartbeat for " + std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)");
+        } else if (it != services.end() && it->second.second == msg::HEALTH_FAULT) {
+          lose(msg::SAFETY_SERVICE_FAULT, name, name + " reports a fault");
+        } else if (it != services.end() && it->second.second == msg::HEALTH_STOPPING) {
+          lose(msg::SAFETY_SERVICE_LOST, name, name + " is stopping");
+        } else if (auto r = restarted.find(name); r != restarted.end()) {
+          lose(msg::SAFETY_SERVICE_LOST, name, r->second);
         }
       }
-      if (lost.empty() && SteadyClock::now() < bad_joint_state_until) {
-        lost = "robot_bridge joint state not finite (fault)";
+      if (SteadyClock::now() < bad_joint_state_until) {
+        lose(msg::SAFETY_SERVICE_FAULT, "robot_bridge", "robot_bridge joint state not finite (fault)");
       }
       // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
-      if (lost.empty() && was_armed_once && !robot_armed && t > arm_until + 0.2) {
-        lost = "robot bridge disarmed itself";
+      if (was_armed_once && !robot_armed && t > arm_until + 0.2) {
+        lose(msg::SAFETY_SERVICE_FAULT, "robot_bridge", "robot bridge disarmed itself");
       }
       // So must a stimulator that switched off on its own (e.g. a device fault): FES would be
       // believed on while there is none.
-      if (lost.empty() && stim_was_armed_once && !stim_armed && t > arm_until + 0.2) {
-        lost = "stimulator bridge disarmed itself";
+      if (stim_was_armed_once && !stim_armed && t > arm_until + 0.2) {
+        lose(msg::SAFETY_SERVICE_FAULT, "stimulator_bridge", "stimulator bridge disarmed itself");
       }
     }
+    const std::string& lost = loss.reason;
     // A restart is reported once (the session's fault latches it until reset); one outside a session
     // (or after the fault was raised) changes nothing.
     if (!session_active || !lost.empty()) restarted.clear();
@@ -789,23 +942,33 @@ int run(int argc, char** argv) {
     if (stim_armed) stim_was_armed_once = true;
     if (!session_active) was_armed_once = stim_was_armed_once = false;
     inputs.watchdog_fault = !lost.empty();
-    if (!lost.empty() && lost != watchdog_reason) {
+    // One event per loss (an input's silence grows every period; the kind and subject do not).
+    const std::string loss_key = lost.empty() ? "" : loss.subject + "#" + std::to_string(static_cast<int>(loss.kind));
+    if (!lost.empty() && loss_key != watchdog_reason) {
       log->error("watchdog: {} — safety stop", lost);
       msg::SafetyEvent ev;
-      ev.kind(lost.find("fault") != std::string::npos ? msg::SAFETY_SERVICE_FAULT : msg::SAFETY_SERVICE_LOST);
+      ev.kind(loss.kind);
       ev.source("aan_coordinator");
-      ev.subject(lost.substr(0, lost.find(' ')));
+      ev.subject(loss.subject);
       ev.reason(lost);
       safety_writer->write(ev);
     }
-    watchdog_reason = lost;
+    watchdog_reason = loss_key;
     // Commands, refreshed every period so the bridges' deadlines hold while we are alive.
     decide_and_command(t, 0);
     const auto& out = sess.outputs();
+    const std::uint64_t durable_after = checkpoint();
 
     for (const auto& e : sess.events()) {
       msg::SessionEvent ev;
       ev.kind(to_msg(e.kind));
+      // A pause and its end are events of their own kind (the phases are typed on the event).
+      if (e.to_phase == session::Phase::kPaused) ev.kind(msg::EVENT_PAUSED);
+      if (e.from_phase == session::Phase::kPaused &&
+          (e.to_phase == session::Phase::kRunning || e.to_phase == session::Phase::kReturning ||
+           e.to_phase == session::Phase::kCalibrating)) {
+        ev.kind(msg::EVENT_RESUMED);
+      }
       ev.session_time_s(e.t_s);
       ev.repetition(static_cast<std::uint32_t>(e.repetition));
       ev.from_state(msg::AAN_NONE);
@@ -815,7 +978,11 @@ int run(int argc, char** argv) {
         if (auto to = session::parse_aan_state(e.to)) ev.to_state(to_msg(*to));
       }
       ev.text(std::string(session::to_string(e.kind)) + ": " + e.reason);
-      event_writer->write(ev);
+      ev.verdict(!e.command ? msg::VERDICT_NONE : e.command_accepted ? msg::VERDICT_ACCEPTED : msg::VERDICT_REFUSED);
+      ev.command(e.command ? to_msg(*e.command) : msg::CMD_START);
+      ev.command_sequence(e.command_sequence);
+      ev.command_participant(e.command_origin);
+      events_held.emplace_back(durable_after, ev);
       log->info("t={:.2f} rep {} {}: {}", e.t_s, e.repetition, session::to_string(e.kind), e.reason);
     }
     // Calibration: the announced rest segment, and the record whenever it changes.
@@ -842,7 +1009,7 @@ int run(int argc, char** argv) {
       const auto& o = outcomes[outcomes_published];
       msg::RepetitionOutcome m;
       m.repetition(static_cast<std::uint32_t>(o.repetition));
-      m.target_state(o.target_state ? session::to_string(*o.target_state) : "");
+      m.target_state(o.target_state ? to_msg(*o.target_state) : msg::AAN_NONE);
       m.final_state(to_msg(o.final_state));
       const auto rel = [&](double abs_t) { return std::isfinite(abs_t) ? abs_t - o.start_t_s : -1.0; };
       // The EMG trigger that counts: the decisive one, else the first before FES began (later
@@ -859,9 +1026,19 @@ int run(int argc, char** argv) {
       m.completion_time_s(or_minus_one(o.completion_s));
       m.range_of_motion_m(o.rom_m);
       m.peak_pain(or_minus_one(o.peak_pain));
-      outcome_writer->write(m);
+      outcomes_held.emplace_back(durable_after, m);
     }
-    checkpoint();
+    // Published once the checkpoint of their period is written (at once without a checkpoint); a
+    // repetition's outcome before the events that announce its end.
+    const std::uint64_t durable = checkpoint_writer.done();
+    while (!outcomes_held.empty() && outcomes_held.front().first <= durable) {
+      outcome_writer->write(outcomes_held.front().second);
+      outcomes_held.pop_front();
+    }
+    while (!events_held.empty() && events_held.front().first <= durable) {
+      event_writer->write(events_held.front().second);
+      events_held.pop_front();
+    }
     // A phase change (also one decided in an input callback since the last period) is published now.
     if (SteadyClock::now() >= next_state || out.phase != published_phase) {
       published_phase = out.phase;
@@ -884,9 +1061,14 @@ int run(int argc, char** argv) {
       st.emg_threshold_scale(out.emg_threshold_scale);
       st.velocity_threshold_mm_s(out.velocity_threshold_m_s * 1000.0);
       st.wait_limit_s(out.wait_limit_s);
+      st.pain_threshold(out.pain_threshold);
+      st.estop_engaged(out.phase == session::Phase::kEstopped || inputs.external_estop);
       state_writer->write(st);
     }
   }
+  // What the audit trail still holds back is told now (the last checkpoint is being written).
+  for (auto& [r, m] : outcomes_held) outcome_writer->write(m);
+  for (auto& [r, ev] : events_held) event_writer->write(ev);
   // Explicit safe commands before leaving (the bridges would also stop on their own).
   rc.mode(msg::ROBOT_HOLD);
   rc.arm(false);

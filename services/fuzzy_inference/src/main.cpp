@@ -14,6 +14,16 @@
 
 namespace rehab {
 namespace {
+
+msg::PainClass to_msg(fuzzy::PainClass c) {
+  switch (c) {
+    case fuzzy::PainClass::kNone: return msg::PAIN_NONE;
+    case fuzzy::PainClass::kMild: return msg::PAIN_MILD;
+    case fuzzy::PainClass::kModerate: return msg::PAIN_MODERATE;
+    case fuzzy::PainClass::kSevere: return msg::PAIN_SEVERE;
+  }
+  return msg::PAIN_SEVERE;  // unknown: the worst
+}
 namespace fs = std::filesystem;
 
 struct FuzzyConfig {
@@ -98,7 +108,7 @@ int run(int argc, char** argv) {
         }
         out.source_timestamp_ns(f.source_timestamp_ns());
         out.pain(est.pain);
-        out.pain_class(fuzzy::to_string(est.pain_class));
+        out.pain_class(to_msg(est.pain_class));
         out.contraction(est.contraction);
         out.input_rms(est.inputs_used[0]);
         out.input_ssi(est.inputs_used[1]);

@@ -5,6 +5,8 @@
 
 #include "rehab/common/change_gate.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/common/safe_cause.hpp"
+#include "rehab/common/writer_binding.hpp"
 #include "rehab/robot/robot_device.hpp"
 
 namespace rehab {
@@ -30,6 +32,7 @@ int run(int argc, char** argv) {
   node::HealthReporter health(participant, "robot_bridge");
   auto device = robot::make_robot_device(backend, participant);
   robot::RobotBridgeCore core(cfg);
+  dds::WriterBinding binding;  // the coordinator whose commands it takes (writer_binding.hpp)
   std::mutex mutex;
   robot::DeviceReading reading;
   const auto t0 = SteadyClock::now();
@@ -44,15 +47,10 @@ int run(int argc, char** argv) {
     device->apply(sp);
     if (core.safe_reason() != last_reason) {
       last_reason = core.safe_reason();
-      if (!last_reason.empty()) {
+      if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
         log->warn("safe state: {} ({})", last_reason, sp.mode == msg::ROBOT_SAFE ? "SAFE" : "HOLD");
         msg::SafetyEvent ev;
-        ev.kind(msg::SAFETY_DEADLINE_MISSED);
-        if (last_reason.rfind("emergency", 0) == 0) ev.kind(msg::SAFETY_EMERGENCY_STOP);
-        if (last_reason.find("out of envelope") != std::string::npos) ev.kind(msg::SAFETY_ENVELOPE_VIOLATION);
-        if (last_reason.rfind("device", 0) == 0 || last_reason.find("torque") != std::string::npos) {
-          ev.kind(msg::SAFETY_DEVICE_FAULT);
-        }
+        ev.kind(*kind);
         ev.source("robot_bridge");
         ev.subject("robot");
         ev.reason(last_reason);
@@ -77,16 +75,41 @@ int run(int argc, char** argv) {
     status.at_target(have_reading && core.at_target(reading));
     status.last_command_sequence(core.last_command_sequence());
     status.safe_reason(core.safe_reason());
+    status.safe_cause(core.safe_cause());
     status.rejected_commands(core.rejected());
+    status.estop_latched(core.estopped());
+    status.foreign_samples(binding.foreign_samples());
     if (status_gate.should_write(status, SteadyClock::now(), event)) status_writer->write(status);
   };
 
   std::string last_refusal;
   int refusals_since_log = 0;
+  // With the mutex held: a sample of `stream` from a writer the bridge does not take it from.
+  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info, const std::string& why) {
+    const auto writer = dds::guid_of(info.publication_handle);
+    if (std::string(stream) != "command") binding.count_foreign();  // a command was counted by check()
+    if (!binding.first_offence(writer)) return;
+    const auto who = participant.announced_identity(writer.guidPrefix);
+    log->error("{} from writer {} ({}) refused: {}", stream, dds::to_string(writer),
+               who.empty() ? "unknown identity" : "announced identity " + who, why);
+    health.report_security_event(std::string("robot ") + stream, dds::to_string(writer),
+                                 std::string(stream) + " refused: " + why +
+                                     (who.empty() ? "" : " (announced identity " + who + ")"));
+  };
   auto command_reader = participant.make_reader<msg::RobotCommand>(
       topics::kRobotCommand,
-      {[&](const msg::RobotCommand& c, const auto&) {
+      {[&](const msg::RobotCommand& c, const dds::fdds::SampleInfo& info) {
          std::lock_guard<std::mutex> lock(mutex);
+         const auto verdict = binding.check(dds::guid_of(info.publication_handle));
+         if (verdict == dds::WriterBinding::Verdict::kForeign) {
+           refuse_foreign("command", info, "a second command writer while bound to " +
+                                               dds::to_string(*binding.writer()));
+           publish_status(false);
+           return;
+         }
+         if (verdict == dds::WriterBinding::Verdict::kBound) {
+           log->info("commands taken from writer {} from now on", dds::to_string(*binding.writer()));
+         }
          std::string why;
          const bool was_armed = core.armed();
          if (!core.on_command(c, now_s(), why)) {
@@ -109,22 +132,42 @@ int run(int argc, char** argv) {
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)", msg::SAFE_COMMAND_TIMEOUT);
          apply_now();
          publish_status(true);
        },
-       [&](int, bool lost) {
-         if (!lost) return;
+       nullptr,
+       // Only the bound writer's loss counts (a foreign writer that leaves changes nothing).
+       [&](const dds::fdds::InstanceHandle_t& writer) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command writer liveliness lost");
+         if (!binding.release(dds::guid_of(writer))) return;
+         log->warn("command writer {} lost", dds::to_string(dds::guid_of(writer)));
+         core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
          apply_now();
          publish_status(true);
        }});
+  // Engaged by any writer; reset only by the bound coordinator, and only after the latest stop.
+  dds::EstopGate estop_gate;
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
-      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
-        core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
-        if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
+        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(), dds::guid_of(info.publication_handle),
+                                 binding)) {
+          case dds::EstopGate::Verdict::kEngage:
+            core.on_emergency_stop(true, e.issuer() + ": " + e.reason());
+            break;
+          case dds::EstopGate::Verdict::kForeign:
+            refuse_foreign("emergency-stop reset", info,
+                           "a reset from a writer that is not the coordinator the bridge is bound to");
+            break;
+          case dds::EstopGate::Verdict::kStale:
+            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays", e.issuer());
+            break;
+          case dds::EstopGate::Verdict::kReset:
+            core.on_emergency_stop(false, e.issuer() + ": " + e.reason());
+            log->info("emergency stop reset by {}", e.issuer());
+            break;
+        }
         apply_now();
         publish_status(true);
       }});
@@ -187,7 +230,7 @@ int run(int argc, char** argv) {
   // Leave the robot holding, explicitly — not merely by going quiet.
   {
     std::lock_guard<std::mutex> lock(mutex);
-    core.on_command_stream_lost("bridge shutting down");
+    core.on_command_stream_lost("bridge shutting down", msg::SAFE_SHUTDOWN);
     robot::DriveSetpoint hold;
     hold.mode = msg::ROBOT_HOLD;
     for (int i = 0; i < 3; ++i) device->apply(hold);

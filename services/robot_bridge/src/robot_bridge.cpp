@@ -59,7 +59,7 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
   const auto reject = [&](const std::string& w) {
     why = w;
     ++rejected_;
-    fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, "command " +
+    fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, msg::SAFE_ENVELOPE_VIOLATION, "command " +
               std::to_string(c.sequence_number()) + " out of envelope: " + w);
     return false;
   };
@@ -101,6 +101,7 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
     }
     armed_ = true;
     safe_reason_.clear();
+    safe_cause_ = msg::SAFE_NONE;
   }
   command_ = c;
   have_command_ = true;
@@ -109,8 +110,11 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
   return true;
 }
 
-void RobotBridgeCore::fail_safe(msg::RobotMode mode, const std::string& reason) {
-  if (armed_ || applied_.mode != mode) safe_reason_ = reason;
+void RobotBridgeCore::fail_safe(msg::RobotMode mode, msg::SafeCause cause, const std::string& reason) {
+  if (armed_ || applied_.mode != mode) {
+    safe_reason_ = reason;
+    safe_cause_ = cause;
+  }
   armed_ = false;
   have_command_ = false;
   applied_.mode = mode;
@@ -119,15 +123,16 @@ void RobotBridgeCore::fail_safe(msg::RobotMode mode, const std::string& reason) 
 void RobotBridgeCore::on_emergency_stop(bool engaged, const std::string& reason) {
   if (engaged) {
     estop_ = true;
-    fail_safe(msg::ROBOT_SAFE, "emergency stop: " + reason);
+    fail_safe(msg::ROBOT_SAFE, msg::SAFE_EMERGENCY_STOP, "emergency stop: " + reason);
   } else if (estop_) {
     estop_ = false;
     safe_reason_ = "emergency stop reset; disarmed until armed";
+    safe_cause_ = msg::SAFE_EMERGENCY_STOP_RESET;
   }
 }
 
-void RobotBridgeCore::on_command_stream_lost(const std::string& reason) {
-  if (armed_) fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, reason);
+void RobotBridgeCore::on_command_stream_lost(const std::string& reason, msg::SafeCause cause) {
+  if (armed_) fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, cause, reason);
 }
 
 bool RobotBridgeCore::at_start(const DeviceReading& r) const {
@@ -143,13 +148,13 @@ bool RobotBridgeCore::at_target(const DeviceReading& r) const {
 }
 
 DriveSetpoint RobotBridgeCore::update(double now_s, const DeviceReading& r) {
-  if (r.fault) fail_safe(msg::ROBOT_SAFE, "device fault: " + r.fault_reason);
+  if (r.fault) fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT, "device fault: " + r.fault_reason);
   // A non-finite reading is a broken sensor, and a NaN current would slip past the torque limit.
   const auto check_finite = [&](const std::vector<double>& values, const char* what) {
     for (std::size_t i = 0; i < values.size(); ++i) {
       if (!std::isfinite(values[i])) {
         const std::string joint = i < cfg_.joints.size() ? cfg_.joints[i].name : std::to_string(i);
-        fail_safe(msg::ROBOT_SAFE,
+        fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT,
                   std::string("device fault: ") + what + " of " + joint + " is not finite");
       }
     }
@@ -160,12 +165,12 @@ DriveSetpoint RobotBridgeCore::update(double now_s, const DeviceReading& r) {
   for (std::size_t i = 0; i < r.motor_current_a.size() && i < cfg_.joints.size(); ++i) {
     const double t = torque(i, r.motor_current_a[i]);
     if (std::abs(t) > cfg_.joints[i].safe_torque) {
-      fail_safe(msg::ROBOT_SAFE, cfg_.joints[i].name + " torque " + std::to_string(t) +
+      fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT, cfg_.joints[i].name + " torque " + std::to_string(t) +
                                      " above safe limit " + std::to_string(cfg_.joints[i].safe_torque));
     }
   }
   if (armed_ && have_command_ && now_s - last_command_time_ > cfg_.command_timeout_s) {
-    fail_safe(msg::ROBOT_HOLD, "no valid command for " +
+    fail_safe(msg::ROBOT_HOLD, msg::SAFE_COMMAND_TIMEOUT, "no valid command for " +
                                    std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
                                    " ms (timeout " + std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) + " ms)");
   }

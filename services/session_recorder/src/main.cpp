@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <mutex>
 
+#include "rehab/common/access.hpp"
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
 #include "rehab/fuzzy/pain_model.hpp"
@@ -62,8 +63,8 @@ template <class T>
 class TopicRecorder : public TopicRecorderBase {
  public:
   TopicRecorder(dds::Participant& p, const topics::TopicSpec& spec, mcap::RecordingQueue& queue,
-                std::uint16_t channel, bool all_beds)
-      : queue_(queue), channel_(channel) {
+                std::uint16_t schema, std::string bed, bool all_beds)
+      : participant_(p), spec_(spec), queue_(queue), schema_(schema), bed_(std::move(bed)) {
     // Archive QoS: a recorder that falls behind must not drop what it has not taken yet.
     reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }}, all_beds, true);
   }
@@ -72,6 +73,28 @@ class TopicRecorder : public TopicRecorderBase {
  private:
   // publish_time is the DDS source timestamp (taken inside the writer's write()), so hop latencies
   // can be computed from any recording; the sample's own source_timestamp_ns is in its payload.
+  // The audit trail attributes every sample: one channel per writer, its metadata naming the
+  // writer's GUID, the identity its participant announced (Fast DDS 2.9.1 authenticates the
+  // certificate and enforces its permissions, but does not check the announced name) and the roles
+  // the access table permits to write the topic at all.
+  std::uint16_t channel_of(const dds::fdds::SampleInfo& info) {
+    const auto writer = dds::guid_of(info.publication_handle);
+    const auto it = channels_.find(writer);
+    if (it != channels_.end()) return it->second;
+    std::string permitted;
+    for (const auto& r : access::writers_of(spec_.name)) permitted += (permitted.empty() ? "" : ",") + r;
+    const auto identity = participant_.announced_identity(writer.guidPrefix);
+    const auto ch = queue_.add_channel(
+        spec_.name, "cdr", schema_,
+        {{"bed", bed_},
+         {"writer", dds::to_string(writer)},
+         {"writer_identity", identity},
+         {"writer_identity_source", participant_.secure() ? "announced in its DDS Security identity token" : "DDS Security off"},
+         {"permitted_writers", permitted}});
+    channels_.emplace(writer, ch);
+    return ch;
+  }
+
   void record(const T& sample, const dds::fdds::SampleInfo& info) {
     // The reader's callback runs on one DDS thread per reader; the payload buffer is ours alone.
     const auto size = type_.getSerializedSizeProvider(const_cast<T*>(&sample))();
@@ -79,13 +102,17 @@ class TopicRecorder : public TopicRecorderBase {
     payload_.length = 0;
     payload_.pos = 0;
     if (!type_.serialize(const_cast<T*>(&sample), &payload_)) return;
-    queue_.try_push(channel_, static_cast<std::uint32_t>(sample.sequence_number()),
+    queue_.try_push(channel_of(info), static_cast<std::uint32_t>(sample.sequence_number()),
                     static_cast<std::uint64_t>(now_ns()), static_cast<std::uint64_t>(info.source_timestamp.to_ns()),
                     payload_.data, payload_.length);
   }
 
+  dds::Participant& participant_;
+  const topics::TopicSpec& spec_;
   mcap::RecordingQueue& queue_;
-  std::uint16_t channel_;
+  std::uint16_t schema_;
+  std::string bed_;
+  std::map<eprosima::fastrtps::rtps::GUID_t, std::uint16_t> channels_;
   typename TypeSupportOf<T>::type type_;
   eprosima::fastrtps::rtps::SerializedPayload_t payload_{1024};
   std::unique_ptr<dds::Reader<T>> reader_;
@@ -113,6 +140,7 @@ int run(int argc, char** argv) {
   node::install_signal_handlers();
 
   const auto bed = args.get("--bed");
+  cli::check_bed_id(bed);  // it names the file: never a path of its own
   std::string path = args.get("--out");
   if (path.empty()) {
     fs::create_directories(cfg.output_dir);
@@ -163,13 +191,22 @@ int run(int argc, char** argv) {
       const auto text = idl::schema_text(spec->idl_file);
       it = schema_ids.emplace(spec->type_name, queue.add_schema(spec->type_name, "omgidl", text)).first;
     }
-    const auto ch = queue.add_channel(spec->name, "cdr", it->second, {{"bed", bed}});
     visit_topic_type(spec->type_name, [&](auto tag) {
       using T = typename decltype(tag)::type;
-      recorders.push_back(std::make_unique<TopicRecorder<T>>(participant, *spec, queue, ch, false));
+      recorders.push_back(std::make_unique<TopicRecorder<T>>(participant, *spec, queue, it->second, bed, false));
     });
   }
+  // Every topic recorded, with its type: a topic without any message is "recorded, empty", not
+  // "not in the recording" (a channel exists per writer, once it has written).
+  std::map<std::string, std::string> recorded;
+  for (const auto* spec : topics::all_topics()) {
+    if (cfg.topics.empty() || std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) != cfg.topics.end()) {
+      recorded[spec->name] = spec->type_name;
+    }
+  }
+  queue.write_metadata("recorded_topics", recorded);
   log->info("recording {} topics of bed {} to {}", recorders.size(), bed, path);
+  health.set_recording(path);
   health.set_state(msg::HEALTH_OK, "recording to " + path);
   while (!node::shutdown_requested()) {
     std::this_thread::sleep_for(topics::kHeartbeatPeriod);

@@ -4,6 +4,8 @@
 
 #include "rehab/common/change_gate.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/common/safe_cause.hpp"
+#include "rehab/common/writer_binding.hpp"
 #include "rehab/stim/stimulator.hpp"
 
 namespace rehab {
@@ -28,13 +30,14 @@ int run(int argc, char** argv) {
   node::HealthReporter health(participant, "stimulator_bridge");
   auto device = stim::make_stimulator(backend, participant);
   stim::StimBridgeCore core(cfg);
+  dds::WriterBinding binding;  // the coordinator whose commands it takes (writer_binding.hpp)
   std::mutex mutex;
   const auto t0 = SteadyClock::now();
   const auto now_s = [&] { return std::chrono::duration<double>(SteadyClock::now() - t0).count(); };
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
   auto status_writer = participant.make_writer<msg::StimulatorStatus>(topics::kStimStatus);
   msg::StimulatorStatus status;
-  status.amplitude_unit(cfg.profile.amplitude_unit);
+  status.amplitude_unit(cfg.profile.unit());
   std::string last_reason = core.safe_reason();
   // The status is written on every event (a command, whose sequence number it acknowledges; a lost
   // stream; an emergency stop; a calibration) and on a tick only when it changed (a ramp, a
@@ -58,18 +61,18 @@ int run(int argc, char** argv) {
     }
     status.last_command_sequence(core.last_command_sequence());
     status.safe_reason(core.safe_reason());
+    status.safe_cause(core.safe_cause());
     status.rejected_commands(core.rejected());
     status.amplitude_ceiling(core.ceilings());
+    status.estop_latched(core.estopped());
+    status.foreign_samples(binding.foreign_samples());
     if (status_gate.should_write(status, SteadyClock::now(), event)) status_writer->write(status);
     if (core.safe_reason() != last_reason) {
       last_reason = core.safe_reason();
-      if (!last_reason.empty()) {
+      if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
         log->warn("output off: {}", last_reason);
         msg::SafetyEvent ev;
-        ev.kind(last_reason.rfind("emergency", 0) == 0 ? msg::SAFETY_EMERGENCY_STOP
-                : last_reason.rfind("device", 0) == 0 ? msg::SAFETY_DEVICE_FAULT
-                : last_reason.find("envelope") != std::string::npos ? msg::SAFETY_ENVELOPE_VIOLATION
-                                                                    : msg::SAFETY_DEADLINE_MISSED);
+        ev.kind(*kind);
         ev.source("stimulator_bridge");
         ev.subject("stimulator");
         ev.reason(last_reason);
@@ -80,10 +83,32 @@ int run(int argc, char** argv) {
 
   std::string last_refusal;
   int refusals_since_log = 0;
+  // With the mutex held: a sample of `stream` from a writer the bridge does not take it from.
+  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info, const std::string& why) {
+    const auto writer = dds::guid_of(info.publication_handle);
+    if (std::string(stream) != "command") binding.count_foreign();  // a command was counted by check()
+    if (!binding.first_offence(writer)) return;
+    const auto who = participant.announced_identity(writer.guidPrefix);
+    log->error("{} from writer {} ({}) refused: {}", stream, dds::to_string(writer),
+               who.empty() ? "unknown identity" : "announced identity " + who, why);
+    health.report_security_event(std::string("stimulator ") + stream, dds::to_string(writer),
+                                 std::string(stream) + " refused: " + why +
+                                     (who.empty() ? "" : " (announced identity " + who + ")"));
+  };
   auto command_reader = participant.make_reader<msg::StimulationCommand>(
       topics::kStimCommand,
-      {[&](const msg::StimulationCommand& c, const auto&) {
+      {[&](const msg::StimulationCommand& c, const dds::fdds::SampleInfo& info) {
          std::lock_guard<std::mutex> lock(mutex);
+         const auto verdict = binding.check(dds::guid_of(info.publication_handle));
+         if (verdict == dds::WriterBinding::Verdict::kForeign) {
+           refuse_foreign("command", info, "a second command writer while bound to " +
+                                               dds::to_string(*binding.writer()));
+           apply_now(false);  // nothing changed but the count: the status gate decides
+           return;
+         }
+         if (verdict == dds::WriterBinding::Verdict::kBound) {
+           log->info("commands taken from writer {} from now on", dds::to_string(*binding.writer()));
+         }
          std::string why;
          const bool was_armed = core.armed();
          if (!core.on_command(c, now_s(), why)) {
@@ -102,31 +127,68 @@ int run(int argc, char** argv) {
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command deadline missed (no command for 50 ms)");
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)", msg::SAFE_COMMAND_TIMEOUT);
          apply_now(true);
        },
-       [&](int, bool lost) {
-         if (!lost) return;
+       nullptr,
+       // Only the bound writer's loss counts (a foreign writer that leaves changes nothing); the next
+       // writer to command binds, disarmed, and needs a therapist's arm.
+       [&](const dds::fdds::InstanceHandle_t& writer) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command writer liveliness lost");
+         if (!binding.release(dds::guid_of(writer))) return;
+         log->warn("command writer {} lost", dds::to_string(dds::guid_of(writer)));
+         core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
          apply_now(true);
        }});
+  // Engaged by any writer; reset only by the bound coordinator, and only after the latest stop.
+  dds::EstopGate estop_gate;
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
-      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const auto&) {
+      topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
-        core.on_emergency_stop(e.engaged(), e.issuer() + ": " + e.reason());
-        if (!e.engaged()) log->info("emergency stop reset by {}", e.issuer());
+        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(), dds::guid_of(info.publication_handle),
+                                 binding)) {
+          case dds::EstopGate::Verdict::kEngage:
+            core.on_emergency_stop(true, e.issuer() + ": " + e.reason());
+            break;
+          case dds::EstopGate::Verdict::kForeign:
+            refuse_foreign("emergency-stop reset", info,
+                           "a reset from a writer that is not the coordinator the bridge is bound to");
+            break;
+          case dds::EstopGate::Verdict::kStale:
+            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays", e.issuer());
+            break;
+          case dds::EstopGate::Verdict::kReset:
+            core.on_emergency_stop(false, e.issuer() + ": " + e.reason());
+            log->info("emergency stop reset by {}", e.issuer());
+            break;
+        }
         apply_now(true);
       }});
 
   // The per-patient ceiling of the FES channels from the session's calibration (latched topic, so a
   // restarted bridge takes the current one).
   auto calibration_reader = participant.make_reader<msg::SessionCalibration>(
-      topics::kSessionCalibration, {[&](const msg::SessionCalibration& c, const auto&) {
+      topics::kSessionCalibration, {[&](const msg::SessionCalibration& c, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
+        if (!binding.from_bound_participant(dds::guid_of(info.publication_handle))) {
+          // Also before any command: the latched record of a coordinator not yet bound. A ceiling
+          // is only ever lowered then, never raised, whoever wrote it.
+          bool lowers = true;
+          for (const auto ch : c.fes_channels()) {
+            lowers = lowers && ch < core.ceilings().size() && c.amplitude_ceiling_ma() <= core.ceiling(ch);
+          }
+          if (binding.bound() || !lowers) {
+            refuse_foreign("calibration record", info,
+                           binding.bound() ? "a record from a writer that is not the coordinator the bridge is bound to"
+                                           : "it would raise a ceiling before any coordinator commanded");
+            apply_now(false);
+            return;
+          }
+        }
+        const bool calibrating = c.status() == msg::CALIBRATION_REST || c.status() == msg::CALIBRATION_FES;
         for (const auto ch : c.fes_channels()) {
           std::string why;
-          const bool ok = core.set_patient_ceiling(ch, c.amplitude_ceiling_ma(), why);
+          const bool ok = core.set_patient_ceiling(ch, c.amplitude_ceiling_ma(), calibrating, why);
           if (!ok || !why.empty()) {
             log->warn("calibration {}: ceiling {} {} for channel {}: {}", c.calibration(),
                       c.amplitude_ceiling_ma(), cfg.profile.amplitude_unit, ch, why);
@@ -165,7 +227,7 @@ int run(int argc, char** argv) {
   }
   {
     std::lock_guard<std::mutex> lock(mutex);
-    core.on_command_stream_lost("bridge shutting down");
+    core.on_command_stream_lost("bridge shutting down", msg::SAFE_SHUTDOWN);
     for (int i = 0; i < 3; ++i) apply_now(true);
   }
   log->info("stopped: every output at 0");

@@ -47,7 +47,7 @@ StimBridgeCore::StimBridgeCore(StimBridgeConfig config) : cfg_(std::move(config)
   ceiling_ = cfg_.amplitude_ceiling;
 }
 
-bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, std::string& why) {
+bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, bool calibrating, std::string& why) {
   if (channel >= ceiling_.size()) {
     why = "channel " + std::to_string(channel) + " does not exist";
     return false;
@@ -56,7 +56,13 @@ bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, st
     why = "ceiling " + std::to_string(ceiling) + " is not a finite amplitude >= 0";
     return false;
   }
-  ceiling_[channel] = std::min(ceiling, cfg_.amplitude_ceiling[channel]);
+  const double next = std::min(ceiling, cfg_.amplitude_ceiling[channel]);
+  if (!calibrating && next > ceiling_[channel]) {
+    why = "would raise the ceiling from " + std::to_string(ceiling_[channel]) + " to " + std::to_string(next) +
+          " outside a calibration: refused (only a calibration in progress may raise it)";
+    return false;
+  }
+  ceiling_[channel] = next;
   why = ceiling > cfg_.amplitude_ceiling[channel]
             ? "above the configured ceiling " + std::to_string(cfg_.amplitude_ceiling[channel]) +
                   ": the configured one stays"
@@ -68,8 +74,11 @@ bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, st
   return true;
 }
 
-void StimBridgeCore::all_off(const std::string& reason) {
-  if (armed_ || mode_ != msg::STIM_OFF) safe_reason_ = reason;
+void StimBridgeCore::all_off(msg::SafeCause cause, const std::string& reason) {
+  if (armed_ || mode_ != msg::STIM_OFF) {
+    safe_reason_ = reason;
+    safe_cause_ = cause;
+  }
   armed_ = false;
   mode_ = msg::STIM_OFF;
   for (auto& t : target_) t = {};
@@ -81,10 +90,17 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
   const auto reject = [&](const std::string& w) {
     why = w;
     ++rejected_;
-    all_off("command " + std::to_string(c.sequence_number()) + " out of envelope: " + w);
+    all_off(msg::SAFE_ENVELOPE_VIOLATION, "command " + std::to_string(c.sequence_number()) + " out of envelope: " + w);
     return false;
   };
   if (c.mode() < msg::STIM_OFF || c.mode() > msg::STIM_FES) return reject("unknown mode");
+  // Amplitudes in another unit than the device's (or in none said) would be read wrongly.
+  if (c.amplitude_unit() != p.unit()) {
+    return reject(std::string("amplitudes in ") + (c.amplitude_unit() == msg::AMPLITUDE_MA ? "mA"
+                                                   : c.amplitude_unit() == msg::AMPLITUDE_V ? "V"
+                                                                                             : "no unit") +
+                  ", the device's unit is " + p.amplitude_unit);
+  }
   std::vector<ChannelOutput> next(static_cast<std::size_t>(p.channels));
   const ModeParameters* therapy = nullptr;
   if (c.mode() == msg::STIM_PAIN_RELIEF) therapy = &cfg_.pain_relief;
@@ -140,6 +156,7 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
     }
     armed_ = true;
     safe_reason_.clear();
+    safe_cause_ = msg::SAFE_NONE;
     last_update_time_ = now_s;
   }
   mode_ = c.mode();
@@ -159,27 +176,29 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
 void StimBridgeCore::on_emergency_stop(bool engaged, const std::string& reason) {
   if (engaged) {
     estop_ = true;
-    all_off("emergency stop: " + reason);
+    all_off(msg::SAFE_EMERGENCY_STOP, "emergency stop: " + reason);
     // Also when it was off already: while the stop is latched, the status says why.
     safe_reason_ = "emergency stop: " + reason;
+    safe_cause_ = msg::SAFE_EMERGENCY_STOP;
   } else if (estop_) {
     estop_ = false;
     safe_reason_ = "emergency stop reset; disarmed until armed";
+    safe_cause_ = msg::SAFE_EMERGENCY_STOP_RESET;
   }
 }
 
-void StimBridgeCore::on_command_stream_lost(const std::string& reason) {
-  if (armed_) all_off(reason);
+void StimBridgeCore::on_command_stream_lost(const std::string& reason, msg::SafeCause cause) {
+  if (armed_) all_off(cause, reason);
 }
 
 void StimBridgeCore::set_device_fault(bool fault, const std::string& reason) {
-  if (fault) all_off("device fault: " + reason);
+  if (fault) all_off(msg::SAFE_DEVICE_FAULT, "device fault: " + reason);
   device_fault_ = fault;
 }
 
 const std::vector<ChannelOutput>& StimBridgeCore::update(double now_s) {
   if (armed_ && now_s - last_command_time_ > cfg_.command_timeout_s) {
-    all_off("no valid command for " + std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
+    all_off(msg::SAFE_COMMAND_TIMEOUT, "no valid command for " + std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
             " ms (timeout " + std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) + " ms)");
   }
   const double dt = std::max(0.0, now_s - last_update_time_);

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "rehab/common/safe_cause.hpp"
 #include "rehab/robot/robot_bridge.hpp"
 
 namespace {
@@ -449,3 +450,34 @@ TEST(EndEffectorVelocity, ConstantSpeedIsReproducedAndZeroDtIsIgnored) {
 }
 
 }  // namespace
+
+// The cause of every safe state is a typed field; the safety event kind follows from it alone.
+TEST(RobotBridge, EverySafeStateCarriesItsTypedCauseAndEventKind) {
+  using rehab::safety::event_kind;
+  {
+    RobotBridgeCore core(lower_limb());
+    EXPECT_EQ(core.safe_cause(), msg::SAFE_DISARMED_AT_START);
+  }
+  auto core = armed_core();
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_NONE);
+  core.update(2.0, reading());  // no command for 1 s
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_COMMAND_TIMEOUT);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_DEADLINE_MISSED);
+  core = armed_core();
+  std::string why;
+  EXPECT_FALSE(core.on_command(command(msg::ROBOT_RESIST, {}, false, 2.0), 1.01, why));
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_ENVELOPE_VIOLATION);
+  core = armed_core();
+  auto bad = reading();
+  bad.position = {std::nan("")};
+  core.update(1.01, bad);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_DEVICE_FAULT);
+  core = armed_core();
+  core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_LIVELINESS_LOST);
+  core = armed_core();
+  core.on_emergency_stop(true, "station");
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_EMERGENCY_STOP);
+  core.on_emergency_stop(false, "coordinator");
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_CLEARED);
+}

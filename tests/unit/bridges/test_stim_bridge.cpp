@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "rehab/common/safe_cause.hpp"
 #include "rehab/stim/stim_bridge.hpp"
 
 namespace {
@@ -58,6 +59,7 @@ msg::StimulationCommand command(msg::StimMode mode, const std::vector<Ch>& chann
     c.channels().push_back(m);
   }
   c.arm(arm);
+  c.amplitude_unit(msg::AMPLITUDE_V);  // the upper-limb profile's unit
   return c;
 }
 
@@ -201,7 +203,7 @@ TEST(StimBridge, AmplitudeCeilingBoundaryPerChannel) {
 TEST(StimBridge, CalibrationLowersTheCeilingNeverAboveTheConfiguredOne) {
   StimBridgeCore core(upper_limb());  // channel 0: 40 V configured
   std::string why;
-  ASSERT_TRUE(core.set_patient_ceiling(0, 24.0, why));
+  ASSERT_TRUE(core.set_patient_ceiling(0, 24.0, false, why));
   EXPECT_EQ(why, "");
   EXPECT_DOUBLE_EQ(core.ceiling(0), 24.0);
   EXPECT_DOUBLE_EQ(core.ceiling(1), 60.0);  // other channels unchanged
@@ -210,16 +212,20 @@ TEST(StimBridge, CalibrationLowersTheCeilingNeverAboveTheConfiguredOne) {
   EXPECT_NE(why.find("outside [0, 24] (patient ceiling)"), std::string::npos) << why;
   // A ceiling above the configured one leaves the configured one.
   StimBridgeCore other(upper_limb());
-  ASSERT_TRUE(other.set_patient_ceiling(0, 55.0, why));
+  ASSERT_TRUE(other.set_patient_ceiling(0, 55.0, true, why));
   EXPECT_NE(why.find("configured one stays"), std::string::npos);
   EXPECT_DOUBLE_EQ(other.ceiling(0), 40.0);
+  // Never raised by a record that is not a calibration in progress (a forged "succeeded" record).
+  EXPECT_FALSE(core.set_patient_ceiling(0, 40.0, false, why));
+  EXPECT_NE(why.find("outside a calibration: refused"), std::string::npos) << why;
+  EXPECT_DOUBLE_EQ(core.ceiling(0), 24.0);
   // Raised again (a new calibration) up to the configured one.
-  ASSERT_TRUE(core.set_patient_ceiling(0, 36.0, why));
+  ASSERT_TRUE(core.set_patient_ceiling(0, 36.0, true, why));
   EXPECT_DOUBLE_EQ(core.ceiling(0), 36.0);
   // Nonsense is refused and changes nothing.
-  EXPECT_FALSE(core.set_patient_ceiling(0, kNaN, why));
-  EXPECT_FALSE(core.set_patient_ceiling(0, -1.0, why));
-  EXPECT_FALSE(core.set_patient_ceiling(9, 10.0, why));
+  EXPECT_FALSE(core.set_patient_ceiling(0, kNaN, true, why));
+  EXPECT_FALSE(core.set_patient_ceiling(0, -1.0, true, why));
+  EXPECT_FALSE(core.set_patient_ceiling(9, 10.0, true, why));
   EXPECT_DOUBLE_EQ(core.ceiling(0), 36.0);
 }
 
@@ -227,7 +233,7 @@ TEST(StimBridge, CeilingLoweredBelowTheOutputSwitchesThatChannelOffAtOnce) {
   double t = 0;
   auto core = ramped_core(30.0, &t);
   std::string why;
-  ASSERT_TRUE(core.set_patient_ceiling(0, 0.0, why));  // a failed calibration
+  ASSERT_TRUE(core.set_patient_ceiling(0, 0.0, false, why));  // a failed calibration
   EXPECT_EQ(core.outputs()[0].amplitude, 0.0);
   EXPECT_EQ(core.update(t + 0.01)[0].amplitude, 0.0);
   EXPECT_FALSE(core.on_command(fes(10.0), t + 0.015, why));
@@ -477,4 +483,67 @@ TEST(StimBridge, DeviceFaultSwitchesOffAndBlocksArmingWhileItLasts) {
   EXPECT_FALSE(core.on_command(fes(30), t + 0.04, why));
   EXPECT_TRUE(core.on_command(fes(30, true), t + 0.06, why)) << why;
   EXPECT_TRUE(core.armed());
+}
+
+// The cause of every safe state is a typed field, and the safety event kind follows from it alone
+// (an E-stop reset is SAFETY_CLEARED, a lost writer SAFETY_LIVELINESS_LOST).
+TEST(StimBridge, EverySafeStateCarriesItsTypedCauseAndEventKind) {
+  using rehab::safety::event_kind;
+  StimBridgeCore core(upper_limb());
+  std::string why;
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_DISARMED_AT_START);
+  EXPECT_FALSE(event_kind(core.safe_cause()));
+  const auto arm = [&](double t) {
+    ASSERT_TRUE(core.on_command(fes(10.0, true), t, why)) << why;
+    EXPECT_EQ(core.safe_cause(), msg::SAFE_NONE);
+  };
+  arm(0.0);
+  core.update(1.0);  // no command for 1 s
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_COMMAND_TIMEOUT);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_DEADLINE_MISSED);
+  arm(1.0);
+  core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_LIVELINESS_LOST);
+  arm(1.1);
+  EXPECT_FALSE(core.on_command(fes(1000.0), 1.11, why));
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_ENVELOPE_VIOLATION);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_ENVELOPE_VIOLATION);
+  arm(1.2);
+  core.set_device_fault(true, "electrode");
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_DEVICE_FAULT);
+  core.set_device_fault(false, "");
+  arm(1.3);
+  core.on_emergency_stop(true, "station");
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_EMERGENCY_STOP);
+  core.on_emergency_stop(false, "coordinator");
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_EMERGENCY_STOP_RESET);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_CLEARED);
+  arm(1.4);
+  core.on_command_stream_lost("bridge shutting down", msg::SAFE_SHUTDOWN);
+  EXPECT_EQ(event_kind(core.safe_cause()), msg::SAFETY_SERVICE_LOST);
+  // Lost again while already off: the first cause stays.
+  core.on_command_stream_lost("deadline", msg::SAFE_COMMAND_TIMEOUT);
+  EXPECT_EQ(core.safe_cause(), msg::SAFE_SHUTDOWN);
+}
+
+TEST(StimBridge, ACommandInAnotherUnitThanTheDevicesOrInNoneIsRefused) {
+  StimBridgeCore volts(upper_limb());
+  std::string why;
+  auto c = fes(10.0, true);
+  c.amplitude_unit(msg::AMPLITUDE_MA);
+  EXPECT_FALSE(volts.on_command(c, 0.0, why));
+  EXPECT_EQ(why, "amplitudes in mA, the device's unit is V");
+  EXPECT_EQ(volts.rejected(), 1u);
+  c.amplitude_unit(msg::AMPLITUDE_UNIT_UNSET);
+  EXPECT_FALSE(volts.on_command(c, 0.0, why));
+  EXPECT_EQ(why, "amplitudes in no unit, the device's unit is V");
+  c.amplitude_unit(msg::AMPLITUDE_V);
+  EXPECT_TRUE(volts.on_command(c, 0.0, why)) << why;
+  // Refused while stimulating: everything off at once, an envelope violation.
+  auto ma = fes(10.0);
+  ma.amplitude_unit(msg::AMPLITUDE_MA);
+  EXPECT_FALSE(volts.on_command(ma, 0.01, why));
+  EXPECT_FALSE(volts.armed());
+  EXPECT_EQ(volts.safe_cause(), msg::SAFE_ENVELOPE_VIOLATION);
+  EXPECT_TRUE(all_zero(volts.outputs()));
 }

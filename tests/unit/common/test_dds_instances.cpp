@@ -30,6 +30,7 @@ dds::ParticipantOptions options(const std::string& bed) {
   o.domain_id = 100 + static_cast<int>(getpid() % 100);
   o.bed_id = bed;
   o.no_shared_memory = true;
+  o.insecure = true;  // QoS mechanics on this host only
   o.name = "test_dds_instances";
   return o;
 }

@@ -147,6 +147,7 @@ LoopResult run_session(const std::vector<std::string>& script, std::uint64_t see
   rehab::plant::DriveCommand drive;
   msg::RobotCommand rc;
   msg::StimulationCommand sc;
+  sc.amplitude_unit(msg::AMPLITUDE_MA);
   std::uint64_t sequence = 0;
   rehab::robot::DeviceReading reading;
 

@@ -9,7 +9,8 @@ add_executable(test_session
   test_session_commands.cpp
   test_session_oscs_hybrid.cpp
   test_calibration.cpp
-  test_session_checkpoint.cpp)
+  test_session_checkpoint.cpp
+  test_input_watch.cpp)
 target_link_libraries(test_session PRIVATE rehab_session GTest::gtest_main rehab_warnings)
 target_compile_definitions(test_session PRIVATE
   REHAB_SESSION_DEPLOY_DIR="${CMAKE_SOURCE_DIR}/deploy/sessions")

@@ -1,6 +1,8 @@
 // Therapist commands and safety latches: emergency stop in every state, faults, pause/resume, stop.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "session_test_support.hpp"
 
 namespace rehab::session {
@@ -257,6 +259,66 @@ TEST(SessionCommands, StopEndsTheSessionAndStartBeginsANewOne) {
   // Every command is in the audit trail, rejected ones with their reason.
   EXPECT_GE(test::count_events(s, EventKind::kCommandRejected), 5);
   EXPECT_TRUE(test::has_event(s, EventKind::kCommandRejected, "a session is in progress"));
+}
+
+}  // namespace
+}  // namespace rehab::session
+
+namespace rehab::session {
+namespace {
+
+const Event* answer_to(const Session& s, std::uint64_t sequence, const std::string& origin) {
+  for (const auto& e : s.events()) {
+    if (e.command && e.command_sequence == sequence && e.command_origin == origin) return &e;
+  }
+  return nullptr;
+}
+
+// A tool confirms its command from typed fields of the answer, never from its words.
+TEST(SessionCommands, EveryAnswerNamesItsCommandItsSenderAndTheVerdict) {
+  SessionConfig c = test::knee_config();
+  Session s(c);
+  PathLoop loop(s);
+  drive_to(Where::kVol, s, loop);
+  s.clear_events();
+  Command pause = Command::pause();
+  pause.sequence = 7;
+  pause.origin = "0f00000000000000000000a1";
+  ASSERT_TRUE(s.command(loop.now_s(), pause).accepted);
+  Command again = Command::pause();
+  again.sequence = 3;  // another sender's own numbering
+  again.origin = "0f00000000000000000000b2";
+  ASSERT_FALSE(s.command(loop.now_s(), again).accepted);
+  const Event* a = answer_to(s, 7, "0f00000000000000000000a1");
+  ASSERT_NE(a, nullptr);
+  EXPECT_EQ(a->kind, EventKind::kCommand);
+  EXPECT_EQ(*a->command, CommandKind::kPause);
+  EXPECT_TRUE(a->command_accepted);
+  const Event* b = answer_to(s, 3, "0f00000000000000000000b2");
+  ASSERT_NE(b, nullptr);
+  EXPECT_EQ(b->kind, EventKind::kCommandRejected);
+  EXPECT_FALSE(b->command_accepted);
+  EXPECT_EQ(answer_to(s, 7, "0f00000000000000000000b2"), nullptr);
+  // The pause itself is a phase change with its phases typed; so is the resume's end of it.
+  const auto paused = std::find_if(s.events().begin(), s.events().end(), [](const Event& e) {
+    return e.kind == EventKind::kPhaseChanged && e.to_phase == Phase::kPaused;
+  });
+  ASSERT_NE(paused, s.events().end());
+  EXPECT_EQ(paused->from_phase, Phase::kRunning);
+  // Events that answer no command carry none.
+  for (const auto& e : s.events()) {
+    if (e.kind != EventKind::kCommand && e.kind != EventKind::kCommandRejected) {
+      EXPECT_FALSE(e.command);
+    }
+  }
+  s.clear_events();
+  loop.step();
+  ASSERT_TRUE(s.command(loop.now_s(), Command::resume()).accepted);
+  const auto resumed = std::find_if(s.events().begin(), s.events().end(), [](const Event& e) {
+    return e.kind == EventKind::kPhaseChanged && e.from_phase == Phase::kPaused;
+  });
+  ASSERT_NE(resumed, s.events().end());
+  EXPECT_NE(resumed->to_phase, Phase::kPaused);
 }
 
 }  // namespace

@@ -31,6 +31,7 @@
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 #include <unordered_map>
 #include <vector>
@@ -142,7 +143,7 @@ SampleMessages sample_messages(const std::string& bed) {
   m.features.channels().resize(2);
   m.features.normalised().resize(2);
   m.pain.bed_id(bed);
-  m.pain.pain_class("moderate");
+  m.pain.pain_class(msg::PAIN_MODERATE);
   m.pain.top_rules().resize(6);
   m.pain.fis_hash("0123456789abcdef");
   m.stim.bed_id(bed);
@@ -225,6 +226,40 @@ int wait_for(pid_t pid, std::chrono::milliseconds timeout) {
   }
 }
 
+// CPU time (s) of `root` and every process descending from it, from /proc (utime + stime).
+double tree_cpu_seconds(pid_t root) {
+  std::map<pid_t, pid_t> parent;
+  std::map<pid_t, double> cpu;
+  const double tick = static_cast<double>(::sysconf(_SC_CLK_TCK));
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const auto name = e.path().filename().string();
+    if (name.empty() || !std::isdigit(static_cast<unsigned char>(name[0]))) continue;
+    std::ifstream in(e.path() / "stat");
+    std::string line;
+    if (!std::getline(in, line)) continue;
+    const auto close = line.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(line.substr(close + 2));
+    std::string field;
+    std::vector<std::string> f;
+    while (rest >> field) f.push_back(field);
+    if (f.size() < 13) continue;  // state ppid ... utime(12) stime(13), counted from state = 0
+    const pid_t pid = static_cast<pid_t>(std::stol(name));
+    parent[pid] = static_cast<pid_t>(std::stol(f[1]));
+    cpu[pid] = (std::stod(f[11]) + std::stod(f[12])) / tick;
+  }
+  double total = 0;
+  for (const auto& [pid, c] : cpu) {
+    for (pid_t p = pid; p > 1; p = parent.count(p) ? parent[p] : 0) {
+      if (p == root) {
+        total += c;
+        break;
+      }
+    }
+  }
+  return total;
+}
+
 std::string read_tail(const std::string& file, std::size_t bytes) {
   std::ifstream in(file);
   std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -232,11 +267,19 @@ std::string read_tail(const std::string& file, std::size_t bytes) {
 }
 
 // The deployment with absolute config paths and the recorder writing into `dir`.
-std::string prepare_deployment(const std::string& file, const std::string& dir) {
+std::string prepare_deployment(const std::string& file, const std::string& dir, const std::string& session) {
   auto dep = config::load_json_file(file);
   for (auto& host : dep.at("hosts")) {
     for (auto& s : host.at("services")) {
       auto cfg = config::resolve_relative(file, s.at("config").get<std::string>());
+      if (s.at("name") == "aan_coordinator" && !session.empty()) {
+        auto coord = config::load_json_file(cfg);
+        coord["session"] = fs::absolute(session).string();
+        if (coord.contains("checkpoint_dir")) coord["checkpoint_dir"] = dir;
+        const auto out = dir + "/coordinator.json";
+        std::ofstream(out) << coord.dump(1);
+        cfg = out;
+      }
       if (s.at("name") == "session_recorder") {
         auto rec = config::load_json_file(cfg);
         rec["output_dir"] = dir;
@@ -353,7 +396,8 @@ class Observer {
       if (running_ && robot_cmd_.size() < cap_ * 8) robot_cmd_.push_back({c.sequence_number(), 0, dds_ns(i)});
     }});
     stim_st_r_ = p.make_reader<msg::StimulatorStatus>(topics::kStimStatus, {[this](const msg::StimulatorStatus& s, const auto& i) {
-      bool zero = s.safe_reason().rfind("emergency stop:", 0) == 0;
+      bool zero = s.estop_latched();
+      released_ = !s.estop_latched();
       for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0.0;
       {
         std::lock_guard<std::mutex> l(m_);
@@ -381,7 +425,7 @@ class Observer {
   std::mutex m_;
   std::condition_variable cv_;
   std::size_t cap_;
-  bool running_ = false, estop_phase_ = false, stim_status_seen_ = false, state_seen_ = false;
+  bool running_ = false, estop_phase_ = false, stim_status_seen_ = false, state_seen_ = false, released_ = true;
   msg::SessionPhase phase_ = msg::PHASE_IDLE;
   std::int64_t estop_ts_ = 0, estop_dds_ = 0, estop_seen_ = 0;
   std::vector<FrameRec> chunks_, frames_;
@@ -441,6 +485,9 @@ struct Hop {
   std::vector<std::string> baseline_chain;  // baseline topics whose one-ways the hop is compared with
 };
 
+int run_security_ab(int argc, char** argv, int pairs);
+double ratio_of(double x, double y) { return y > 0 ? x / y : 0.0; }
+
 int run_latency(int argc, char** argv) {
   cli::ArgParser args(
       "rehab bench latency",
@@ -464,6 +511,8 @@ int run_latency(int argc, char** argv) {
               "our system writes it, then every 1 ms: 600 take about 2 min)", std::string("600"));
   args.option("--estops", "N", "emergency stop / reset cycles", std::string("100"));
   args.option("--deployment", "FILE", "deployment to start", std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
+  args.option("--session", "FILE", "the coordinator's session instead of the deployment's (e.g. one without\n"
+              "calibration, so that the hops are collected sooner)");
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
   args.option("--baseline-domain", "N", "DDS domain of the baseline (default: the session's + 1). Apart from\n"
               "the session's, so that the baseline's participants coming and going never enter the\n"
@@ -476,7 +525,13 @@ int run_latency(int argc, char** argv) {
   args.option("--timeout-s", "S", "give up collecting after this long", std::string("300"));
   args.option("--json", "FILE", "write every figure as JSON");
   args.option("--keep", "DIR", "keep logs, baseline JSON and the recording in DIR (default: a temporary folder, removed)");
+  args.flag("--insecure", "run the system in the unsecured development mode (no DDS Security, this host only)");
+  args.option("--security-ab", "N", "N pairs of whole runs, the secured default and --insecure alternately (each a\n"
+              "`rehab bench latency` of its own with these options), then each hop's p50/p99 and the\n"
+              "services' CPU secured against unsecured, pair by pair and their median");
   if (!args.parse(argc, argv)) return 0;
+  if (args.has("--security-ab")) return run_security_ab(argc, argv, args.get_int("--security-ab", 1, 100));
+  const bool insecure = args.get_flag("--insecure");
   const auto samples = static_cast<std::size_t>(args.get_int("--samples", 10, 1000000));
   const int baseline_samples = args.get_int("--baseline-samples", 10, 1000000);
   const int estops = args.get_int("--estops", 1, 10000);
@@ -523,16 +578,31 @@ int run_latency(int argc, char** argv) {
 
   // 2. Our system, observed.
   std::fprintf(stderr, "[2/3] starting %s on domain %d, bed %s...\n", deployment.c_str(), domain, bed.c_str());
-  const auto dep = prepare_deployment(deployment, dir);
+  const auto dep = prepare_deployment(deployment, dir, args.get("--session"));
   dds::ParticipantOptions po;
   po.domain_id = domain;
   po.bed_id = bed;
   po.name = "bench_latency_observer";
+  po.insecure = insecure;
+  if (!insecure) {
+    // The bed's identities (and this observer's: the bed's therapist station, which writes the
+    // E-stops and asks the coordinator to release them) before anything starts.
+    const pid_t issue = spawn({(bin / "rehab").string(), "security", "deployment", dep, "--bed", bed}, dir + "/security.log");
+    if (wait_for(issue, std::chrono::seconds(60)) != 0) {
+      throw std::runtime_error("rehab security deployment failed: " + read_tail(dir + "/security.log", 2000));
+    }
+    po.identity = "therapist." + bed;
+  }
   dds::Participant participant(po);
   Observer obs(participant, samples);
   auto estop_writer = participant.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
-  const pid_t launcher = spawn({(bin / "rehab").string(), "launch", dep, "--domain", std::to_string(domain), "--bed", bed},
-                               dir + "/launch.log");
+  auto control_writer = participant.make_writer<msg::SessionControl>(topics::kSessionControl);
+  std::vector<std::string> launch_argv{(bin / "rehab").string(), "launch", dep, "--domain", std::to_string(domain), "--bed", bed};
+  if (insecure) launch_argv.push_back("--insecure");
+  const pid_t launcher = spawn(launch_argv, dir + "/launch.log");
+  // The services' CPU over the collection window (the launcher and every process under it).
+  double cpu_start_s = 0, cpu_end_s = 0;
+  auto cpu_start_t = SteadyClock::now(), cpu_end_t = SteadyClock::now();
   int rc = 0;
   json out;
   try {
@@ -545,12 +615,18 @@ int run_latency(int argc, char** argv) {
       std::size_t n_pain = 0, n_feat = 0, n_frames = 0, n_cmd = 0;
       {
         std::lock_guard<std::mutex> l(obs.m_);
-        if (!obs.running_ && !collected && obs.phase_ == msg::PHASE_RUNNING) obs.running_ = running = true;
+        if (!obs.running_ && !collected && obs.phase_ == msg::PHASE_RUNNING) {
+          obs.running_ = running = true;
+          cpu_start_s = tree_cpu_seconds(launcher);
+          cpu_start_t = SteadyClock::now();
+        }
         // Our hops first, then the baseline while our system still runs: each meets our system's
         // load, and neither the other's (the baseline's processes run at our EMG chain's priority).
         if (obs.running_ && obs.pain_.size() >= samples) {
           obs.running_ = false;
           collected = true;
+          cpu_end_s = tree_cpu_seconds(launcher);
+          cpu_end_t = SteadyClock::now();
         }
         if (collected && loaded.pid == 0) {
           std::fprintf(stderr, "\n  our hops collected; the baseline again, while our system runs...\n");
@@ -618,9 +694,19 @@ int run_latency(int argc, char** argv) {
         if (obs.cv_.wait_for(l, std::chrono::seconds(2), [&] { return obs.estop_seen_ != 0; }))
           estop_ns.push_back(obs.estop_seen_ - (obs.estop_dds_ != 0 ? obs.estop_dds_ : ts));
       }
-      e.engaged(false);
-      e.source_timestamp_ns(0);
-      estop_writer->write(e);
+      // The bridges take a reset from their coordinator only: ask it, and wait until released.
+      {
+        std::lock_guard<std::mutex> l(obs.m_);
+        obs.released_ = false;
+      }
+      msg::SessionControl release;
+      release.command(msg::CMD_RELEASE_ESTOP);
+      release.issuer("rehab bench latency");
+      control_writer->write(release);
+      {
+        std::unique_lock<std::mutex> l(obs.m_);
+        obs.cv_.wait_for(l, std::chrono::seconds(2), [&] { return obs.released_; });
+      }
       std::this_thread::sleep_for(kEstopCyclePause);
       if (::isatty(2) != 0) std::fprintf(stderr, "\r  %d/%d", k + 1, estops);
     }
@@ -786,7 +872,12 @@ int run_latency(int argc, char** argv) {
                 "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with the baseline\n"
                 "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
                 e2s.p99 / 1000, es.p99 / 1000);
+    const double window_s = std::chrono::duration<double>(cpu_end_t - cpu_start_t).count();
+    const double cores = window_s > 0 ? (cpu_end_s - cpu_start_s) / window_s : 0;
+    std::printf("  the services' CPU while the hops were collected: %.3f cores over %.1f s (%s)\n", cores, window_s,
+                insecure ? "unsecured development mode" : "DDS Security on");
     out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain}, {"baseline_domain", baseline_domain}, {"bed", bed},
+           {"security", insecure ? "off (--insecure)" : "on"}, {"services_cpu_cores", cores}, {"cpu_window_s", window_s},
            {"deployment", deployment},           {"baseline_rt_priority", rt_priority},
            {"baseline_cpus", baseline_cpus.empty() ? "any" : baseline_cpus},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
            {"hops", jhops},                      {"emg_to_stim_tail", tail},
@@ -811,6 +902,105 @@ int run_latency(int argc, char** argv) {
   }
   if (remove_dir) fs::remove_all(dir, ec);
   return rc;
+}
+
+// --security-ab N: whole runs of this benchmark, secured and unsecured alternately, compared.
+int run_security_ab(int argc, char** argv, int pairs) {
+  std::error_code ec;
+  const auto self = fs::read_symlink("/proc/self/exe", ec).string();
+  char tmpl[] = "/tmp/rehab-bench-security-XXXXXX";
+  if (::mkdtemp(tmpl) == nullptr) throw std::runtime_error("cannot create a temporary folder");
+  const std::string dir = tmpl;
+  std::vector<std::string> passed;
+  std::string json_out;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--security-ab" || a == "--json") {
+      if (a == "--json" && i + 1 < argc) json_out = argv[i + 1];
+      ++i;
+      continue;
+    }
+    if (a.rfind("--security-ab=", 0) == 0 || a == "--insecure") continue;
+    if (a.rfind("--json=", 0) == 0) {
+      json_out = a.substr(7);
+      continue;
+    }
+    passed.push_back(a);
+  }
+  std::vector<std::pair<json, json>> runs;  // (secured, unsecured)
+  for (int k = 0; k < pairs; ++k) {
+    json both[2];
+    // Alternate which goes first, so a drift of the machine's load favours neither.
+    for (int j = 0; j < 2; ++j) {
+      const bool insecure = (j == 0) == (k % 2 == 1);
+      const auto file = dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".json";
+      std::vector<std::string> cmd{self, "bench", "latency", "--json", file};
+      cmd.insert(cmd.end(), passed.begin(), passed.end());
+      if (insecure) cmd.push_back("--insecure");
+      std::fprintf(stderr, "[security A/B %d/%d] %s\n", k + 1, pairs, insecure ? "unsecured (--insecure)" : "secured");
+      const pid_t pid = spawn(cmd, dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".log");
+      wait_for(pid, std::chrono::hours(2));
+      std::ifstream in(file);
+      if (!in) throw std::runtime_error("run " + std::to_string(k) + " wrote no JSON: " + read_tail(dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".log", 3000));
+      both[insecure ? 1 : 0] = json::parse(in);
+    }
+    runs.emplace_back(both[0], both[1]);
+  }
+  std::printf("\nDDS Security on against the unsecured development mode, %d run pairs (us; ratio secured/unsecured)\n",
+              pairs);
+  std::printf("  %-26s %9s %9s %9s %9s | %7s %7s\n", "", "on p50", "off p50", "on p99", "off p99", "x p50", "x p99");
+  json table = json::array();
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
+  };
+  for (const auto& hop : runs.front().first.at("hops")) {
+    const auto name = hop.at("hop").get<std::string>();
+    std::vector<double> r50, r99, on50, off50, on99, off99;
+    for (const auto& [on, off] : runs) {
+      const auto find = [&](const json& r) -> const json* {
+        for (const auto& h : r.at("hops")) {
+          if (h.at("hop") == name) return &h.at("latency");
+        }
+        return nullptr;
+      };
+      const auto* a = find(on);
+      const auto* b = find(off);
+      if (a == nullptr || b == nullptr) continue;
+      on50.push_back(a->at("p50_us"));
+      off50.push_back(b->at("p50_us"));
+      on99.push_back(a->at("p99_us"));
+      off99.push_back(b->at("p99_us"));
+      r50.push_back(ratio_of(on50.back(), off50.back()));
+      r99.push_back(ratio_of(on99.back(), off99.back()));
+    }
+    std::printf("  %-26s %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", name.c_str(), median(on50), median(off50),
+                median(on99), median(off99), median(r50), median(r99));
+    table.push_back({{"hop", name}, {"on_p50_us", on50}, {"off_p50_us", off50}, {"on_p99_us", on99}, {"off_p99_us", off99},
+                     {"ratio_p50_median", median(r50)}, {"ratio_p99_median", median(r99)}});
+  }
+  std::vector<double> cpu_on, cpu_off, cpu_ratio;
+  for (const auto& [on, off] : runs) {
+    cpu_on.push_back(on.value("services_cpu_cores", 0.0));
+    cpu_off.push_back(off.value("services_cpu_cores", 0.0));
+    cpu_ratio.push_back(ratio_of(cpu_on.back(), cpu_off.back()));
+  }
+  std::printf("  %-26s %9.3f %9.3f %19s | %6.2fx   (cores, median of the pairs)\n", "services' CPU", median(cpu_on),
+              median(cpu_off), "", median(cpu_ratio));
+  if (!json_out.empty()) {
+    std::ofstream f(json_out);
+    f << json{{"benchmark", "rehab_bench_latency_security_ab"}, {"pairs", pairs}, {"hops", table},
+              {"cpu_on_cores", cpu_on}, {"cpu_off_cores", cpu_off}, {"cpu_ratio", cpu_ratio},
+              {"runs", [&] {
+                 json r = json::array();
+                 for (const auto& [on, off] : runs) r.push_back({{"on", on}, {"off", off}});
+                 return r;
+               }()}}.dump(2)
+      << "\n";
+  }
+  fs::remove_all(dir, ec);
+  return 0;
 }
 
 const char* kHelp =

@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <set>
 
+#include "rehab/common/access.hpp"
+#include "rehab/common/cli.hpp"
+
 namespace rehab::launch {
 namespace fs = std::filesystem;
 
@@ -43,11 +46,9 @@ Variables read_variables(config::JsonObject& o) {
   return vars;
 }
 
-// A bed id becomes a DDS partition and a file name; quotes and wildcards have no place in it.
+// A bed id becomes a DDS partition, a security identity and a file name (cli::bed_id_problem).
 void check_bed(config::JsonObject& o, const std::string& key, const std::string& bed) {
-  if (bed.empty() || bed.size() > 64 || bed.find_first_of("'\"*?[] /") != std::string::npos) {
-    o.fail(key, "must be 1-64 characters without quotes, spaces, slashes or wildcards");
-  }
+  if (const auto problem = cli::bed_id_problem(bed); !problem.empty()) o.fail(key, "'" + bed + "' " + problem);
 }
 
 }  // namespace
@@ -99,6 +100,20 @@ Deployment load_deployment(const std::string& file) {
         if (!fs::exists(e.config)) s.fail("config", "file not found: " + e.config);
       }
       if (const auto profile = s.optional_string("dds_profile")) e.dds_profile = *profile;
+      if (const auto role = s.optional_string("role")) {
+        if (!e.executable.empty()) s.fail("role", "an executable runs as its own role; \"role\" is for a command");
+        if (access::find_role(*role) == nullptr) s.fail("role", "unknown DDS Security role '" + *role + "'");
+        e.role = *role;
+        if (const auto own_bed = s.optional_string("bed")) {
+          if (access::find_role(*role)->scope != access::Scope::kBed) {
+            s.fail("bed", "role '" + *role + "' is not a role of one bed");
+          }
+          if (own_bed->find("${") == std::string::npos) check_bed(s, "bed", *own_bed);
+          e.bed = *own_bed;
+        }
+      } else if (!e.executable.empty()) {
+        e.role = e.executable;
+      }
       if (s.has("args")) e.args = s.strings("args", 0, 64);
       else s.optional_string("args");
       const auto restart = s.choice("restart", {"never", "on-failure", "always"});
@@ -124,6 +139,39 @@ Deployment load_deployment(const std::string& file) {
   session.finish();
   root.finish();
   return d;
+}
+
+std::string bed_of(const Deployment& d, const HostEntry& h, const std::string& override_bed) {
+  if (!override_bed.empty()) return override_bed;
+  return h.bed.empty() ? d.bed : h.bed;
+}
+
+std::string identity_of(const ServiceEntry& s, const std::string& bed) {
+  if (s.role.empty()) return "";
+  const auto* role = access::find_role(s.role);
+  return role == nullptr ? std::string() : access::identity_name(*role, s.bed.empty() ? bed : s.bed);
+}
+
+std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEntry& s, const std::string& host_bed) {
+  if (s.bed.empty()) return "";
+  const auto where = d.file + ": host " + h.name + ": service " + s.name + ": bed";
+  const auto bed = expand(s.bed, host_variables(d, h, {{"REHAB_BED", host_bed}}), where);
+  if (const auto problem = cli::bed_id_problem(bed); !problem.empty()) {
+    throw config::ConfigError(where + ": '" + bed + "' " + problem);
+  }
+  return bed;
+}
+
+std::vector<std::string> identities_for(const Deployment& d, const HostEntry& h, const std::string& bed,
+                                       bool drives_session) {
+  std::set<std::string> ids;
+  for (auto s : h.services) {
+    s.bed = service_bed(d, h, s, bed);
+    const auto id = identity_of(s, bed);
+    if (!id.empty()) ids.insert(id);
+  }
+  if (drives_session) ids.insert(access::identity_name(*access::find_role("therapist"), bed));
+  return {ids.begin(), ids.end()};
 }
 
 const HostEntry* select_host(const Deployment& d, const std::string& host_name) {

@@ -56,9 +56,12 @@ class TypedReplayChannel : public ReplayChannel {
 
 int cmd_replay(int argc, char** argv) {
   cli::ArgParser args("rehab replay",
-                      "Republish a recorded session to DDS at its recorded pace (or faster).\n"
-                      "Robot and stimulation commands, emergency stops, therapist commands and the\n"
-                      "simulated device links are never replayed.");
+                      "Republish a recorded session to DDS at its recorded pace (or faster), into the replay\n"
+                      "partition replay:<bed>, which no live bed's process joins (watch it with `rehab monitor\n"
+                      "--replay`, run a service on it with --replay). --live publishes into the bed itself, and\n"
+                      "only when no process of that bed is heard on the domain. Robot and stimulation commands,\n"
+                      "emergency stops, therapist commands, calibration and the simulated device links are never\n"
+                      "replayed. Runs as DDS Security identity `replay` (which may write only replay:*).");
   args.positional("FILE", "recording (.mcap)");
   args.option("--rate", "R", "speed factor, 0.1..100", std::string("1"));
   args.option("--topics", "LIST", "comma-separated topics to replay (default: every replayable one)");
@@ -67,6 +70,8 @@ int cmd_replay(int argc, char** argv) {
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles");
   args.option("--dds-profile", "NAME", "participant profile", std::string("rehab_participant"));
   args.option("--wait-ms", "MS", "wait this long for subscribers before starting", std::string("1000"));
+  args.flag("--live", "publish into the live bed's partition (refused while any process of the bed is heard)");
+  node::add_security_options(args);
   if (!args.parse(argc, argv)) return 0;
   const double rate = args.get_double("--rate", 0.1, 100);
   mcap::Reader reader;
@@ -76,6 +81,7 @@ int cmd_replay(int argc, char** argv) {
     if (bed.empty() && m.name == "session" && m.entries.count("bed")) bed = m.entries.at("bed");
   }
   if (bed.empty()) bed = "replay";
+  cli::check_bed_id(bed, args.has("--bed") ? "--bed" : "the recording's bed");
   std::set<std::string> wanted;
   if (args.has("--topics")) {
     std::string list = args.get("--topics");
@@ -97,6 +103,36 @@ int cmd_replay(int argc, char** argv) {
   po.profiles_file = args.get("--dds-profiles");
   po.profile = args.get("--dds-profile");
   po.name = "rehab-replay@" + bed;
+  const bool live = args.get_flag("--live");
+  po.partition_kind = live ? "bed" : "replay";
+  node::apply_security_options(args, po, "replay");
+  if (live && !po.insecure) {
+    // Its identity may publish into replay:* only (docs/security.md): refused before Fast DDS would.
+    throw cli::UsageError("--live: under DDS Security a replay publishes into replay:" + bed +
+                          " only (identity `replay`); replay into a bed's own partition is a development setup "
+                          "(--insecure, on a host where that bed does not run)");
+  }
+  if (live) {
+    // A live bed would take the replay for its own (heartbeats fault its session, EMG frames
+    // reach its feature service): only into a bed nobody runs.
+    auto probe_options = po;
+    probe_options.name = "rehab-replay-probe@" + bed;
+    dds::Participant probe(probe_options);
+    std::mutex m;
+    std::set<std::string> heard;
+    auto hb = probe.make_reader<msg::Heartbeat>(topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
+                                                  std::lock_guard<std::mutex> lock(m);
+                                                  heard.insert(h.service());
+                                                }});
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    std::lock_guard<std::mutex> lock(m);
+    if (!heard.empty()) {
+      std::string names;
+      for (const auto& n : heard) names += (names.empty() ? "" : ", ") + n;
+      throw cli::UsageError("--live: bed " + bed + " on domain " + std::to_string(po.domain_id) +
+                            " is live (heartbeats of " + names + "); replay into its replay partition instead (no --live)");
+    }
+  }
   dds::Participant participant(po);
   std::map<std::uint16_t, std::unique_ptr<ReplayChannel>> channels;
   std::vector<std::uint16_t> ids;
@@ -112,8 +148,9 @@ int cmd_replay(int argc, char** argv) {
   if (channels.empty()) throw cli::UsageError("nothing to replay in " + args.get("FILE"));
   std::this_thread::sleep_for(std::chrono::milliseconds(args.get_int("--wait-ms", 0, 60000)));
   node::install_signal_handlers();
-  std::fprintf(stderr, "replaying %zu topics of %s as bed %s on domain %d at %.2fx\n", channels.size(),
-               args.get("FILE").c_str(), bed.c_str(), po.domain_id, rate);
+  std::fprintf(stderr, "replaying %zu topics of %s into partition %s:%s on domain %d at %.2fx%s\n", channels.size(),
+               args.get("FILE").c_str(), po.partition_kind.c_str(), bed.c_str(), po.domain_id, rate,
+               live ? " (the live bed's partition: no process of it was heard)" : " (no live bed reads it)");
   std::uint64_t first_log = 0, published = 0, failed = 0;
   const auto start = SteadyClock::now();
   reader.read_messages(

@@ -50,6 +50,14 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
     argv.push_back("--dds-profiles");
     argv.push_back(options_.dds_profiles_file);
   }
+  if (options_.insecure) {
+    argv.push_back("--insecure");
+  } else {
+    argv.push_back("--security");
+    argv.push_back(options_.security_dir);
+    argv.push_back("--identity");
+    argv.push_back(identity_of(e, options_.bed));
+  }
   // A service this launcher restarts may ask to be restarted after a freeze (node.hpp).
   if (e.restart != RestartPolicy::kNever && e.max_restarts > 0) argv.push_back("--restart-after-freeze");
   // A restarted service never takes a shared-memory port again (node.cpp, --no-shared-memory).
@@ -71,6 +79,14 @@ void Supervisor::spawn(Child& c) {
     if (::getppid() != parent) ::_exit(127);
     ::dup2(fds[1], 1);
     ::dup2(fds[1], 2);
+    // Our tools started as commands (rehab monitor) take their security from here.
+    if (options_.insecure) {
+      ::setenv("REHAB_INSECURE", "1", 1);
+    } else {
+      ::setenv("REHAB_SECURITY_DIR", options_.security_dir.c_str(), 1);
+      const auto id = identity_of(c.entry, options_.bed);
+      if (!id.empty()) ::setenv("REHAB_IDENTITY", id.c_str(), 1);
+    }
     std::vector<char*> cargv;
     for (const auto& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
     cargv.push_back(nullptr);
@@ -130,6 +146,16 @@ void Supervisor::on_exit(Child& c, int status) {
                                       : std::string("killed by signal ") + std::to_string(WTERMSIG(status));
   if (WIFEXITED(status) && WEXITSTATUS(status) == node::kExitRestart) how += " (it asked to be restarted)";
   const bool failed = !(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  if (c.restart_requested && !stopping_) {
+    c.restart_requested = false;
+    c.stopping = false;
+    c.restart_pending = true;
+    c.restart_at = SteadyClock::now() + std::chrono::milliseconds(300);
+    print_line("launch", c.entry.name + " stopped (" + how + "); starting it again as asked" +
+                             (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
+    ++c.restarts;  // the new process takes no shared-memory port (node.cpp)
+    return;
+  }
   if (stopping_ || c.stopping) {
     print_line("launch", c.entry.name + " stopped (" + how + ")");
     return;
@@ -219,6 +245,24 @@ void Supervisor::stop_all() {
 bool Supervisor::kill_service(const std::string& name, int signal) {
   for (auto& c : children_) {
     if (c.entry.name == name && c.pid > 0) return ::kill(c.pid, signal) == 0;
+  }
+  return false;
+}
+
+bool Supervisor::restart_service(const std::string& name, const std::string& why) {
+  for (auto& c : children_) {
+    if ((c.entry.name != name && c.entry.executable != name) || c.pid <= 0) continue;
+    print_line("launch", "restarting " + c.entry.name + ": " + why);
+    c.restart_requested = true;
+    c.stopping = true;
+    return ::kill(c.pid, SIGTERM) == 0;
+  }
+  return false;
+}
+
+bool Supervisor::runs(const std::string& name) const {
+  for (const auto& c : children_) {
+    if (c.entry.name == name || c.entry.executable == name) return true;
   }
   return false;
 }

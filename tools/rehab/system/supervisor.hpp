@@ -7,6 +7,7 @@
 #include <sys/types.h>
 
 #include <functional>
+#include <map>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -25,6 +26,10 @@ struct ChildOptions {
   int domain = 0;
   std::string dds_profile;
   std::string dds_profiles_file;  // "" = the services' default
+  // DDS Security: the identity store or host bundle every service runs from (each as its own
+  // identity, identity_of()), or the development switch (no security, this host only).
+  std::string security_dir;
+  bool insecure = false;
 };
 
 class Supervisor {
@@ -39,6 +44,10 @@ class Supervisor {
   void stop_all();
   // Kills (SIGKILL) one service's process — for fault injection through the launcher.
   bool kill_service(const std::string& name, int signal);
+  // Stops one service (SIGTERM) and starts it again whatever its restart policy: a fresh
+  // participant, e.g. for a pair of participants whose security handshake never completed.
+  bool restart_service(const std::string& name, const std::string& why);
+  bool runs(const std::string& name) const;
   // A required service that exited and will not be restarted.
   bool required_service_failed(std::string& which) const;
   int running_count() const;
@@ -55,6 +64,7 @@ class Supervisor {
     bool stopping = false;
     SteadyClock::time_point restart_at{};
     bool restart_pending = false;
+    bool restart_requested = false;
   };
   void spawn(Child& c);
   void drain(Child& c, bool flush_partial);

@@ -13,9 +13,13 @@
 #include <set>
 #include <thread>
 
+#include "../security/pki.hpp"
 #include "deployment.hpp"
+#include "pairs.hpp"
+#include "rehab/common/access.hpp"
 #include "rehab/common/cli.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/common/security.hpp"
 #include "supervisor.hpp"
 #include "watcher.hpp"
 
@@ -116,15 +120,32 @@ void add_target_options(cli::ArgParser& args) {
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
   args.option("--dds-profile", "NAME", "participant profile", std::string("rehab_participant"));
+  node::add_security_options(args);
 }
 
-dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::string& who) {
+// The tools' participants: security from the options, else from the environment a launcher gives
+// its commands (REHAB_IDENTITY, REHAB_INSECURE), else the default identity `role`(.<bed>).
+dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::string& who, const std::string& role,
+                                       bool all_beds = false) {
   dds::ParticipantOptions o;
   o.domain_id = args.get_int("--domain", 0, 232);
   o.bed_id = args.get("--bed");
+  cli::check_bed_id(o.bed_id);
   o.profiles_file = args.get("--dds-profiles");
   o.profile = args.get("--dds-profile");
   o.name = who;
+  const auto* r = access::find_role(role);
+  std::string identity = r == nullptr ? role : access::identity_name(*r, o.bed_id);
+  if (const char* env = std::getenv("REHAB_IDENTITY"); env != nullptr && *env != '\0') identity = env;
+  if (all_beds && identity == access::identity_name(*access::find_role("observer"), o.bed_id)) identity = "monitor";
+  node::apply_security_options(args, o, identity);
+  if (!args.get_flag("--insecure") && !args.has("--security") && !args.has("--identity")) {
+    if (const char* env = std::getenv("REHAB_INSECURE"); env != nullptr && std::string(env) == "1") {
+      o.insecure = true;
+      o.identity.clear();
+      std::fprintf(stderr, "%s: %s\n", who.c_str(), security::kInsecureWarning);
+    }
+  }
   // A short-lived tool never takes a shared-memory port: Fast DDS picks the lowest free participant
   // id on the host, i.e. that of a process that died by a signal, and by recreating its dead port
   // it would be unreachable from every peer that wrote to that process (node.cpp,
@@ -182,8 +203,104 @@ struct LaunchSettings {
   std::optional<int> domain;
   std::optional<std::string> bed;
   std::string profiles_override;  // --dds-profiles
-  std::string security_dir;       // --security
+  std::string security_dir;       // the identity store or host bundle (--security, else the default)
+  bool insecure = false;          // --insecure
 };
+
+// The participant profiles of a program that is not ours (a command with a "role") running as
+// `identity`: every <participant> profile of `xml` with the identity's DDS Security properties.
+std::string with_security_properties(const std::string& xml, const security::IdentityFiles& f,
+                                     const std::string& where) {
+  dds::fdds::DomainParticipantQos qos;
+  security::apply(qos, f);
+  std::string props = "        <propertiesPolicy>\n          <properties>\n";
+  for (const auto& p : qos.properties().properties()) {
+    // Only ours: a default participant also carries fastdds.physical_data.* with empty values,
+    // which Fast DDS's XML parser refuses.
+    if (p.name().rfind("dds.sec.", 0) != 0) continue;
+    props += "            <property><name>" + p.name() + "</name><value>" + p.value() + "</value></property>\n";
+  }
+  props += "          </properties>\n        </propertiesPolicy>\n";
+  std::string out;
+  std::size_t pos = 0;
+  int profiles = 0;
+  for (;;) {
+    const auto start = xml.find("<participant ", pos);
+    if (start == std::string::npos) break;
+    const auto end = xml.find("</participant>", start);
+    const auto rtps_end = xml.find("</rtps>", start);
+    if (end == std::string::npos || rtps_end == std::string::npos || rtps_end > end) {
+      throw config::ConfigError(where + ": a <participant> profile without <rtps>: cannot add DDS Security to it");
+    }
+    if (xml.substr(start, end - start).find("<propertiesPolicy>") != std::string::npos) {
+      throw config::ConfigError(where + ": a <participant> profile has properties of its own; remove them, "
+                                        "DDS Security is added by the launcher");
+    }
+    out.append(xml, pos, rtps_end - pos).append(props);
+    pos = rtps_end;
+    ++profiles;
+  }
+  if (profiles == 0) throw config::ConfigError(where + ": no <participant> profile to add DDS Security to");
+  return out.append(xml, pos, std::string::npos);
+}
+
+void write_text(const std::string& file, const std::string& text) {
+  std::FILE* f = std::fopen(file.c_str(), "w");
+  if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fclose(f) != 0) {
+    throw std::runtime_error("cannot write " + file);
+  }
+}
+
+// Every identity this host needs is in the store: created (a new clinic CA, identities) where the
+// store holds the CA's key, else a clear error naming what is missing. `check`: only report.
+bool ensure_identities(const std::string& dir, const std::vector<std::string>& ids, bool check) {
+  pki::Store store(dir);
+  if (!store.exists()) {
+    if (check) {
+      std::printf("security: no identity store at %s yet; rehab launch creates the clinic CA there\n", dir.c_str());
+      return true;
+    }
+    if (store.init_if_missing(pki::StoreSettings{})) {
+      print_line("security", "created the clinic CA and identity store in " + dir +
+                                 " (ca/ca.key is the CA's private key: keep it on this host only)");
+    }
+  }
+  // A store an older version wrote follows the access table of this one.
+  if (!check) {
+    if (const auto changed = store.refresh(ids); !changed.empty()) {
+      print_line("security", "updated in " + dir + " from the access table: " + changed);
+    }
+  }
+  bool ok = true;
+  std::string missing;
+  for (const auto& id : ids) {
+    bool usable = true;
+    try {
+      security::locate(dir, id);
+    } catch (const security::SecurityError& e) {
+      usable = false;
+      if (!store.has_ca_key() || check) {
+        if (!store.has_ca_key()) ok = false;
+        missing += std::string(missing.empty() ? "" : "; ") + e.what();
+      }
+    }
+    if (usable || check || !store.has_ca_key()) continue;
+    store.issue(id, 365, true);
+    security::locate(dir, id);
+    print_line("security", "issued identity " + id + " (valid 365 days) in " + dir);
+  }
+  if (!missing.empty()) {
+    if (ok) {
+      std::printf("security: rehab launch will issue in %s: %s\n", dir.c_str(), missing.c_str());
+    } else {
+      std::fprintf(stderr,
+                   "rehab launch: DDS Security: %s (this store has no CA key: issue them on the CA's host with "
+                   "`rehab security issue`, then copy this host's bundle: `rehab security bundle`)\n",
+                   missing.c_str());
+    }
+  }
+  return ok;
+}
 
 HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, const LaunchSettings& settings,
                    const std::string& work_dir) {
@@ -200,31 +317,47 @@ HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, cons
   auto vars = launch::host_variables(d, h, builtin);
   const std::string where = d.file + ": host " + h.name;
   std::string profiles_file;
-  if (!settings.security_dir.empty()) {
-    profiles_file = (fs::absolute(settings.security_dir) / "profiles.xml").string();
-  } else if (!settings.profiles_override.empty()) {
+  std::string profiles_text;  // of the file in use
+  if (!settings.profiles_override.empty()) {
     profiles_file = settings.profiles_override;
   } else if (!d.dds_profiles.empty()) {
-    const auto text = launch::expand(config::read_text_file(d.dds_profiles), vars, where + ": " + d.dds_profiles);
+    profiles_text = launch::expand(config::read_text_file(d.dds_profiles), vars, where + ": " + d.dds_profiles);
     profiles_file = work_dir + "/" + h.name + "-profiles.xml";
     plan.profiles_origin = d.dds_profiles;
-    std::FILE* f = std::fopen(profiles_file.c_str(), "w");
-    if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fclose(f) != 0) {
-      throw std::runtime_error("cannot write " + profiles_file);
-    }
+    write_text(profiles_file, profiles_text);
   }
-  vars["REHAB_DDS_PROFILES"] = profiles_file.empty() ? dds::default_profiles_file() : profiles_file;
-  plan.child = launch::ChildOptions{bin_dir(), bed, domain, profile, profiles_file};
-  // With DDS Security every participant is an identity of the clinic CA: a service runs as its
-  // executable's identity, a command as its service name's, the launcher as the therapist.
-  const bool secure = !settings.security_dir.empty();
-  plan.launcher_profile = secure ? "therapist" : profile;
+  const auto profiles_used = profiles_file.empty() ? dds::default_profiles_file() : profiles_file;
+  if (profiles_text.empty()) profiles_text = config::read_text_file(profiles_used);
+  vars["REHAB_DDS_PROFILES"] = profiles_used;
+  plan.child.bin_dir = bin_dir();
+  plan.child.bed = bed;
+  plan.child.domain = domain;
+  plan.child.dds_profile = profile;
+  plan.child.dds_profiles_file = profiles_file;
+  // Every participant is an identity of the clinic CA: a service runs as its own role of the bed,
+  // a command as its "role", the launcher as the bed's therapist station.
+  plan.child.security_dir = settings.security_dir;
+  plan.child.insecure = settings.insecure;
+  plan.launcher_profile = profile;
   for (auto e : h.services) {
-    if (secure) e.dds_profile = e.executable.empty() ? e.name : e.executable;
     vars["REHAB_DDS_PROFILE"] = e.dds_profile.empty() ? profile : e.dds_profile;
     const auto swhere = where + ": service " + e.name;
+    e.bed = launch::service_bed(d, h, e, bed);
+    const auto identity = launch::identity_of(e, bed);
+    if (!e.command.empty() && !settings.insecure && !identity.empty() && fs::exists(settings.security_dir)) {
+      // A program that is not ours reads its identity from its profiles.
+      const auto file = work_dir + "/" + h.name + "-" + e.name + "-secure-profiles.xml";
+      try {
+        write_text(file, with_security_properties(profiles_text, security::locate(settings.security_dir, identity),
+                                                  profiles_used));
+        vars["REHAB_DDS_PROFILES"] = file;
+      } catch (const security::SecurityError&) {
+        // Missing identity: ensure_identities() reports it (or issues it before the real plan).
+      }
+    }
     for (auto& a : e.command) a = launch::expand(a, vars, swhere);
     for (auto& a : e.args) a = launch::expand(a, vars, swhere);
+    vars["REHAB_DDS_PROFILES"] = profiles_used;
     plan.services.push_back(std::move(e));
   }
   return plan;
@@ -299,7 +432,12 @@ int cmd_launch(int argc, char** argv) {
   args.option("--bed", "ID", "override the host's bed id");
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles for every service (instead of the deployment's)");
   args.option("--security", "DIR",
-              "DDS Security: DIR from scripts/make-security.sh; every participant runs as its identity");
+              "DDS Security identity store or this host's bundle (default: $REHAB_SECURITY_DIR, else the\n"
+              "checkout's security/). Created on the first run, with a clinic CA; every service runs as its\n"
+              "own identity of the bed, issued here when the store holds the CA's key");
+  args.flag("--insecure",
+            "development only: no DDS Security; every participant stays on this host (shared memory,\n"
+            "UDP on 127.0.0.1) and warns at start and in every heartbeat");
   args.flag("--no-session", "only run the services: do not start or wait for a session");
   args.flag("--check",
             "validate the deployment, every service configuration and DDS profile of every host\n"
@@ -308,20 +446,25 @@ int cmd_launch(int argc, char** argv) {
   auto d = launch::load_deployment(args.get("DEPLOYMENT"));
   LaunchSettings settings;
   if (args.has("--domain")) d.domain = args.get_int("--domain", 0, 232);
-  if (args.has("--bed")) settings.bed = args.get("--bed");
-  settings.profiles_override = args.get("--dds-profiles");
-  if (args.has("--security")) {
-    settings.security_dir = args.get("--security");
-    if (!settings.profiles_override.empty()) throw cli::UsageError("--security and --dds-profiles exclude each other");
-    if (!fs::is_regular_file(fs::path(settings.security_dir) / "profiles.xml")) {
-      throw cli::UsageError("--security " + settings.security_dir +
-                            ": no profiles.xml there (create it with scripts/make-security.sh)");
-    }
+  if (args.has("--bed")) {
+    settings.bed = args.get("--bed");
+    cli::check_bed_id(*settings.bed);
   }
+  settings.profiles_override = args.get("--dds-profiles");
+  settings.insecure = args.get_flag("--insecure");
+  if (settings.insecure && args.has("--security")) throw cli::UsageError("--insecure excludes --security");
+  settings.security_dir = fs::absolute(args.has("--security") ? args.get("--security") : security::default_store()).string();
+  if (settings.insecure) print_line("launch", std::string("WARNING: ") + security::kInsecureWarning);
   TempFolder work;
+  const auto host_bed = [&](const launch::HostEntry& h) { return launch::bed_of(d, h, settings.bed.value_or("")); };
   if (args.get_flag("--check") && !args.has("--host")) {
     bool ok = true;
     for (const auto& h : d.hosts) {
+      if (!settings.insecure) {
+        ok = ensure_identities(settings.security_dir,
+                               launch::identities_for(d, h, host_bed(h), runs_coordinator(h) && d.autostart_session),
+                               true) && ok;
+      }
       const auto plan = plan_host(d, h, settings, work.path());
       const bool host_ok = check_host(plan, d.file, runs_coordinator(h) && d.autostart_session);
       if (host_ok) {
@@ -337,10 +480,16 @@ int cmd_launch(int argc, char** argv) {
   if (h == nullptr) {
     throw cli::UsageError(d.file + ": no host entry named or matching '" + host + "' (use --host)");
   }
+  const bool drives = runs_coordinator(*h) && d.autostart_session;
+  if (!settings.insecure &&
+      !ensure_identities(settings.security_dir, launch::identities_for(d, *h, host_bed(*h), drives && !args.get_flag("--no-session")),
+                         args.get_flag("--check"))) {
+    return 3;
+  }
   const auto plan = plan_host(d, *h, settings, work.path());
   const auto& opts = plan.child;
   // Every configuration is validated before any process starts.
-  if (!check_host(plan, d.file, runs_coordinator(*h) && d.autostart_session)) return 3;
+  if (!check_host(plan, d.file, drives)) return 3;
   if (args.get_flag("--check")) {
     std::printf("%s: ok (host %s, %zu services)\n", d.file.c_str(), h->name.c_str(), h->services.size());
     return 0;
@@ -350,6 +499,16 @@ int cmd_launch(int argc, char** argv) {
   for (const auto& s : h->services) {
     if (s.required && !s.executable.empty()) required.insert(s.executable);
   }
+  // The pairs that must match before therapy: between the services of every host of this bed (a
+  // service the launcher may lose without stopping is still one the session needs while it runs).
+  std::vector<std::string> bed_services;
+  for (const auto& other : d.hosts) {
+    if (launch::bed_of(d, other) != launch::bed_of(d, *h)) continue;
+    for (const auto& s : other.services) {
+      if (!s.executable.empty()) bed_services.push_back(s.executable);
+    }
+  }
+  const auto pairs = access::required_pairs(bed_services);
   const bool drive_session = runs_coordinator(*h) && d.autostart_session && !args.get_flag("--no-session");
 
   node::install_signal_handlers();
@@ -367,6 +526,9 @@ int cmd_launch(int argc, char** argv) {
     po.profiles_file = opts.dds_profiles_file;
     po.profile = plan.launcher_profile;
     po.name = "rehab-launch@" + opts.bed;
+    po.insecure = settings.insecure;
+    po.security_dir = settings.security_dir;
+    po.identity = settings.insecure ? "" : access::identity_name(*access::find_role("therapist"), opts.bed);
     watcher = std::make_unique<launch::SessionWatcher>(po, false, true);
   }
   supervisor.start_all();
@@ -375,7 +537,15 @@ int cmd_launch(int argc, char** argv) {
   std::string failed;
   const auto startup_deadline = SteadyClock::now() + std::chrono::duration<double>(d.startup_timeout_s);
   constexpr auto kSettle = std::chrono::seconds(2);
+  // A pair still unmatched this long after every service is healthy is recovered once (a fresh
+  // participant of one side: Fast DDS 2.9 authenticates a peer only when it first discovers it);
+  // still unmatched as long again after that, the start is refused with the pairs named.
+  constexpr auto kPairBound = std::chrono::seconds(6);
+  constexpr int kPairRecoveries = 3;
   auto healthy_since = SteadyClock::time_point::max();
+  auto pairs_waiting_since = SteadyClock::time_point::max();
+  int pair_recoveries = 0;
+  bool pairs_reported = false;
   std::string start_refusal;  // the coordinator's last answer to a start it did not accept
   while (!node::shutdown_requested()) {
     supervisor.poll(50);
@@ -392,22 +562,74 @@ int cmd_launch(int argc, char** argv) {
       const bool healthy = watcher->wait_for_services(required, std::chrono::milliseconds(0), missing);
       if (!healthy) healthy_since = SteadyClock::time_point::max();
       else if (healthy_since == SteadyClock::time_point::max()) healthy_since = SteadyClock::now();
-      if (healthy && SteadyClock::now() - healthy_since >= kSettle) {
+      std::vector<launch::PairStatus> pair_status;
+      bool pairs_ok = true;
+      if (healthy) {
+        const auto reports = watcher->endpoint_reports();
+        pair_status = launch::check_pairs(pairs, reports);
+        pairs_ok = std::all_of(pair_status.begin(), pair_status.end(), [](const auto& p) { return p.matched(); });
+        // The bound runs once every service of the bed has reported (another host's may start later).
+        const bool all_reported = std::all_of(bed_services.begin(), bed_services.end(),
+                                              [&](const std::string& s) { return reports.count(s) != 0; });
+        if (pairs_ok || !all_reported) {
+          pairs_waiting_since = SteadyClock::time_point::max();
+        } else if (pairs_waiting_since == SteadyClock::time_point::max()) {
+          pairs_waiting_since = SteadyClock::now();
+        }
+      }
+      if (healthy && !pairs_ok && SteadyClock::now() - pairs_waiting_since >= kPairBound) {
+        const auto unmatched = launch::describe_unmatched(pair_status);
+        if (pair_recoveries >= kPairRecoveries) {
+          print_line("launch", "start refused: writer-reader pairs still unmatched after " +
+                                   std::to_string(kPairRecoveries) + " fresh participants: " + unmatched);
+          rc = 1;
+          break;
+        }
+        // A fresh participant for one side of each pair (the fewest services, of this host).
+        std::vector<std::string> local;
+        for (const auto& s : bed_services) {
+          if (supervisor.runs(s)) local.push_back(s);
+        }
+        std::vector<access::Pair> remote_only;
+        const auto restart = launch::choose_restarts(pair_status, local, &remote_only);
+        if (!remote_only.empty()) {
+          print_line("launch", "start refused: writer-reader pairs unmatched between services of other hosts: " +
+                                   unmatched);
+          rc = 1;
+          break;
+        }
+        for (const auto& name : restart) {
+          supervisor.restart_service(name, "writer-reader pairs unmatched " +
+                                               std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kPairBound).count()) +
+                                               " s after every service was healthy: " + unmatched);
+        }
+        ++pair_recoveries;
+        pairs_waiting_since = SteadyClock::time_point::max();
+        healthy_since = SteadyClock::time_point::max();
+        continue;
+      }
+      if (healthy && pairs_ok && !pairs_reported) {
+        print_line("launch", "all " + std::to_string(pairs.size()) + " required writer-reader pairs matched" +
+                                 (settings.insecure ? "" : " (every participant authenticated)"));
+        pairs_reported = true;
+      }
+      if (healthy && pairs_ok && SteadyClock::now() - healthy_since >= kSettle) {
         // The coordinator's answer decides: it refuses a start while it has not heard every
         // required service itself, and then we try again (until the startup deadline).
-        const auto answer = watcher->send_confirmed(msg::CMD_START, 0, msg::STIM_OFF, "start", 3,
-                                                    std::chrono::seconds(2));
-        if (answer.rfind("command: ", 0) == 0) {
+        const auto answer = watcher->send_confirmed(msg::CMD_START, 0, msg::STIM_OFF, 3, std::chrono::seconds(2));
+        if (answer.accepted) {
           print_line("launch", "all services healthy; starting the session");
           started = true;
         } else {
-          start_refusal = answer.empty() ? std::string("the coordinator did not answer the start") : answer;
+          start_refusal = !answer.answered ? std::string("the coordinator did not answer the start") : answer.text;
           print_line("launch", start_refusal + "; trying again");
           healthy_since = SteadyClock::time_point::max();
         }
       } else if (SteadyClock::now() > startup_deadline) {
+        std::string why = missing.empty() ? start_refusal : missing;
+        if (missing.empty() && !pairs_ok) why = "writer-reader pairs unmatched: " + launch::describe_unmatched(pair_status);
         print_line("launch", "services not healthy after " + std::to_string(static_cast<int>(d.startup_timeout_s)) +
-                                 " s: " + (missing.empty() ? start_refusal : missing));
+                                 " s: " + why);
         rc = 1;
         break;
       }
@@ -459,18 +681,18 @@ int cmd_session(int argc, char** argv) {
   if (!args.parse(argc, argv)) return 0;
   const auto action = args.get("ACTION");
   // event: the command's name in the coordinator's audit trail (its answer).
-  struct Entry { const char* name; msg::ControlCommand cmd; bool needs_value; const char* event; };
-  const Entry table[] = {{"start", msg::CMD_START, false, "start"},
-                         {"pause", msg::CMD_PAUSE, false, "pause"},
-                         {"resume", msg::CMD_RESUME, false, "resume"},
-                         {"stop", msg::CMD_STOP, false, "stop"},
-                         {"reset", msg::CMD_RESET_ESTOP, false, "reset_emergency_stop"},
-                         {"calibrate", msg::CMD_CALIBRATE, false, "calibrate"},
-                         {"set-vt", msg::CMD_SET_VELOCITY_THRESHOLD_MM_S, true, "set_velocity_threshold"},
-                         {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true, "set_wait_limit"},
-                         {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true, "set_emg_threshold_scale"},
-                         {"set-pain-threshold", msg::CMD_SET_PAIN_THRESHOLD, true, "set_pain_threshold"},
-                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true, "set_manual_stim_mode"}};
+  struct Entry { const char* name; msg::ControlCommand cmd; bool needs_value; };
+  const Entry table[] = {{"start", msg::CMD_START, false},
+                         {"pause", msg::CMD_PAUSE, false},
+                         {"resume", msg::CMD_RESUME, false},
+                         {"stop", msg::CMD_STOP, false},
+                         {"reset", msg::CMD_RESET_ESTOP, false},
+                         {"calibrate", msg::CMD_CALIBRATE, false},
+                         {"set-vt", msg::CMD_SET_VELOCITY_THRESHOLD_MM_S, true},
+                         {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true},
+                         {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true},
+                         {"set-pain-threshold", msg::CMD_SET_PAIN_THRESHOLD, true},
+                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true}};
   for (const auto& e : table) {
     if (action != e.name) continue;
     double value = 0;
@@ -488,17 +710,16 @@ int cmd_session(int argc, char** argv) {
         value = args.get_double("VALUE", -1e9, 1e9);
       }
     }
-    launch::SessionWatcher w(target_options(args, "rehab-session"), false, false);
-    const auto answer = w.send_confirmed(e.cmd, value, mode, e.event, 3, std::chrono::seconds(3));
-    if (answer.empty()) {
+    launch::SessionWatcher w(target_options(args, "rehab-session", "therapist"), false, false);
+    const auto answer = w.send_confirmed(e.cmd, value, mode, 3, std::chrono::seconds(3));
+    if (!answer.answered) {
       std::fprintf(stderr, "rehab session: %s: no answer from a coordinator of bed %s on domain %s (sent 3 times, 3 s apart)\n",
                    action.c_str(), args.get("--bed").c_str(), args.get("--domain").c_str());
       return 1;
     }
-    // The coordinator's own words: "command: therapist resume: ..." or "command_rejected: ...".
-    const bool ok = answer.rfind("command: ", 0) == 0;
-    std::fprintf(ok ? stdout : stderr, "bed %s: %s\n", args.get("--bed").c_str(), answer.c_str());
-    return ok ? 0 : 1;
+    // Accepted or refused: the answer's typed verdict; its text is the coordinator's words.
+    std::fprintf(answer.accepted ? stdout : stderr, "bed %s: %s\n", args.get("--bed").c_str(), answer.text.c_str());
+    return answer.accepted ? 0 : 1;
   }
   throw cli::UsageError("unknown action '" + action + "' (see 'rehab session --help')");
 }
@@ -512,7 +733,7 @@ int cmd_estop(int argc, char** argv) {
   args.option("--reason", "TEXT", "why (recorded)", std::string("operator request"));
   add_target_options(args);
   if (!args.parse(argc, argv)) return 0;
-  launch::SessionWatcher w(target_options(args, "rehab-estop"), false, false);
+  launch::SessionWatcher w(target_options(args, "rehab-estop", "therapist"), false, false);
   const bool engage = !args.get_flag("--reset");
   std::string report;
   if (!w.send_estop(engage, args.get("--reason"), report)) {
@@ -530,10 +751,13 @@ int cmd_monitor(int argc, char** argv) {
                       "Watch session state, events, safety events and health (read-only).");
   add_target_options(args);
   args.flag("--all", "watch every bed of the domain");
+  args.flag("--replay", "watch a replayed recording (partition replay:<bed>, `rehab replay`)");
   args.option("--duration", "S", "stop after S seconds (default: until Ctrl-C)");
   if (!args.parse(argc, argv)) return 0;
   node::install_signal_handlers();
-  auto o = target_options(args, "rehab-monitor");
+  auto o = target_options(args, "rehab-monitor", args.get_flag("--replay") ? "monitor" : "observer",
+                          args.get_flag("--all"));
+  if (args.get_flag("--replay")) o.partition_kind = "replay";
   launch::SessionWatcher w(o, args.get_flag("--all"), true);
   const auto end = args.has("--duration")
                        ? SteadyClock::now() + std::chrono::duration<double>(args.get_double("--duration", 0, 1e6))

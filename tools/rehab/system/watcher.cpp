@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <optional>
 #include <cmath>
@@ -50,23 +51,25 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
             h.state() != msg::HEALTH_STARTING) {
           print_line("health", h.service() + ": " + (h.state() == msg::HEALTH_FAULT ? "FAULT " : "degraded ") + h.detail());
         }
+        if (print_events_ && h.security() == msg::SECURITY_OFF_DEVELOPMENT && !e.insecure_reported) {
+          print_line("health", h.service() + ": WARNING: DDS Security OFF (development mode, this host only)");
+          e.insecure_reported = true;
+        }
         e.state = h.state();
         e.detail = h.detail();
         e.host = h.host();
         e.deadline_misses = h.deadline_misses();
         e.last_seen = SteadyClock::now();
-        if (h.service() == "session_recorder" && h.detail().rfind("recording to ", 0) == 0) {
-          recording_path_ = h.detail().substr(13);
-        }
+        if (h.service() == "session_recorder" && !h.recording().empty()) recording_path_ = h.recording();
       }}, all_beds);
   state_reader_ = participant_->make_reader<msg::SessionState>(
       topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }}, all_beds);
   event_reader_ = participant_->make_reader<msg::SessionEvent>(
       topics::kSessionEvents, {[this](const msg::SessionEvent& e, const auto&) {
-        if (e.text().rfind("command", 0) == 0) {
+        if (e.verdict() != msg::VERDICT_NONE) {
           std::lock_guard<std::mutex> lock(mutex_);
           if (answers_.size() >= 256) answers_.erase(answers_.begin());
-          answers_.emplace_back(e.source_timestamp_ns(), e.text());
+          answers_.push_back({e.verdict(), e.command(), e.command_sequence(), e.command_participant(), e.text()});
         }
         if (!print_events_) return;
         char line[64];
@@ -87,6 +90,11 @@ SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_
   safety_reader_ = participant_->make_reader<msg::SafetyEvent>(
       topics::kSafetyEvents, {[this](const msg::SafetyEvent& e, const auto&) {
         if (print_events_) print_line("safety", e.source() + ": " + e.reason());
+      }}, all_beds);
+  endpoint_reader_ = participant_->make_reader<msg::EndpointReport>(
+      topics::kEndpointReport, {[this](const msg::EndpointReport& r, const auto&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        endpoints_[r.bed_id() + "/" + r.service()] = r;
       }}, all_beds);
   // The simulator's ground truth says what the patient was scripted to do in each repetition.
   truth_reader_ = participant_->make_reader<sim::SimTruth>(
@@ -168,13 +176,14 @@ void SessionWatcher::close() {
   outcome_reader_.reset();
   safety_reader_.reset();
   truth_reader_.reset();
+  endpoint_reader_.reset();
   control_writer_.reset();
   estop_writer_.reset();
   participant_.reset();
 }
 
-bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
-  if (!participant_) return false;  // closed
+std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
+  if (!participant_) return 0;  // closed
   if (!control_writer_) control_writer_ = participant_->make_writer<msg::SessionControl>(topics::kSessionControl);
   wait_for_discovery(*control_writer_);
   msg::SessionControl c;
@@ -186,25 +195,24 @@ bool SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMo
   c.issuer(std::string("rehab-cli@") + host);
   const bool ok = control_writer_->write(c);
   control_writer_->wait_for_acks(std::chrono::seconds(2));
-  return ok && control_writer_->counters().matched.load() > 0;
+  return ok && control_writer_->counters().matched.load() > 0 ? c.sequence_number() : 0;
 }
 
-std::string SessionWatcher::send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode,
-                                           const std::string& event_name, int attempts,
-                                           std::chrono::milliseconds wait) {
-  const std::string accepted = "command: therapist " + event_name + ":";
-  const std::string rejected = "command_rejected: therapist " + event_name + " ";
-  // Answers stamped before the first write are history (the audit trail is transient-local).
-  const std::int64_t since_ns = now_ns();
+SessionWatcher::CommandAnswer SessionWatcher::send_confirmed(msg::ControlCommand command, double value,
+                                                             msg::StimMode mode, int attempts,
+                                                             std::chrono::milliseconds wait) {
+  const std::string me = dds::to_hex(participant_->guid_prefix());
+  std::set<std::uint64_t> written;  // every write of this command: the answer may be to any of them
   for (int attempt = 0; attempt < attempts; ++attempt) {
-    send(command, value, mode);
+    if (const auto seq = send(command, value, mode)) written.insert(seq);
     const auto end = SteadyClock::now() + wait;
     while (SteadyClock::now() < end) {
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        for (const auto& [ns, text] : answers_) {
-          if (ns < since_ns) continue;
-          if (text.rfind(accepted, 0) == 0 || text.rfind(rejected, 0) == 0) return text;
+        for (const auto& a : answers_) {
+          if (a.participant == me && a.command == command && written.count(a.sequence)) {
+            return {true, a.verdict == msg::VERDICT_ACCEPTED, a.text};
+          }
         }
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -213,11 +221,53 @@ std::string SessionWatcher::send_confirmed(msg::ControlCommand command, double v
   return {};
 }
 
+std::map<std::string, msg::EndpointReport> SessionWatcher::endpoint_reports() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::map<std::string, msg::EndpointReport> out;
+  for (const auto& [key, r] : endpoints_) {
+    if (r.bed_id() == bed_id_) out[r.service()] = r;
+  }
+  return out;
+}
+
+bool SessionWatcher::release_estop(std::string& report) {
+  // The bridges take a reset from their coordinator only: ask it.
+  const auto answer = send_confirmed(msg::CMD_RELEASE_ESTOP, 0, msg::STIM_OFF, 3, std::chrono::seconds(3));
+  if (!answer.answered) {
+    report = "no answer from the coordinator of bed " + bed_id_ + " (sent 3 times, 3 s apart)";
+    return false;
+  }
+  if (!answer.accepted) {
+    report = answer.text;
+    return false;
+  }
+  // Released once both bridges report it, in statuses stamped after the coordinator's answer.
+  const std::int64_t since = now_ns();
+  std::atomic<bool> stim_free{false}, robot_free{false};
+  auto stim_reader = participant_->make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
+        if (s.source_timestamp_ns() >= since && !s.estop_latched()) stim_free = true;
+      }});
+  auto robot_reader = participant_->make_reader<msg::RobotStatus>(
+      topics::kRobotStatus, {[&](const msg::RobotStatus& s, const auto&) {
+        if (s.source_timestamp_ns() >= since && !s.estop_latched()) robot_free = true;
+      }});
+  const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
+  while (SteadyClock::now() < give_up && !(stim_free && robot_free)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::string said = answer.text.rfind("command: ", 0) == 0 ? answer.text.substr(9) : answer.text;  // for people
+  report = said + "; stimulator " + (stim_free ? "released (confirmed)" : "NOT confirmed released") +
+           ", robot " + (robot_free ? "released (confirmed)" : "NOT confirmed released");
+  return stim_free && robot_free;
+}
+
 bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::string& report) {
   if (!participant_) {
     report = "not sent: the watcher has left the domain";
     return false;
   }
+  if (!engaged) return release_estop(report);
   if (!estop_writer_) estop_writer_ = participant_->make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
   // Write only once the estop readers of both actuator bridges have matched (the participants
   // that publish their status): a fresh process discovers its peers one by one, and a stop
@@ -281,8 +331,24 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   // The stop was written as soon as the bridges matched; before leaving, let every other reader
-  // (a monitoring station, the recorder) discover this writer and take the latched sample, or a
-  // reader still discovering it would never hear of the stop.
+  // (the coordinator, the recorder, a monitoring station) discover this writer and take the
+  // latched sample, or a reader still discovering it (a secured handshake takes a while) would
+  // never hear of the stop: until every emergency-stop reader of the bed's services lists this
+  // participant as matched in its endpoint report (at most 3 s more), then their acknowledgements.
+  const std::string me = dds::to_hex(participant_->guid_prefix());
+  const auto bed_readers_matched = [&] {
+    for (const auto& [service, r] : endpoint_reports()) {
+      for (const auto& ep : r.endpoints()) {
+        if (ep.writer() || ep.topic() != topics::kEmergencyStop.name) continue;
+        if (std::find(ep.matched().begin(), ep.matched().end(), me) == ep.matched().end()) return false;
+      }
+    }
+    return true;
+  };
+  const auto readers_deadline = SteadyClock::now() + std::chrono::seconds(3);
+  while (!bed_readers_matched() && SteadyClock::now() < readers_deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   wait_for_discovery(*estop_writer_);
   estop_writer_->wait_for_acks(std::chrono::seconds(1));
   report = std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
@@ -316,7 +382,7 @@ std::string SessionWatcher::recording_path() const {
 }
 
 std::string SessionWatcher::script_of(const msg::RepetitionOutcome& o) const {
-  if (!o.target_state().empty()) return o.target_state();
+  if (o.target_state() != msg::AAN_NONE) return aan_name(o.target_state());
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = script_.find(o.repetition());
   return it == script_.end() ? "-" : it->second;

@@ -20,6 +20,7 @@ struct ServiceHealth {
   SteadyClock::time_point last_seen{};
   std::string host;
   std::uint32_t deadline_misses = 0;
+  bool insecure_reported = false;  // its heartbeats say DDS Security is off; warned once
 };
 
 class SessionWatcher {
@@ -29,18 +30,28 @@ class SessionWatcher {
 
   bool wait_for_services(const std::set<std::string>& services, std::chrono::milliseconds timeout,
                          std::string& missing);
-  bool send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF);
-  // A therapist command confirmed by the coordinator's answer in the audit trail: an event
-  // "command: therapist <event_name>: ..." or "command_rejected: therapist <event_name> ...",
-  // stamped after the command was written. Sent again (at most `attempts` times) when no answer
-  // comes within `wait`: a fresh process's write reaches only the readers it has matched so far.
-  // Returns the answer's text (accepted: it starts with "command: "); empty when none came.
-  std::string send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode,
-                             const std::string& event_name, int attempts, std::chrono::milliseconds wait);
+  // The sequence number of the command written (0: not written, or no reader matched).
+  std::uint64_t send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF);
+  struct CommandAnswer {
+    bool answered = false;
+    bool accepted = false;
+    std::string text;  // the coordinator's words, for people
+  };
+  // A therapist command confirmed by the coordinator's answer in the audit trail: the event whose
+  // typed fields name this participant and the sequence number of one of our writes of it
+  // (command_participant, command_sequence, verdict). Sent again (at most `attempts` times) when
+  // no answer comes within `wait`: a fresh process's write reaches only the readers it has
+  // matched so far.
+  CommandAnswer send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode, int attempts,
+                               std::chrono::milliseconds wait);
   // Engaged: true once both actuators report their safe state (stimulator at 0, robot SAFE) in a
   // status stamped after the stop, within 3 s. Reset: true once a reader acknowledged it.
   // `report` says what was confirmed.
+  // A reset asks the coordinator (CMD_RELEASE_ESTOP), whose reset alone the bridges accept, and is
+  // true once both bridges report the stop released.
   bool send_estop(bool engaged, const std::string& reason, std::string& report);
+  // The latest endpoint report of every service of the watched bed (by service name).
+  std::map<std::string, msg::EndpointReport> endpoint_reports() const;
 
   msg::SessionPhase phase() const;
   bool have_state() const;
@@ -58,6 +69,7 @@ class SessionWatcher {
 
  private:
   void on_state(const msg::SessionState& s);
+  bool release_estop(std::string& report);
   std::string script_of(const msg::RepetitionOutcome& o) const;
 
   std::unique_ptr<dds::Participant> participant_;  // null once closed
@@ -75,7 +87,14 @@ class SessionWatcher {
   std::map<std::string, ServiceHealth> health_;
   std::vector<msg::RepetitionOutcome> outcomes_;
   std::string recording_path_;
-  std::vector<std::pair<std::int64_t, std::string>> answers_;  // (source ns, text) of command events
+  struct Answer {
+    msg::CommandVerdict verdict;
+    msg::ControlCommand command;
+    std::uint64_t sequence;
+    std::string participant;
+    std::string text;
+  };
+  std::vector<Answer> answers_;  // the coordinator's answers to commands (the latest 256)
   std::map<std::uint32_t, std::string> script_;  // repetition → simulated patient's behaviour
   std::unique_ptr<dds::Reader<msg::Heartbeat>> heartbeat_reader_;
   std::unique_ptr<dds::Reader<msg::SessionState>> state_reader_;
@@ -83,6 +102,8 @@ class SessionWatcher {
   std::unique_ptr<dds::Reader<msg::RepetitionOutcome>> outcome_reader_;
   std::unique_ptr<dds::Reader<msg::SafetyEvent>> safety_reader_;
   std::unique_ptr<dds::Reader<sim::SimTruth>> truth_reader_;
+  std::unique_ptr<dds::Reader<msg::EndpointReport>> endpoint_reader_;
+  std::map<std::string, msg::EndpointReport> endpoints_;  // key "bed/service"
   std::unique_ptr<dds::Writer<msg::SessionControl>> control_writer_;
   std::unique_ptr<dds::Writer<msg::EmergencyStop>> estop_writer_;
   bool all_beds_;

@@ -59,6 +59,14 @@ class ArgParser {
   std::vector<std::string> rest_;
 };
 
+// A bed id names a DDS partition ("bed:<id>"), a security identity ("<service>.<id>") and files
+// (recordings, checkpoints): 1-64 letters, digits, '_', '-' or '.', not starting with '.' or '-'.
+// So no wildcard (a writer in partition "bed:*" would reach every bed), no path ("../x"), no quote
+// or space. Returns "" or what is wrong with it.
+std::string bed_id_problem(const std::string& bed);
+// UsageError "<option>: '<bed>' <problem>" when bed_id_problem() finds one.
+void check_bed_id(const std::string& bed, const std::string& option = "--bed");
+
 // The status guarded_main returns instead of the body's own once the body has returned normally
 // (0: none); e.g. node::request_restart.
 void set_exit_status(int status);

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -45,7 +46,29 @@ struct ParticipantOptions {
   std::string name;            // participant name shown in discovery tools
   // UDPv4 instead of the profile's shared-memory transport (see Participant::Participant).
   bool no_shared_memory = false;
+  // DDS Security (security.hpp): the identity this participant runs as, from the store or host
+  // bundle `security_dir` ("" = security::default_store()). Required unless `insecure` (the
+  // development switch: no security, this host only) or the profile has security of its own.
+  std::string security_dir;
+  std::string identity;
+  bool insecure = false;
+  // Benchmarks of the transport only (netns_probe ping/pong across network namespaces, the plain
+  // baseline of tests/netns/security_latency.py): no security and the profile's transports as they
+  // are. No service or tool of the system sets it.
+  bool unsecured_network_benchmark = false;
+  // "bed" (a live bed: partition bed:<id>) or "replay" (a replayed recording: replay:<id>, which no
+  // live bed's process joins).
+  std::string partition_kind = "bed";
 };
+
+using GuidPrefix = eprosima::fastrtps::rtps::GuidPrefix_t;
+// 24 hex digits, as the endpoint reports carry it.
+std::string to_hex(const GuidPrefix& prefix);
+// "<prefix hex>.<entity id hex>": a writer's or reader's GUID as the audit trail records it.
+std::string to_string(const eprosima::fastrtps::rtps::GUID_t& guid);
+inline eprosima::fastrtps::rtps::GUID_t guid_of(const fdds::InstanceHandle_t& handle) {
+  return eprosima::fastrtps::rtps::iHandle2GUID(handle);
+}
 
 // $REHAB_DDS_PROFILES, else <exe>/../../deploy/dds/profiles.xml, else ./deploy/dds/profiles.xml.
 std::string default_profiles_file();
@@ -72,6 +95,8 @@ class Participant;
 
 // Counters of a writer's or reader's DDS status events; safe to read from any thread.
 struct StreamCounters {
+  const char* topic = "";
+  bool writer = false;
   std::atomic<int> matched{0};
   std::atomic<std::uint32_t> deadline_misses{0};
   std::atomic<int> alive_writers{0};           // readers only
@@ -79,6 +104,15 @@ struct StreamCounters {
   std::atomic<std::uint32_t> incompatible_qos{0};
   std::atomic<std::uint64_t> samples{0};
   std::atomic<std::uint32_t> rejected{0};       // readers only: samples refused by a resource limit
+  // The remote participants matched with it (count of their endpoints), for the endpoint report.
+  mutable std::mutex peers_mutex;
+  std::map<GuidPrefix, int> peers;
+  void note_match(const fdds::InstanceHandle_t& remote, int change) {
+    std::lock_guard<std::mutex> lock(peers_mutex);
+    auto& n = peers[guid_of(remote).guidPrefix];
+    n += change;
+    if (n <= 0) peers.erase(guid_of(remote).guidPrefix);
+  }
 };
 
 template <class T>
@@ -110,9 +144,9 @@ class Writer {
   const StreamCounters& counters() const { return counters_; }
   std::uint64_t last_sequence() const { return sequence_; }
   // True when a reader of the participant `prefix` has matched this writer.
-  bool matched_participant(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) const {
-    std::lock_guard<std::mutex> lock(matched_mutex_);
-    return matched_participants_.count(prefix) != 0;
+  bool matched_participant(const GuidPrefix& prefix) const {
+    std::lock_guard<std::mutex> lock(counters_.peers_mutex);
+    return counters_.peers.count(prefix) != 0;
   }
   const topics::TopicSpec& spec() const { return *spec_; }
   // Blocks until at least `n` readers matched or the timeout passes.
@@ -128,13 +162,8 @@ class Writer {
     explicit Listener(Writer* w) : w_(w) {}
     void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
       w_->counters_.matched = s.current_count;
-      {
-        std::lock_guard<std::mutex> lock(w_->matched_mutex_);
-        const auto prefix = eprosima::fastrtps::rtps::iHandle2GUID(s.last_subscription_handle).guidPrefix;
-        auto& n = w_->matched_participants_[prefix];
-        n += s.current_count_change;
-        if (n <= 0) w_->matched_participants_.erase(prefix);
-      }
+      w_->counters_.note_match(s.last_subscription_handle, s.current_count_change);
+      w_->notify_endpoints_changed();
       if (w_->callbacks_.on_matched) w_->callbacks_.on_matched(s.current_count);
     }
     void on_offered_deadline_missed(fdds::DataWriter*,
@@ -156,7 +185,11 @@ class Writer {
 
   Writer(const topics::TopicSpec& spec, std::string bed, Callbacks cb)
       : spec_(&spec), bed_id_(std::move(bed)), callbacks_(std::move(cb)), listener_(this),
-        hooked_(fault::selects(spec.name)) {}
+        hooked_(fault::selects(spec.name)) {
+    counters_.topic = spec.name;
+    counters_.writer = true;
+  }
+  void notify_endpoints_changed();
 
   bool write_through_hook(const T& sample) {
     T copy = sample;
@@ -188,8 +221,6 @@ class Writer {
   std::uint64_t sequence_ = 0;
   StreamCounters counters_;
   const bool hooked_;
-  mutable std::mutex matched_mutex_;
-  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, int> matched_participants_;  // reader count per participant
 };
 
 template <class T>
@@ -201,6 +232,9 @@ class Reader {
     std::function<void(std::uint32_t total_misses)> on_deadline_missed{};
     // alive_count after the change, and whether a writer was lost (true) or appeared (false).
     std::function<void(int alive_count, bool lost)> on_liveliness_changed{};
+    // One writer is gone for this reader: its liveliness was lost or it unmatched (the writer's
+    // GUID as SampleInfo::publication_handle carries it).
+    std::function<void(const fdds::InstanceHandle_t& writer)> on_writer_lost{};
   };
 
   const StreamCounters& counters() const { return counters_; }
@@ -229,7 +263,12 @@ class Reader {
     void on_subscription_matched(fdds::DataReader*,
                                  const fdds::SubscriptionMatchedStatus& s) override {
       r_->counters_.matched = s.current_count;
+      r_->counters_.note_match(s.last_publication_handle, s.current_count_change);
+      r_->notify_endpoints_changed();
       if (r_->callbacks_.on_matched) r_->callbacks_.on_matched(s.current_count);
+      if (s.current_count_change < 0 && r_->callbacks_.on_writer_lost) {
+        r_->callbacks_.on_writer_lost(s.last_publication_handle);
+      }
     }
     void on_requested_deadline_missed(fdds::DataReader*,
                                       const fdds::RequestedDeadlineMissedStatus& s) override {
@@ -241,6 +280,7 @@ class Reader {
       const bool lost = s.not_alive_count_change > 0 || s.alive_count_change < 0;
       if (lost) r_->counters_.liveliness_losses++;
       if (r_->callbacks_.on_liveliness_changed) r_->callbacks_.on_liveliness_changed(s.alive_count, lost);
+      if (lost && r_->callbacks_.on_writer_lost) r_->callbacks_.on_writer_lost(s.last_publication_handle);
     }
     void on_requested_incompatible_qos(fdds::DataReader*,
                                        const fdds::RequestedIncompatibleQosStatus&) override {
@@ -255,7 +295,10 @@ class Reader {
   };
 
   Reader(const topics::TopicSpec& spec, Callbacks cb)
-      : spec_(&spec), callbacks_(std::move(cb)), listener_(this) {}
+      : spec_(&spec), callbacks_(std::move(cb)), listener_(this) {
+    counters_.topic = spec.name;
+  }
+  void notify_endpoints_changed();
 
   void note_sequence(const fdds::SampleInfo& info, std::uint64_t seq) {
     // Keyed by writer GUID; a restarted writer starts again at 1 and is not a gap.
@@ -344,6 +387,36 @@ class Participant {
   const std::string& bed_id() const { return options_.bed_id; }
   fdds::DomainParticipant* native() { return participant_; }
 
+  // --- security ---
+  bool secure() const { return secure_; }
+  // The identity it runs as ("" when security is off).
+  const std::string& identity() const { return identity_; }
+  const GuidPrefix& guid_prefix() const { return prefix_; }
+  // The identity a remote participant announced when it was discovered (its identity token's
+  // subject CN; "" when unknown or security is off). Fast DDS 2.9.1 authenticates the certificate
+  // and enforces its permissions, but does not check that the token names the same subject: this
+  // is what the peer says it is, for the audit trail, not a proof.
+  std::string announced_identity(const GuidPrefix& remote) const;
+  // A remote participant this participant's security refused (its authentication failed).
+  struct Refusal {
+    GuidPrefix participant;
+    std::string what;
+  };
+  std::uint32_t security_refusals() const { return refusals_.load(); }
+  // Called from a DDS thread for every refusal (keep it short; it may repeat for the same peer).
+  void on_security_refusal(std::function<void(const Refusal&)> callback);
+
+  // --- endpoint report ---
+  struct EndpointState {
+    std::string topic;
+    bool writer = false;
+    std::vector<GuidPrefix> matched;
+  };
+  std::vector<EndpointState> endpoints() const;
+  // Incremented by every match change of any of its endpoints.
+  std::uint64_t endpoint_generation() const { return endpoint_generation_.load(); }
+  void endpoints_changed() { endpoint_generation_.fetch_add(1); }
+
  private:
   template <class T>
   fdds::Topic* topic_for(const topics::TopicSpec& spec) {
@@ -369,7 +442,28 @@ class Participant {
   void remove_reader(fdds::DataReader* r, const StreamCounters* c);
   void retire(const StreamCounters* c);
 
+  class Listener : public fdds::DomainParticipantListener {
+   public:
+    explicit Listener(Participant* p) : p_(p) {}
+    void on_participant_discovery(fdds::DomainParticipant*,
+                                  eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override;
+    void onParticipantAuthentication(fdds::DomainParticipant*,
+                                     eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override;
+
+   private:
+    Participant* p_;
+  };
+
   ParticipantOptions options_;
+  Listener listener_{this};
+  bool secure_ = false;
+  std::string identity_;
+  GuidPrefix prefix_;
+  std::atomic<std::uint32_t> refusals_{0};
+  std::atomic<std::uint64_t> endpoint_generation_{0};
+  mutable std::mutex security_mutex_;
+  std::map<GuidPrefix, std::string> announced_;
+  std::function<void(const Refusal&)> on_refusal_;
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
@@ -383,6 +477,16 @@ class Participant {
   std::uint32_t retired_deadline_misses_ = 0;
   std::uint32_t retired_rejected_ = 0;
 };
+
+template <class T>
+void Writer<T>::notify_endpoints_changed() {
+  if (owner_ != nullptr) owner_->endpoints_changed();
+}
+
+template <class T>
+void Reader<T>::notify_endpoints_changed() {
+  if (owner_ != nullptr) owner_->endpoints_changed();
+}
 
 template <class T>
 Writer<T>::~Writer() {

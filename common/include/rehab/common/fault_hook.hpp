@@ -82,6 +82,7 @@ void corrupt(sim::SimTruth& s, Corruption c);
 // Protected types: never selected (the hook refuses their topics), left as they are.
 inline void corrupt(msg::SessionControl&, Corruption) {}
 inline void corrupt(msg::Heartbeat&, Corruption) {}
+inline void corrupt(msg::EndpointReport&, Corruption) {}
 inline void corrupt(msg::SafetyEvent&, Corruption) {}
 inline void corrupt(msg::EmergencyStop&, Corruption) {}
 inline void corrupt(sim::SimRobotDrive&, Corruption) {}

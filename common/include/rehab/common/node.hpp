@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,6 +21,10 @@ namespace rehab::node {
 void add_service_options(cli::ArgParser& args, bool config_required);
 // True when --check-config was given: the caller has loaded and validated its config and exits 0.
 bool check_only(const cli::ArgParser& args, const std::string& config_file);
+// --security DIR, --identity NAME, --insecure (also for the rehab tools' participants).
+void add_security_options(cli::ArgParser& args);
+// Fills the options' security from them; `identity` is the default identity (--identity overrides).
+void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o, const std::string& identity);
 // Also installs the fault hook when --fault-hook was given (before any writer exists).
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service);
 
@@ -81,17 +86,36 @@ class PeriodicLoop {
 class HealthReporter {
  public:
   HealthReporter(dds::Participant& participant, std::string service);
+  // A service that ends in order says so: one last heartbeat in HEALTH_STOPPING (the coordinator's
+  // watchdog then counts it lost at once, not after the heartbeat timeout).
+  ~HealthReporter();
+  HealthReporter(const HealthReporter&) = delete;
+  HealthReporter& operator=(const HealthReporter&) = delete;
   void set_state(msg::HealthState state, const std::string& detail = "");
+  // The recorder's file, in every heartbeat's own field (a tool reads it there, not in detail).
+  void set_recording(const std::string& path);
   msg::HealthState state() const { return state_; }
   // Publishes one heartbeat with the given counters and the deadline misses of every stream the
   // participant reads or writes; samples_lost also counts the samples its readers refused for a
   // resource limit. Call every topics::kHeartbeatPeriod.
   void publish(std::uint64_t loop_count, double loop_period_max_ms, std::uint32_t loop_overruns,
                std::uint64_t samples_lost);
+  // A SAFETY_SECURITY_VIOLATION safety event from this service (a second writer of a bound stream,
+  // a participant refused): `offender` is the GUID of the writer or participant.
+  void report_security_event(const std::string& subject, const std::string& offender, const std::string& reason);
 
  private:
+  void publish_endpoints();
   dds::Participant& participant_;
   std::unique_ptr<dds::Writer<msg::Heartbeat>> writer_;
+  std::unique_ptr<dds::Writer<msg::EndpointReport>> endpoint_writer_;
+  std::unique_ptr<dds::Writer<msg::SafetyEvent>> safety_writer_;
+  std::mutex safety_mutex_;
+  msg::EndpointReport report_;
+  bool endpoints_written_ = false;
+  std::mutex refusal_mutex_;
+  std::vector<dds::Participant::Refusal> pending_refusals_;
+  std::map<std::string, SteadyClock::time_point> refusal_reported_;
   // Freeze detection: heartbeats are due every 100 ms; a gap longer than the participant lease
   // means peers may have dropped this process, and Fast DDS 2.9 may never send them this side's
   // endpoints again (see Participant::reannounce_endpoints). With --restart-after-freeze (given by
@@ -105,6 +129,7 @@ class HealthReporter {
   std::atomic<msg::HealthState> state_{msg::HEALTH_STARTING};
   std::mutex detail_mutex_;
   std::string detail_;
+  std::string recording_;
 };
 
 }  // namespace rehab::node

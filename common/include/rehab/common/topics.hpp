@@ -46,6 +46,7 @@ extern const TopicSpec kSessionEvents;
 extern const TopicSpec kRepetitionOutcome;
 extern const TopicSpec kSessionControl;
 extern const TopicSpec kHeartbeat;
+extern const TopicSpec kEndpointReport;
 extern const TopicSpec kSafetyEvents;
 extern const TopicSpec kEmergencyStop;
 extern const TopicSpec kRestSegmentRequest;

@@ -36,6 +36,7 @@ REHAB_TYPE_SUPPORT(msg::SessionEvent);
 REHAB_TYPE_SUPPORT(msg::RepetitionOutcome);
 REHAB_TYPE_SUPPORT(msg::SessionControl);
 REHAB_TYPE_SUPPORT(msg::Heartbeat);
+REHAB_TYPE_SUPPORT(msg::EndpointReport);
 REHAB_TYPE_SUPPORT(msg::SafetyEvent);
 REHAB_TYPE_SUPPORT(msg::EmergencyStop);
 REHAB_TYPE_SUPPORT(msg::RestSegmentRequest);
@@ -78,6 +79,7 @@ bool visit_topic_type(const std::string& type_name, F&& f) {
   REHAB_VISIT(rehab::msg::RepetitionOutcome)
   REHAB_VISIT(rehab::msg::SessionControl)
   REHAB_VISIT(rehab::msg::Heartbeat)
+  REHAB_VISIT(rehab::msg::EndpointReport)
   REHAB_VISIT(rehab::msg::SafetyEvent)
   REHAB_VISIT(rehab::msg::EmergencyStop)
   REHAB_VISIT(rehab::msg::RestSegmentRequest)

@@ -43,6 +43,15 @@ Session::Session(SessionConfig config) : config_(std::move(config)), calibration
 // ---------------------------------------------------------------------------------------------
 // Audit trail and phases.
 
+namespace {
+void answers(Event& e, const Command& c, bool accepted) {
+  e.command = c.kind;
+  e.command_accepted = accepted;
+  e.command_sequence = c.sequence;
+  e.command_origin = c.origin;
+}
+}  // namespace
+
 void Session::emit(double t_s, EventKind kind, std::string from, std::string to,
                    std::string reason) {
   Event e;
@@ -61,6 +70,8 @@ void Session::set_phase(double t_s, Phase to, const std::string& reason) {
   const Phase from = phase_;
   phase_ = to;
   emit(t_s, EventKind::kPhaseChanged, to_string(from), to_string(to), reason);
+  events_.back().from_phase = from;
+  events_.back().to_phase = to;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -557,12 +568,14 @@ CommandResult Session::command(double t_s, const Command& c) {
     result.reason = why;
     emit(t, EventKind::kCommandRejected, to_string(phase_), "",
          std::string("therapist ") + name + " rejected: " + why);
+    answers(events_.back(), c, false);
   };
   auto accept = [&](const std::string& what) {
     result.accepted = true;
     result.reason = what;
     emit(t, EventKind::kCommand, to_string(phase_), "",
          std::string("therapist ") + name + ": " + what);
+    answers(events_.back(), c, true);
   };
   auto latched = [&]() { return phase_ == Phase::kEstopped || phase_ == Phase::kFaulted; };
   auto range_check = [&](double v, double lo, double hi, const char* unit) {

@@ -91,6 +91,24 @@ int run_export(int argc, char** argv) {
   mcap::Reader reader;
   reader.open(args.positional[0]);
   const mcap::ChannelInfo* ch = reader.find_channel(topic);
+  // Recorded, but no writer ever wrote it: an empty export, not an error.
+  bool recorded_empty = false;
+  for (const auto& m : reader.metadata()) {
+    if (m.name == "recorded_topics" && m.entries.count(topic) != 0) recorded_empty = ch == nullptr;
+  }
+  if (recorded_empty) {
+    std::ofstream file;
+    if (args.values.count("--out") != 0) file.open(args.values["--out"], std::ios::binary | std::ios::trunc);
+    std::ostream& o = args.values.count("--out") != 0 ? static_cast<std::ostream&>(file) : std::cout;
+    o << (csv ? "log_time_ns,publish_time_ns,sequence\n" : "[]\n");
+    if (!o) {
+      std::fprintf(stderr, "rehab export: writing the output failed\n");
+      return kExitFailure;
+    }
+    if (!args.has("--quiet")) std::fprintf(stderr, "rehab export: %s: topic '%s' was recorded and has no message\n",
+                                           reader.name().c_str(), topic.c_str());
+    return 0;
+  }
   if (ch == nullptr) {
     std::string topics;
     for (const auto& [id, c] : reader.channels()) topics += "\n  " + c.topic;
@@ -136,7 +154,11 @@ int run_export(int argc, char** argv) {
   std::string first_error;
   nlohmann::json value;
   std::vector<std::string> cells;
-  const uint16_t channel_id = ch->id;
+  // The recorder writes one channel per writer of a topic; each message says which writer.
+  std::vector<uint16_t> channel_ids;
+  for (const auto& [id, c] : reader.channels()) {
+    if (c.topic == topic) channel_ids.push_back(id);
+  }
   reader.read_messages(
       [&](const mcap::MessageView& m) {
         std::string derr;
@@ -155,12 +177,17 @@ int run_export(int argc, char** argv) {
                                 {"publish_time_ns", m.publish_time_ns},
                                 {"sequence", m.sequence},
                                 {"message", std::move(value)}};
+          if (const auto w = m.channel->metadata.find("writer"); w != m.channel->metadata.end()) {
+            rec["writer"] = w->second;
+            const auto i = m.channel->metadata.find("writer_identity");
+            rec["writer_identity"] = i == m.channel->metadata.end() ? "" : i->second;
+          }
           *out << (count == 0 ? "\n" : ",\n") << rec.dump();
         }
         ++count;
         return true;
       },
-      {channel_id}, [&](uint64_t done, uint64_t total) { progress.update(done, total); });
+      channel_ids, [&](uint64_t done, uint64_t total) { progress.update(done, total); });
   if (!csv) *out << (count == 0 ? "]\n" : "\n]\n");
   out->flush();
   progress.finish(std::to_string(count) + " messages");

@@ -80,9 +80,17 @@ int run_info(int argc, char** argv) {
     const auto it = st.channel_message_counts.find(id);
     const uint64_t n = it == st.channel_message_counts.end() ? 0 : it->second;
     const mcap::SchemaInfo* s = reader.schema_of(ch);
-    std::printf("  [%u] %-32s %8llu msgs  %s / %s\n", id, ch.topic.c_str(),
+    // A channel per writer of a topic: who wrote it (recorder metadata "writer", "writer_identity").
+    const auto w = ch.metadata.find("writer");
+    const auto id_it = ch.metadata.find("writer_identity");
+    std::string writer;
+    if (w != ch.metadata.end()) {
+      writer = "  writer " + w->second;
+      if (id_it != ch.metadata.end() && !id_it->second.empty()) writer += " (" + id_it->second + ")";
+    }
+    std::printf("  [%u] %-32s %8llu msgs  %s / %s%s\n", id, ch.topic.c_str(),
                 static_cast<unsigned long long>(n), ch.message_encoding.c_str(),
-                s != nullptr ? s->name.c_str() : "(no schema)");
+                s != nullptr ? s->name.c_str() : "(no schema)", writer.c_str());
   }
   std::printf("metadata:    %zu\n", reader.metadata().size());
   for (const auto& m : reader.metadata()) {

@@ -303,11 +303,12 @@ int run_report(int argc, char** argv) {
   std::map<uint16_t, std::string> channel_role;
   for (const std::string& w : wanted) {
     TopicDecoder td;
+    // The recorder writes one channel per writer of a topic: every one of them counts.
+    std::vector<uint16_t> same_topic;
     for (const auto& [id, ch] : reader.channels()) {
-      if (topic_matches(ch.topic, w)) {
-        td.channel = &ch;
-        break;
-      }
+      if (!topic_matches(ch.topic, w)) continue;
+      if (td.channel == nullptr) td.channel = &ch;
+      same_topic.push_back(id);
     }
     if (td.channel == nullptr) {
       td.problem = "topic " + w + " not in the recording";
@@ -316,7 +317,7 @@ int run_report(int argc, char** argv) {
       try {
         if (s == nullptr) throw std::invalid_argument("channel has no schema");
         td.decoder = std::make_unique<mcap::CdrDecoder>(mcap::CdrDecoder::from_schema(*s));
-        channel_role[td.channel->id] = w;
+        for (const auto id : same_topic) channel_role[id] = w;
       } catch (const std::exception& e) {
         td.problem = "topic " + td.channel->topic + " cannot be decoded: " + e.what();
       }

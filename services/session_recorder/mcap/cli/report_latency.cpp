@@ -58,13 +58,16 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
       if (!topic_matches(ch.topic, topics[r])) continue;
       const mcap::SchemaInfo* s = reader.schema_of(ch);
       if (s == nullptr) break;
+      // One channel per writer of the topic (the recorder's): all decoded with the first's schema.
       try {
-        decoders[static_cast<Role>(r)] = std::make_unique<mcap::CdrDecoder>(mcap::CdrDecoder::from_schema(*s));
+        if (decoders.count(static_cast<Role>(r)) == 0) {
+          decoders[static_cast<Role>(r)] = std::make_unique<mcap::CdrDecoder>(mcap::CdrDecoder::from_schema(*s));
+        }
         role_of[id] = static_cast<Role>(r);
       } catch (const std::exception& e) {
         notes.push_back(std::string("latency: ") + topics[r] + " cannot be decoded: " + e.what());
+        break;
       }
-      break;
     }
   }
   std::vector<Row> rows[kRoles];

@@ -77,7 +77,9 @@ class RobotBridgeCore {
   bool on_command(const msg::RobotCommand& command, double now_s, std::string& why);
   void on_emergency_stop(bool engaged, const std::string& reason);
   // The command stream's writer is gone (liveliness) or its deadline passed.
-  void on_command_stream_lost(const std::string& reason);
+  // The command stream is gone: a missed deadline (SAFE_COMMAND_TIMEOUT), the bound writer's
+  // liveliness lost (SAFE_COMMAND_STREAM_LOST), or the bridge stopping (SAFE_SHUTDOWN).
+  void on_command_stream_lost(const std::string& reason, msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
   // Computes the setpoint from the latest valid command, the timeout and the device reading.
   DriveSetpoint update(double now_s, const DeviceReading& reading);
 
@@ -85,6 +87,7 @@ class RobotBridgeCore {
   bool estopped() const { return estop_; }
   msg::RobotMode mode() const { return applied_.mode; }
   const std::string& safe_reason() const { return safe_reason_; }
+  msg::SafeCause safe_cause() const { return safe_cause_; }
   std::uint32_t rejected() const { return rejected_; }
   std::uint64_t last_command_sequence() const { return last_sequence_; }
   bool at_start(const DeviceReading& r) const;
@@ -94,7 +97,7 @@ class RobotBridgeCore {
   const RobotBridgeConfig& config() const { return cfg_; }
 
  private:
-  void fail_safe(msg::RobotMode mode, const std::string& reason);
+  void fail_safe(msg::RobotMode mode, msg::SafeCause cause, const std::string& reason);
 
   RobotBridgeConfig cfg_;
   bool armed_ = false;
@@ -105,6 +108,7 @@ class RobotBridgeCore {
   DriveSetpoint applied_;
   std::vector<double> hold_target_;
   std::string safe_reason_ = "disarmed at start";
+  msg::SafeCause safe_cause_ = msg::SAFE_DISARMED_AT_START;
   std::uint32_t rejected_ = 0;
   std::uint64_t last_sequence_ = 0;
 };

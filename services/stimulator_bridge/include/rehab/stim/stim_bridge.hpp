@@ -10,7 +10,8 @@
 //  - a device fault → all outputs 0 at once, disarmed, and no arming while the fault lasts;
 //  - amplitude rises at most ramp_rate per second and falls (or switches off) immediately;
 //  - the per-patient ceiling of a channel is the configured one, lowered by a calibration
-//    (set_patient_ceiling): never above the configured one.
+//    (set_patient_ceiling): never above the configured one, and raised again only while a
+//    calibration is in progress (its attempts run up to the patient's tolerance).
 #pragma once
 
 #include <array>
@@ -26,6 +27,7 @@ namespace rehab::stim {
 struct DeviceProfile {
   std::string name;
   std::string amplitude_unit;      // "V" or "mA"
+  msg::AmplitudeUnit unit() const { return amplitude_unit == "mA" ? msg::AMPLITUDE_MA : msg::AMPLITUDE_V; }
   int channels = 4;
   double max_amplitude = 0;
   double min_frequency_hz = 1, max_frequency_hz = 100;
@@ -59,12 +61,15 @@ class StimBridgeCore {
 
   bool on_command(const msg::StimulationCommand& command, double now_s, std::string& why);
   void on_emergency_stop(bool engaged, const std::string& reason);
-  void on_command_stream_lost(const std::string& reason);
+  // The command stream is gone: a missed deadline (SAFE_COMMAND_TIMEOUT), the bound writer's
+  // liveliness lost (SAFE_COMMAND_STREAM_LOST), or the bridge stopping (SAFE_SHUTDOWN).
+  void on_command_stream_lost(const std::string& reason, msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
   // A calibration's ceiling for one channel (SessionCalibration): the ceiling in force becomes
   // min(configured, ceiling); a channel whose target is above it is switched off at once (the
-  // others keep running). False (nothing changes, `why` says so) for an unknown channel or a value
-  // that is negative or not finite.
-  bool set_patient_ceiling(std::size_t channel, double ceiling, std::string& why);
+  // others keep running). False (nothing changes, `why` says so) for an unknown channel, a value
+  // that is negative or not finite, or one above the ceiling in force unless `calibrating` (a
+  // calibration's attempts in progress).
+  bool set_patient_ceiling(std::size_t channel, double ceiling, bool calibrating, std::string& why);
   double ceiling(std::size_t channel) const { return ceiling_.at(channel); }
   const std::vector<double>& ceilings() const { return ceiling_; }
   // The device's fault report, every cycle: while `fault`, outputs stay 0 and arming is refused.
@@ -76,13 +81,14 @@ class StimBridgeCore {
   bool estopped() const { return estop_; }
   msg::StimMode mode() const { return mode_; }
   const std::string& safe_reason() const { return safe_reason_; }
+  msg::SafeCause safe_cause() const { return safe_cause_; }
   std::uint32_t rejected() const { return rejected_; }
   std::uint64_t last_command_sequence() const { return last_sequence_; }
   const std::vector<ChannelOutput>& outputs() const { return output_; }
   const StimBridgeConfig& config() const { return cfg_; }
 
  private:
-  void all_off(const std::string& reason);
+  void all_off(msg::SafeCause cause, const std::string& reason);
 
   StimBridgeConfig cfg_;
   bool armed_ = false;
@@ -94,6 +100,7 @@ class StimBridgeCore {
   std::vector<ChannelOutput> target_, output_;
   std::vector<double> ceiling_;  // in force
   std::string safe_reason_ = "disarmed at start";
+  msg::SafeCause safe_cause_ = msg::SAFE_DISARMED_AT_START;
   std::uint32_t rejected_ = 0;
   std::uint64_t last_sequence_ = 0;
 };

@@ -160,6 +160,8 @@ enum class EventKind {
 };
 const char* to_string(EventKind k);
 
+enum class CommandKind;  // below, with Command
+
 struct Event {
   std::uint64_t sequence = 0;
   double t_s = 0.0;
@@ -168,6 +170,14 @@ struct Event {
   std::string from;    // previous state / phase / value (empty when not applicable)
   std::string to;
   std::string reason;  // in words and numbers, readable by a clinician
+  // Set on the answer to a therapist command (kCommand, kCommandRejected): which command, whether
+  // it was accepted, and the sender's own identification of it (Command::sequence, origin).
+  std::optional<CommandKind> command;
+  bool command_accepted = false;
+  // Set on kPhaseChanged.
+  std::optional<Phase> from_phase, to_phase;
+  std::uint64_t command_sequence = 0;
+  std::string command_origin;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -230,31 +240,42 @@ struct Command {
   CommandKind kind = CommandKind::kStart;
   double value = 0.0;  // SI units as listed on CommandKind
   StimMode mode = StimMode::kOff;
+  // Who sent it, as the sender identifies it (opaque here): copied into the answer's Event.
+  std::uint64_t sequence = 0;
+  std::string origin;
 
-  static Command start() { return {CommandKind::kStart, 0.0, StimMode::kOff}; }
-  static Command pause() { return {CommandKind::kPause, 0.0, StimMode::kOff}; }
-  static Command resume() { return {CommandKind::kResume, 0.0, StimMode::kOff}; }
-  static Command stop() { return {CommandKind::kStop, 0.0, StimMode::kOff}; }
-  static Command emergency_stop() { return {CommandKind::kEmergencyStop, 0.0, StimMode::kOff}; }
+  static Command make(CommandKind kind, double value, StimMode mode) {
+    Command c;
+    c.kind = kind;
+    c.value = value;
+    c.mode = mode;
+    return c;
+  }
+
+  static Command start() { return make(CommandKind::kStart, 0.0, StimMode::kOff); }
+  static Command pause() { return make(CommandKind::kPause, 0.0, StimMode::kOff); }
+  static Command resume() { return make(CommandKind::kResume, 0.0, StimMode::kOff); }
+  static Command stop() { return make(CommandKind::kStop, 0.0, StimMode::kOff); }
+  static Command emergency_stop() { return make(CommandKind::kEmergencyStop, 0.0, StimMode::kOff); }
   static Command reset_emergency_stop() {
-    return {CommandKind::kResetEmergencyStop, 0.0, StimMode::kOff};
+    return make(CommandKind::kResetEmergencyStop, 0.0, StimMode::kOff);
   }
   static Command set_velocity_threshold_mm_s(double mm_s) {
-    return {CommandKind::kSetVelocityThreshold, mm_s / 1000.0, StimMode::kOff};
+    return make(CommandKind::kSetVelocityThreshold, mm_s / 1000.0, StimMode::kOff);
   }
   static Command set_wait_limit_s(double s) {
-    return {CommandKind::kSetWaitLimit, s, StimMode::kOff};
+    return make(CommandKind::kSetWaitLimit, s, StimMode::kOff);
   }
   static Command set_emg_threshold_scale(double ratio) {
-    return {CommandKind::kSetEmgThresholdScale, ratio, StimMode::kOff};
+    return make(CommandKind::kSetEmgThresholdScale, ratio, StimMode::kOff);
   }
   static Command set_pain_threshold(double level) {
-    return {CommandKind::kSetPainThreshold, level, StimMode::kOff};
+    return make(CommandKind::kSetPainThreshold, level, StimMode::kOff);
   }
   static Command set_manual_stim_mode(StimMode m) {
-    return {CommandKind::kSetManualStimMode, 0.0, m};
+    return make(CommandKind::kSetManualStimMode, 0.0, m);
   }
-  static Command calibrate() { return {CommandKind::kCalibrate, 0.0, StimMode::kOff}; }
+  static Command calibrate() { return make(CommandKind::kCalibrate, 0.0, StimMode::kOff); }
 };
 
 struct CommandResult {
