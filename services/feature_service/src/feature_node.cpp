@@ -23,6 +23,11 @@ const std::vector<dsp::Feature> kPublishedFeatures{
 // The segment must hold this share of its samples (jitter of the frame timestamps aside).
 constexpr double kMinRestFraction = 0.98;
 
+// After a rejected frame the filters see a splice (the samples before and after it are joined):
+// no trigger for this long, which holds the transient and the detector's 2-of-3 group of 50 ms
+// windows.
+constexpr double kRejectHoldOffMs = 200.0;
+
 std::size_t samples_of(double ms, double fs) {
   return static_cast<std::size_t>(std::lround(ms * fs / 1000.0));
 }
@@ -41,6 +46,8 @@ FeatureServiceConfig load_feature_service_config(const std::string& file) {
   FeatureServiceConfig c;
   c.filter.fs_hz = root.number("sample_rate_hz", 200, 10000);
   c.filter.channels = static_cast<int>(root.integer("channels", 1, 8));
+  // The amplifier's input range: a sample beyond it cannot come from the electrodes.
+  c.filter.input_range = root.number("input_range_uv", 10, 1e6);
   auto band = root.object("bandpass");
   c.filter.band = dsp::BandType::kBandpass;
   c.filter.band_order = static_cast<int>(band.integer("order", 1, 10));
@@ -112,6 +119,7 @@ std::int64_t FeatureNode::timestamp_of(std::uint64_t index) const {
 void FeatureNode::reject(const msg::EmgFrame& f, const std::string& why,
                          const std::string& health_detail) {
   if (rejected_++ < 5) log_->warn("frame {} rejected: {}", f.sequence_number(), why);
+  if (trigger_) trigger_->hold_off(stream_index_ - trigger_origin_, kRejectHoldOffMs);
   const auto frame_end_ns =
       f.source_timestamp_ns() + static_cast<std::int64_t>(f.samples_per_channel() * 1e9 / fs_);
   if (segment_.active && segment_.problem.empty() &&
@@ -220,6 +228,8 @@ void FeatureNode::install_threshold(double threshold, std::uint64_t origin) {
   tc.channels = channels_;
   tc.channel = cfg_.trigger_channel;
   tc.threshold_scale = threshold_scale_;
+  // A window mean above the amplifier's full scale is not muscle activity.
+  tc.max_window_mean = cfg_.filter.input_range;
   trigger_ = std::make_unique<dsp::TriggerDetector>(tc);
   trigger_origin_ = origin;  // our index of the first sample the detector will see
 }

@@ -1,6 +1,8 @@
 #include "rehab/gateway/gateway.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <stdexcept>
 
 namespace rehab::gateway {
 
@@ -50,8 +52,15 @@ GatewayConfig load_gateway_config(config::JsonObject root) {
   c.sample_rate_hz = root.number("sample_rate_hz", 200, 10000);
   c.frame_samples = static_cast<int>(root.integer("frame_samples", 1, 10000));
   c.flat_channel_uv = root.number("flat_channel_uv", 0, 1000);
+  c.input_range_uv = root.number("input_range_uv", 10, 1e6);
   if (c.source == "file") {
     c.file = load_file_source(root.object("file"), c);
+    // The recording's own clipping level cannot be above what the amplifier could deliver.
+    if (c.file.adc_limit_uv > c.input_range_uv) {
+      root.fail("input_range_uv", "below the file's adc_limit_uv " +
+                                      std::to_string(c.file.adc_limit_uv) +
+                                      ": its clipped samples would be refused");
+    }
   } else if (root.has("file")) {
     root.fail("file", "only allowed with \"source\": \"file\"");
   }
@@ -60,6 +69,10 @@ GatewayConfig load_gateway_config(config::JsonObject root) {
 }
 
 Gateway::Gateway(GatewayConfig config) : cfg_(std::move(config)) {
+  if (!(cfg_.input_range_uv > 0) || !std::isfinite(cfg_.input_range_uv)) {
+    throw std::invalid_argument("gateway: input_range_uv (the amplifier's input range) must be a "
+                                "finite number > 0 µV");
+  }
   counters_.flat.assign(static_cast<std::size_t>(cfg_.channels), false);
   flat_sum_sq_.assign(static_cast<std::size_t>(cfg_.channels), 0.0);
   pending_.samples.reserve(static_cast<std::size_t>(cfg_.channels * cfg_.frame_samples));
@@ -82,10 +95,19 @@ std::string Gateway::push(const SourceBlock& b, const std::function<void(const F
     return reject("block length not a multiple of the channel count");
   }
   for (std::size_t i = 0; i < b.samples.size(); ++i) {
-    if (!std::isfinite(b.samples[i])) {
-      return reject("non-finite sample at index " +
-                    std::to_string(b.first_index + i / static_cast<std::size_t>(cfg_.channels)) +
-                    " channel " + std::to_string(i % static_cast<std::size_t>(cfg_.channels)));
+    const float v = b.samples[i];
+    // NaN fails the comparison too; a finite 3e38 µV is as impossible as an infinite one.
+    if (!(std::abs(v) <= cfg_.input_range_uv)) {
+      const auto where =
+          " at index " +
+          std::to_string(b.first_index + i / static_cast<std::size_t>(cfg_.channels)) +
+          " channel " + std::to_string(i % static_cast<std::size_t>(cfg_.channels));
+      if (!std::isfinite(v)) return reject("non-finite sample" + where);
+      ++counters_.out_of_range_blocks;
+      char value[64];
+      std::snprintf(value, sizeof value, "sample %.6g uV beyond the input range +-%.6g uV",
+                    static_cast<double>(v), cfg_.input_range_uv);
+      return reject(value + where);
     }
   }
   const std::size_t n = b.samples.size() / static_cast<std::size_t>(cfg_.channels);

@@ -26,6 +26,8 @@ using rehab::dsp::FilterChainConfig;
 using rehab::dsp::FrameError;
 using rehab::dsp::MainsFilter;
 using rehab::dsp::SosFilter;
+using rehab::dsp::design_chain;
+using rehab::dsp::l1_gain;
 
 struct Case {
   std::string name;
@@ -290,6 +292,104 @@ TEST(DspFilterValidation, NonFiniteFrameIsRejectedWithoutTouchingState) {
   a.process(x.data() + 100, ya.data() + 100, 50);
   b.process(x.data() + 100, yb.data() + 100, 50);
   EXPECT_EQ(ya, yb);
+}
+
+TEST(DspFilterRange, L1GainIsTheSumOfTheImpulseResponse) {
+  // y[n] = x[n] + 0.5 y[n-1]: h[n] = 0.5^n, sum 2; with b1 = -1 the response 1, -0.5, -0.25, …
+  // sums to 1 + 1 = 2 as well, and a gain of 3 scales it.
+  Biquad pole;
+  pole.a1 = -0.5;
+  EXPECT_NEAR(l1_gain({pole}), 2.0, 1e-12);
+  Biquad zero_pole = pole;
+  zero_pole.b1 = -1.0;
+  EXPECT_NEAR(l1_gain({zero_pole}), 2.0, 1e-12);
+  Biquad gain;
+  gain.b0 = 3.0;
+  EXPECT_NEAR(l1_gain({pole, gain}), 6.0, 1e-12);
+  // A pole on the unit circle never decays: no bound.
+  Biquad marginal;
+  marginal.a1 = -1.0;
+  EXPECT_TRUE(std::isinf(l1_gain({marginal})));
+  // The EMG chain rings (notch, band edges) but is bounded: a few times the input at most.
+  const double g = l1_gain(design_chain(emg_chain(1, 1000.0)));
+  EXPECT_GT(g, 1.0);
+  EXPECT_LT(g, 10.0);
+}
+
+TEST(DspFilterRange, SamplesBeyondTheRangeAreRefusedBeforeTheState) {
+  FilterChainConfig cfg = emg_chain(2, 1000.0);
+  cfg.input_range = 5000.0;
+  FilterChain a(cfg);
+  FilterChain b(cfg);
+  std::vector<double> x = noise(200, 5);
+  for (double& v : x) v *= 1000.0;  // within ±5000
+  std::vector<double> ya(200), yb(200);
+  ASSERT_TRUE(a.process(x.data(), ya.data(), 50).ok());
+  ASSERT_TRUE(b.process(x.data(), yb.data(), 50).ok());
+  // A finite sample of 3e38 (a foreign frame): passes the NaN/Inf check, refused by the range.
+  std::vector<double> bad(10, 1.0);
+  bad[9] = 3e38;
+  const auto status = a.process(bad.data(), bad.data(), 5);
+  EXPECT_EQ(status.error, FrameError::kOutOfRange);
+  EXPECT_EQ(status.frame, 4u);
+  EXPECT_EQ(status.channel, 1);
+  EXPECT_EQ(status.value, 3e38);
+  EXPECT_EQ(status.message(),
+            "sample beyond the input range: 3e+38 (bound ±5000) at frame 4, channel 2");
+  bad[9] = -5000.5;
+  EXPECT_EQ(a.process(bad.data(), bad.data(), 5).error, FrameError::kOutOfRange);
+  bad[9] = std::nan("");
+  EXPECT_EQ(a.process(bad.data(), bad.data(), 5).error, FrameError::kNonFinite);
+  // Nothing of it reached the state; ±range itself is accepted.
+  a.process(x.data() + 100, ya.data() + 100, 50);
+  b.process(x.data() + 100, yb.data() + 100, 50);
+  EXPECT_EQ(ya, yb);
+  std::vector<double> edge = {5000.0, -5000.0};
+  EXPECT_TRUE(a.process(edge.data(), edge.data(), 1).ok());
+  EXPECT_EQ(a.resets(), 0u);
+}
+
+TEST(DspFilterRange, AStateNoInputInRangeCouldReachIsResetByTheGuard) {
+  FilterChainConfig cfg = emg_chain(1, 1000.0);
+  cfg.input_range = 100.0;
+  FilterChain chain(cfg);
+  EXPECT_NEAR(chain.output_limit(), 100.0 * l1_gain(chain.sections()) * 1.01, 1e-9);
+  // The worst input within range (the sign of the time-reversed impulse response) comes close to
+  // the bound and never trips it.
+  {
+    FilterChain worst(cfg);
+    SosFilter probe(chain.sections(), 1);
+    std::vector<double> h(4000), x(4000);
+    h[0] = 1.0;
+    probe.process(h.data(), h.data(), h.size());
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] = h[x.size() - 1 - i] >= 0 ? 100.0 : -100.0;
+    std::vector<double> y(x.size());
+    ASSERT_TRUE(worst.process(x.data(), y.data(), x.size()).ok());
+    EXPECT_GT(std::abs(y.back()), 0.95 * chain.output_limit() / 1.01);
+  }
+  // A state out of reach of in-range input (here primed with a DC offset of 1e6 — what a sample
+  // beyond the range, or a corrupted state, leaves behind): the first output beyond the bound
+  // resets the state, and the next frame is filtered as the start of a new stream.
+  const double dc = 1e6;
+  ASSERT_TRUE(chain.prime(&dc).ok());
+  std::vector<double> zeros(20, 0.0), out(20);
+  const auto status = chain.process(zeros.data(), out.data(), zeros.size());
+  EXPECT_EQ(status.error, FrameError::kFilterDiverged);
+  EXPECT_EQ(status.limit, chain.output_limit());
+  EXPECT_GT(std::abs(status.value), chain.output_limit());
+  EXPECT_NE(status.message().find("filter output beyond what the input range allows"),
+            std::string::npos);
+  EXPECT_EQ(chain.resets(), 1u);
+  ASSERT_TRUE(chain.process(zeros.data(), out.data(), zeros.size()).ok());
+  for (double v : out) EXPECT_EQ(v, 0.0);
+}
+
+TEST(DspFilterRange, ANegativeOrNonFiniteRangeIsRefused) {
+  FilterChainConfig cfg = emg_chain(1, 1000.0);
+  cfg.input_range = -1.0;
+  EXPECT_THROW(FilterChain{cfg}, std::invalid_argument);
+  cfg.input_range = INFINITY;
+  EXPECT_THROW(FilterChain{cfg}, std::invalid_argument);
 }
 
 template <typename Fn>

@@ -196,6 +196,44 @@ TEST(DspTriggerRule, BlankingSuppressesAndNeedsFreshWindowsAfterwards) {
   EXPECT_FALSE(d.start_blanking(0, NAN));
 }
 
+TEST(DspTriggerRule, AWindowAboveThePlausibleMeanNeverCounts) {
+  TriggerConfig cfg = unit_config();
+  cfg.max_window_mean = 10.0;
+  TriggerDetector d(cfg);
+  // Ringing far above the amplifier's range (1e6) in windows 1-3: inactive, counted; then real
+  // activity (2) fires from window 5 on, its group not helped by the implausible windows.
+  const auto x = windows_of({0, 1e6, 1e6, 1e6, 0, 2, 2});
+  const auto e = detect(d, x.data(), x.size());
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(e[0].start_sample, 5u * 50u);
+  EXPECT_EQ(d.implausible_windows(), 3u);
+  // Without the bound the ringing fires.
+  TriggerDetector open(unit_config());
+  const auto e_open = detect(open, x.data(), x.size());
+  ASSERT_FALSE(e_open.empty());
+  EXPECT_EQ(e_open[0].start_sample, 50u);
+  cfg.max_window_mean = -1.0;
+  EXPECT_THROW(TriggerDetector{cfg}, std::invalid_argument);
+}
+
+TEST(DspTriggerRule, AHoldOffLengthensBlankingAndNeverShortensIt) {
+  TriggerDetector d(unit_config());
+  ASSERT_TRUE(d.start_blanking(0, 300.0));  // [0, 300)
+  ASSERT_TRUE(d.hold_off(100, 50.0));       // inside: the interval stays [0, 300)
+  const auto x = windows_of({2, 2, 2, 2, 2, 2, 2, 2});
+  const auto e = detect(d, x.data(), x.size());
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(e[0].start_sample, 300u);
+  TriggerDetector d2(unit_config());
+  ASSERT_TRUE(d2.start_blanking(0, 100.0));  // [0, 100)
+  ASSERT_TRUE(d2.hold_off(50, 300.0));       // lengthened to [0, 350)
+  const auto x2 = windows_of({2, 2, 2, 2, 2, 2, 2, 2, 2, 2});
+  const auto e2 = detect(d2, x2.data(), x2.size());
+  ASSERT_EQ(e2.size(), 1u);
+  EXPECT_EQ(e2[0].start_sample, 350u);
+  EXPECT_FALSE(d2.hold_off(0, NAN));
+}
+
 TEST(DspTriggerRule, ThresholdScaleChangesAtRunTime) {
   TriggerConfig cfg = unit_config();
   cfg.threshold_scale = 2.0;

@@ -25,6 +25,7 @@ GatewayConfig config(int channels, double rate_hz, int frame_samples, double fla
   c.sample_rate_hz = rate_hz;
   c.frame_samples = frame_samples;
   c.flat_channel_uv = flat_uv;
+  c.input_range_uv = 1e6;  // above every tag() value of these tests
   return c;
 }
 
@@ -58,7 +59,7 @@ struct Collector {
 
 TEST(GatewayConfig, LoadsAValidConfig) {
   const auto j = nlohmann::json::parse(
-      R"({"source": "simulated", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5})");
+      R"({"source": "simulated", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})");
   const auto c = rehab::gateway::load_gateway_config(rehab::config::JsonObject(j, "gw.json"));
   EXPECT_EQ(c.source, "simulated");
   EXPECT_EQ(c.channels, 2);
@@ -78,7 +79,7 @@ TEST(GatewayConfig, RejectsBadValuesNamingTheKey) {
     return std::string("accepted");
   };
   const std::string base =
-      R"("source": "simulated", "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5)";
+      R"("source": "simulated", "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000)";
   EXPECT_NE(error("{" + base + R"(, "channels": 9})")
                 .find("gw.json: at channels: value 9 is out of range"),
             std::string::npos);
@@ -86,19 +87,26 @@ TEST(GatewayConfig, RejectsBadValuesNamingTheKey) {
   EXPECT_NE(error("{" + base + R"(, "channels": 2, "gain": 1})").find("at gain: unknown key"),
             std::string::npos);
   EXPECT_NE(
-      error(R"({"source": "simulated", "channels": 2, "frame_samples": 5, "flat_channel_uv": 0.5})")
+      error(R"({"source": "simulated", "channels": 2, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})")
           .find("at sample_rate_hz: missing required key"),
       std::string::npos);
   EXPECT_NE(
       error(
-          R"({"source": "usb_amplifier", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5})")
+          R"({"source": "usb_amplifier", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})")
           .find("at source: value \"usb_amplifier\" is not allowed"),
       std::string::npos);
   EXPECT_NE(
       error(
-          R"({"source": "simulated", "channels": 2, "sample_rate_hz": 199.9, "frame_samples": 5, "flat_channel_uv": 0.5})")
+          R"({"source": "simulated", "channels": 2, "sample_rate_hz": 199.9, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})")
           .find("allowed [200, 10000]"),
       std::string::npos);
+  EXPECT_NE(
+      error(R"({"source": "simulated", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5})")
+          .find("at input_range_uv: missing required key"),
+      std::string::npos);
+  EXPECT_NE(error(R"({"source": "simulated", "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "channels": 2, "input_range_uv": 1e7})")
+                .find("at input_range_uv: value"),
+            std::string::npos);
 }
 
 TEST(Gateway, ReframesContiguousBlocksExactly) {
@@ -188,6 +196,33 @@ TEST(Gateway, NonFiniteSampleIsRejectedWithItsIndexAndChannel) {
   EXPECT_TRUE(out.frames.empty());
   EXPECT_EQ(gw.counters().samples, 0u);
   EXPECT_EQ(gw.counters().rejected_blocks, 2u);
+}
+
+TEST(Gateway, ASampleBeyondTheInputRangeIsRejectedWithItsValueIndexAndChannel) {
+  // One foreign frame at 3e38 uV is finite: only the amplifier's range tells it from EMG.
+  Gateway gw(config(2, 1000, 2));
+  Collector out;
+  auto b = block(500, 5, 2, 1000, [](std::uint64_t, int) { return 3e38f; });
+  EXPECT_EQ(gw.push(b, out.sink()),
+            "sample 3e+38 uV beyond the input range +-1e+06 uV at index 500 channel 0");
+  auto c = block(500, 4, 2, 1000, tag);
+  c.samples[5] = -1.5e6f;  // sample 502, channel 1
+  EXPECT_EQ(gw.push(c, out.sink()),
+            "sample -1.5e+06 uV beyond the input range +-1e+06 uV at index 502 channel 1");
+  EXPECT_TRUE(out.frames.empty());
+  EXPECT_EQ(gw.counters().rejected_blocks, 2u);
+  EXPECT_EQ(gw.counters().out_of_range_blocks, 2u);
+  // The range itself is the amplifier's full scale: accepted.
+  auto edge = block(500, 2, 2, 1000, [](std::uint64_t i, int ch) {
+    return (i + static_cast<std::uint64_t>(ch)) % 2 ? 1e6f : -1e6f;
+  });
+  EXPECT_EQ(gw.push(edge, out.sink()), "");
+  ASSERT_EQ(out.frames.size(), 1u);
+  EXPECT_EQ(gw.counters().out_of_range_blocks, 2u);
+  // A gateway without a range would accept anything: refused at construction.
+  auto no_range = config(1, 1000, 2);
+  no_range.input_range_uv = 0;
+  EXPECT_THROW(Gateway{no_range}, std::invalid_argument);
 }
 
 TEST(Gateway, ARejectedBlockLeavesAGapBehind) {

@@ -37,13 +37,14 @@ std::function<double()> uniform_noise(std::uint32_t seed) {
   };
 }
 
-// 6 s of two channels: low-level noise and 50 Hz hum, a burst on channel 0 from 4.5 s to 5.5 s.
-std::vector<float> signal() {
+// 6 s of two channels: low-level noise and 50 Hz hum, a burst on channel 0 from 4.5 s to 5.5 s
+// (with_burst; without, `seconds` of a relaxed patient).
+std::vector<float> signal(bool with_burst = true, int seconds = 6) {
   std::vector<float> x;
   auto noise = uniform_noise(12345);
-  for (int i = 0; i < 6000; ++i) {
+  for (int i = 0; i < seconds * 1000; ++i) {
     const double t = i / kFs;
-    const bool burst = t >= kBurstStartS && t < kBurstStartS + 1.0;
+    const bool burst = with_burst && t >= kBurstStartS && t < kBurstStartS + 1.0;
     for (int c = 0; c < kChannels; ++c) {
       const double hum = 20 * std::sin(2 * M_PI * 50 * t + c);
       const double emg =
@@ -210,6 +211,61 @@ TEST(FeatureNode, BadFramesAreRejectedFlaggedAndChangeNothing) {
     EXPECT_EQ(dirty.features[k].channels()[0].rms_uv(), clean.features[k].channels()[0].rms_uv());
     EXPECT_TRUE(std::isfinite(dirty.features[k].channels()[0].log_uv()));
   }
+}
+
+// A foreign frame of 2 x 5 samples at 3e38 uV (finite, so the NaN/Inf check alone passes it)
+// between the genuine frames at 4 s, once the trigger is calibrated.
+msg::EmgFrame foreign_frame(std::size_t first) {
+  msg::EmgFrame f = frame_at(std::vector<float>((first + kFrame) * kChannels, 3e38f), first);
+  f.sequence_number(999'999);
+  return f;
+}
+
+TEST(FeatureNode, AFrameBeyondTheInputRangeIsRefusedAndNeverTriggers) {
+  const auto cfg = deploy_config();
+  ASSERT_EQ(cfg.filter.input_range, 5000);
+  // Relaxed for 12 s: the frame once left the filters ringing for over 10 s and triggered 6.4 s
+  // later. Refused now before the filters, it changes no feature and fires nothing.
+  const auto x = signal(false, 12);
+  Collected clean, dirty;
+  FeatureNode a(cfg, collect(clean), quiet_logger());
+  FeatureNode b(cfg, collect(dirty), quiet_logger());
+  for (std::size_t i = 0; i + kFrame <= x.size() / kChannels; i += kFrame) {
+    a.on_frame(frame_at(x, i));
+    if (i == 4000) b.on_frame(foreign_frame(i));
+    b.on_frame(frame_at(x, i));
+  }
+  ASSERT_TRUE(b.calibrated());
+  EXPECT_EQ(b.rejected(), 1u);
+  ASSERT_EQ(dirty.health.size(), 2u);  // the provisional threshold (ok), then the rejection
+  EXPECT_EQ(dirty.health[1].first, NodeHealth::kDegraded);
+  EXPECT_EQ(dirty.health[1].second,
+            "1 frames rejected (sample beyond the input range: 3e+38 (bound ±5000) at frame 0, "
+            "channel 1)");
+  EXPECT_TRUE(clean.triggers.empty());
+  EXPECT_TRUE(dirty.triggers.empty());
+  ASSERT_EQ(dirty.features.size(), clean.features.size());
+  for (std::size_t k = 0; k < clean.features.size(); ++k) {
+    for (int c = 0; c < kChannels; ++c) {
+      EXPECT_EQ(dirty.features[k].channels()[c].rms_uv(), clean.features[k].channels()[c].rms_uv());
+      EXPECT_EQ(dirty.features[k].channels()[c].ssi_uv2(),
+                clean.features[k].channels()[c].ssi_uv2());
+    }
+  }
+  // A contraction after the refused frame still triggers, as it would have without it.
+  const auto burst = signal(true, 6);
+  Collected clean_burst, dirty_burst;
+  FeatureNode c(cfg, collect(clean_burst), quiet_logger());
+  FeatureNode d(cfg, collect(dirty_burst), quiet_logger());
+  for (std::size_t i = 0; i + kFrame <= burst.size() / kChannels; i += kFrame) {
+    c.on_frame(frame_at(burst, i));
+    if (i == 4000) d.on_frame(foreign_frame(i));
+    d.on_frame(frame_at(burst, i));
+  }
+  ASSERT_EQ(clean_burst.triggers.size(), 1u);
+  ASSERT_EQ(dirty_burst.triggers.size(), 1u);
+  EXPECT_EQ(dirty_burst.triggers[0].onset_sample_index(),
+            clean_burst.triggers[0].onset_sample_index());
 }
 
 TEST(FeatureNode, ThresholdScaleChangesOnlyWhenPositiveAndNew) {

@@ -296,7 +296,7 @@ TEST(FileSource, ReplaysTheBiosppyRecordingInVirtualTime) {
   {
     std::ofstream out(cfg_file);
     out << R"({"source": "file", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 50,
-               "flat_channel_uv": 0.5,
+               "flat_channel_uv": 0.5, "input_range_uv": 5000,
                "file": {"path": ")"
         << path << R"(", "columns": [1], "sample_rate_hz": 1000,
                         "scale_uv": 0.7985, "offset": 2048, "adc_limit_uv": 1634,

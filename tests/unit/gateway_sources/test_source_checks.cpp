@@ -30,7 +30,7 @@ std::string load_error(const std::string& text) {
 }
 
 const std::string kFileHead =
-    R"({"source": "file", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5, "file": )";
+    R"({"source": "file", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5, "input_range_uv": 5000, "file": )";
 
 GatewayConfig gateway_config(int channels, double fs, int frame) {
   GatewayConfig c;
@@ -39,6 +39,7 @@ GatewayConfig gateway_config(int channels, double fs, int frame) {
   c.sample_rate_hz = fs;
   c.frame_samples = frame;
   c.flat_channel_uv = 0.5;
+  c.input_range_uv = 5000;
   return c;
 }
 
@@ -121,12 +122,12 @@ TEST(SourceConfig, BadFileSourceConfigsNameTheKey) {
       {kFileHead + R"({"path": "", )" + ok_tail, "file.path: must name the recording"},
       {kFileHead + R"({"sample_rate_hz": 1000, "scale_uv": 1, "at_end": "stop"}})",
        "file.path: missing required key"},
-      {R"({"source": "file", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5})",
+      {R"({"source": "file", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5, "input_range_uv": 5000})",
        "file: missing required key"},
-      {R"({"source": "simulated", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5,
+      {R"({"source": "simulated", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5, "input_range_uv": 5000,
            "file": {}})",
        "only allowed with \"source\": \"file\""},
-      {R"({"source": "device", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5})",
+      {R"({"source": "device", "channels": 1, "sample_rate_hz": 1000, "frame_samples": 10, "flat_channel_uv": 0.5, "input_range_uv": 5000})",
        "allowed: \"simulated\", \"file\""},
   };
   for (const auto& c : cases) {

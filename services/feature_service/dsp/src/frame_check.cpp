@@ -1,6 +1,7 @@
 #include "rehab/dsp/frame_check.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -16,13 +17,23 @@ const char* to_string(FrameError error) {
       return "channel count mismatch";
     case FrameError::kSampleRateMismatch:
       return "sample rate mismatch";
+    case FrameError::kOutOfRange:
+      return "sample beyond the input range";
+    case FrameError::kFilterDiverged:
+      return "filter output beyond what the input range allows (state reset)";
   }
   return "unknown frame error";
 }
 
 std::string FrameStatus::message() const {
   std::string text = to_string(error);
-  if (error == FrameError::kNonFinite) {
+  if (error == FrameError::kOutOfRange || error == FrameError::kFilterDiverged) {
+    char numbers[96];
+    std::snprintf(numbers, sizeof numbers, ": %.6g (bound ±%.6g)", value, limit);
+    text += numbers;
+  }
+  if (error == FrameError::kNonFinite || error == FrameError::kOutOfRange ||
+      error == FrameError::kFilterDiverged) {
     text += " at frame " + std::to_string(frame) + ", channel " + std::to_string(channel + 1);
   }
   return text;
@@ -36,6 +47,25 @@ FrameStatus check_finite(const double* x, std::size_t frames, int channels) noex
       status.error = FrameError::kNonFinite;
       status.frame = i / static_cast<std::size_t>(channels);
       status.channel = static_cast<int>(i % static_cast<std::size_t>(channels));
+      return status;
+    }
+  }
+  return {};
+}
+
+FrameStatus check_bounded(const double* x, std::size_t frames, int channels,
+                          double range) noexcept {
+  if (!(range > 0.0)) return check_finite(x, frames, channels);
+  const std::size_t n = frames * static_cast<std::size_t>(channels);
+  for (std::size_t i = 0; i < n; ++i) {
+    // One comparison covers both: NaN fails it, and so do ±Inf and finite values beyond the range.
+    if (!(std::abs(x[i]) <= range)) {
+      FrameStatus status;
+      status.error = std::isfinite(x[i]) ? FrameError::kOutOfRange : FrameError::kNonFinite;
+      status.frame = i / static_cast<std::size_t>(channels);
+      status.channel = static_cast<int>(i % static_cast<std::size_t>(channels));
+      status.value = x[i];
+      status.limit = range;
       return status;
     }
   }

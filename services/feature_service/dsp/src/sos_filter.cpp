@@ -1,5 +1,7 @@
 #include "rehab/dsp/sos_filter.hpp"
 
+#include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -144,7 +146,55 @@ std::vector<Biquad> design_chain(const FilterChainConfig& config) {
   return sections;
 }
 
+double l1_gain(const std::vector<Biquad>& sections) {
+  SosFilter impulse(sections, 1);
+  double x = 1.0;
+  double y = 0.0;
+  double sum = 0.0;
+  double tail = 0.0;  // sum over the current block of kBlock samples
+  constexpr std::size_t kBlock = 4096;
+  constexpr std::size_t kMaxSamples = 10'000'000;
+  for (std::size_t n = 0; n < kMaxSamples; ++n) {
+    impulse.process(&x, &y, 1);
+    x = 0.0;
+    sum += std::fabs(y);
+    tail += std::fabs(y);
+    if ((n + 1) % kBlock == 0) {
+      // A stable cascade decays geometrically: once a whole block adds less than 1e-15 of the
+      // sum, the rest cannot add a measurable amount.
+      if (tail <= 1e-15 * sum) return sum;
+      tail = 0.0;
+    }
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
 FilterChain::FilterChain(const FilterChainConfig& config)
-    : config_(config), filter_(design_chain(config), config.channels) {}
+    : config_(config), filter_(design_chain(config), config.channels) {
+  if (!(config.input_range >= 0.0) || !std::isfinite(config.input_range)) {
+    throw std::invalid_argument("filter chain: input_range must be a finite number >= 0 (0: none)");
+  }
+  if (config.input_range > 0.0) {
+    // 1 % above the exact bound leaves room for rounding in the sections; it is still far below
+    // what a corrupt state (or a sample beyond the range that got in) produces.
+    output_limit_ = config.input_range * l1_gain(filter_.sections()) * 1.01;
+  }
+}
+
+FrameStatus FilterChain::process(const double* in, double* out, std::size_t frames) noexcept {
+  if (config_.input_range > 0.0) {
+    const FrameStatus range = check_bounded(in, frames, filter_.channels(), config_.input_range);
+    if (!range.ok()) return range;
+  }
+  const FrameStatus status = filter_.process(in, out, frames);
+  if (!status.ok() || !(output_limit_ > 0.0)) return status;
+  FrameStatus guard = check_bounded(out, frames, filter_.channels(), output_limit_);
+  if (guard.ok()) return status;
+  filter_.reset();
+  ++resets_;
+  guard.error = FrameError::kFilterDiverged;
+  guard.limit = output_limit_;
+  return guard;
+}
 
 }  // namespace rehab::dsp

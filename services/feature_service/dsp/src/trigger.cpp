@@ -1,5 +1,6 @@
 #include "rehab/dsp/trigger.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -57,7 +58,8 @@ TriggerDetector::TriggerDetector(const TriggerConfig& config)
       channels_(config.channels),
       channel_(config.channel),
       threshold_(config.threshold),
-      scale_(config.threshold_scale) {
+      scale_(config.threshold_scale),
+      max_window_mean_(config.max_window_mean) {
   if (!(fs_hz_ > 0.0) || !std::isfinite(fs_hz_)) {
     throw std::invalid_argument("trigger: sample rate must be a finite number > 0 Hz");
   }
@@ -91,6 +93,9 @@ TriggerDetector::TriggerDetector(const TriggerConfig& config)
   if (!(scale_ > 0.0) || !std::isfinite(scale_)) {
     throw std::invalid_argument("trigger: threshold_scale must be a finite number > 0");
   }
+  if (!(max_window_mean_ >= 0.0) || !std::isfinite(max_window_mean_)) {
+    throw std::invalid_argument("trigger: max_window_mean must be a finite number >= 0 (0: none)");
+  }
   if (channels_ < 1 || channels_ > kMaxChannels || channel_ < 0 || channel_ >= channels_) {
     throw std::invalid_argument("trigger: channel " + std::to_string(channel_) +
                                 " is not one of the " + std::to_string(channels_) + " channel(s)");
@@ -101,6 +106,19 @@ bool TriggerDetector::start_blanking(std::uint64_t start_sample, double duration
   if (!(duration_ms >= 0.0) || !std::isfinite(duration_ms)) return false;
   blank_begin_ = start_sample;
   blank_end_ = start_sample + static_cast<std::uint64_t>(std::ceil(duration_ms * fs_hz_ / 1000.0));
+  return true;
+}
+
+bool TriggerDetector::hold_off(std::uint64_t start_sample, double duration_ms) noexcept {
+  if (!(duration_ms >= 0.0) || !std::isfinite(duration_ms)) return false;
+  const std::uint64_t end =
+      start_sample + static_cast<std::uint64_t>(std::ceil(duration_ms * fs_hz_ / 1000.0));
+  if (blank_begin_ < blank_end_ && blank_begin_ <= start_sample && start_sample < blank_end_) {
+    blank_end_ = std::max(blank_end_, end);
+  } else {
+    blank_begin_ = start_sample;
+    blank_end_ = end;
+  }
   return true;
 }
 
@@ -139,7 +157,9 @@ bool TriggerDetector::add_sample(double x) noexcept {
   window_sum_ = 0.0;
   in_window_ = 0;
   const bool blanked = blank_begin_ < blank_end_ && begin < blank_end_ && end > blank_begin_;
-  const bool active = !blanked && mean > threshold_ * scale_;
+  const bool implausible = max_window_mean_ > 0.0 && !(mean <= max_window_mean_);
+  if (implausible) ++implausible_windows_;
+  const bool active = !blanked && !implausible && mean > threshold_ * scale_;
 
   active_[ring_head_] = active;
   window_start_[ring_head_] = begin;

@@ -1,5 +1,6 @@
-// Sensor gateway logic: takes blocks of samples from an EmgSource, checks them (NaN/Inf, channel
-// count, sample rate, index gaps, clipping, flat channels) and cuts them into frames of the
+// Sensor gateway logic: takes blocks of samples from an EmgSource, checks them (NaN/Inf, samples
+// beyond the amplifier's input range, channel count, sample rate, index gaps, clipping, flat
+// channels) and cuts them into frames of the
 // configured length. Pure; the node adapts it to DDS.
 #pragma once
 
@@ -34,6 +35,8 @@ struct GatewayConfig {
   double sample_rate_hz = 0;   // 200..10000
   int frame_samples = 0;       // samples per channel per published frame
   double flat_channel_uv = 0;  // a channel whose RMS over 1 s is below this is flagged flat
+  double input_range_uv = 0;   // the amplifier's input range (±µV): a block holding a sample
+                               // beyond it is refused (it cannot have come from the electrodes)
   FileSourceConfig file;       // source "file" only
 };
 // Reads the gateway JSON. With "source": "file" the "file" object is required:
@@ -81,7 +84,8 @@ struct GatewayCounters {
   std::uint64_t samples = 0;
   std::uint64_t gaps = 0;             // blocks whose first index skipped ahead
   std::uint64_t missing_samples = 0;  // samples lost in those gaps
-  std::uint64_t rejected_blocks = 0;  // wrong channel count / rate, NaN or Inf
+  std::uint64_t rejected_blocks = 0;  // wrong channel count / rate, NaN or Inf, out of range
+  std::uint64_t out_of_range_blocks = 0;  // of those: a sample beyond input_range_uv
   std::uint64_t clipped = 0;
   std::vector<bool> flat;  // per channel, last 1 s window
 };

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "rehab/dsp/butterworth.hpp"
@@ -66,7 +67,19 @@ struct FilterChainConfig {
   int bandstop_order = 2;  // SciPy's N: 2N poles
   double bandstop_low_hz = 48.0;
   double bandstop_high_hz = 52.0;
+
+  // > 0: the amplifier's input range (±, in the samples' unit). A frame holding a sample beyond it
+  // is refused (kOutOfRange) before it touches the state, and the output is guarded: no input
+  // within the range can drive a stable filter beyond input_range × its ℓ1 gain (the sum of
+  // |impulse response|, computed at construction), so an output beyond that proves the state
+  // corrupt; the chain then resets its state and returns kFilterDiverged. 0: no range, no guard.
+  double input_range = 0.0;
 };
+
+// The ℓ1 norm of the impulse response of a cascade (its worst-case amplitude gain over all inputs,
+// the BIBO gain), summed until the response has decayed below 1e-15 of the sum; +inf when it has
+// not decayed within 10^7 samples (a filter at the edge of stability has no useful bound).
+double l1_gain(const std::vector<Biquad>& sections);
 
 // The sections of a chain, band first then mains (the order SciPy would cascade them in when the
 // two sos arrays are concatenated). Throws std::invalid_argument naming the bad parameter, or when
@@ -77,10 +90,13 @@ class FilterChain {
  public:
   explicit FilterChain(const FilterChainConfig& config);
 
-  FrameStatus process(const double* in, double* out, std::size_t frames) noexcept {
-    return filter_.process(in, out, frames);
-  }
+  // As SosFilter::process, with the input range and output guard of config.input_range. On
+  // kFilterDiverged `out` holds the diverged values and the state has been reset to zero.
+  FrameStatus process(const double* in, double* out, std::size_t frames) noexcept;
   void reset() noexcept { filter_.reset(); }
+  // The bound of the output guard (input_range × l1_gain × 1.01); 0 without a range.
+  double output_limit() const { return output_limit_; }
+  std::uint64_t resets() const { return resets_; }
   FrameStatus prime(const double* frame) noexcept { return filter_.prime(frame); }
 
   const FilterChainConfig& config() const { return config_; }
@@ -90,6 +106,8 @@ class FilterChain {
  private:
   FilterChainConfig config_;
   SosFilter filter_;
+  double output_limit_ = 0.0;
+  std::uint64_t resets_ = 0;
 };
 
 }  // namespace rehab::dsp

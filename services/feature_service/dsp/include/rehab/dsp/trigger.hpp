@@ -19,6 +19,10 @@
 // overlaps the interval counts as inactive, so after blanking `need` fresh windows are required —
 // the limb drop at a repetition start ([A] §4) cannot fire the trigger the moment blanking ends.
 //
+// Plausibility: a window whose mean |x| exceeds max_window_mean (when > 0; the feature service
+// sets the amplifier's input range) is not muscle activity but filter ringing or corrupt input: it
+// counts as inactive, like a blanked one, and is counted in implausible_windows().
+//
 // The threshold scale (the therapist's online adjustment, e.g. 0.8 for "−20 %") can be changed at
 // any time and applies from the next window.
 #pragma once
@@ -62,6 +66,7 @@ struct TriggerConfig {
   double threshold_scale = 1.0;
   int channels = 1;  // frames fed are interleaved with this many channels…
   int channel = 0;   // …and the detector watches this one (0-based)
+  double max_window_mean = 0.0;  // > 0: windows with a larger mean |x| never count as active
 };
 
 struct TriggerEvent {
@@ -95,6 +100,9 @@ class TriggerDetector {
   // Replaces any previous interval. Returns false (and changes nothing) for a negative or
   // non-finite duration.
   bool start_blanking(std::uint64_t start_sample, double duration_ms) noexcept;
+  // As start_blanking, but an interval in force at start_sample is only ever lengthened (a
+  // repetition's blanking is not cut short by a later, shorter hold-off).
+  bool hold_off(std::uint64_t start_sample, double duration_ms) noexcept;
   // Returns false (and keeps the old value) unless scale is finite and > 0.
   bool set_threshold_scale(double scale) noexcept;
   bool set_threshold(double threshold) noexcept;
@@ -104,6 +112,7 @@ class TriggerDetector {
   std::size_t window_samples() const { return window_len_; }
   std::uint64_t samples_seen() const { return seen_; }
   bool armed() const { return armed_; }
+  std::uint64_t implausible_windows() const { return implausible_windows_; }
   void reset() noexcept;  // back to the first sample of a new stream, armed, no blanking
 
  private:
@@ -119,6 +128,7 @@ class TriggerDetector {
   int channel_;
   double threshold_;
   double scale_;
+  double max_window_mean_;
   // state
   std::uint64_t seen_ = 0;
   double window_sum_ = 0.0;
@@ -132,6 +142,7 @@ class TriggerDetector {
   std::size_t false_run_ = 0;
   std::uint64_t blank_begin_ = 0;
   std::uint64_t blank_end_ = 0;  // exclusive; begin == end means no blanking
+  std::uint64_t implausible_windows_ = 0;
   // outputs
   TriggerEvent last_event_;
 };
