@@ -139,12 +139,21 @@ TEST(DspCliFeatures, MatlabRmsThroughTheCli) {
   }
 }
 
-TEST(DspCliInput, CorruptedLinesAreSkippedAndCounted) {
+TEST(DspCliInput, CorruptedLinesAreRefusedUnlessLenient) {
   REQUIRE_REHAB();
-  const auto r = run(rehab() + " dsp features --fs 100 --window 2 --hop 1 --features iemg",
-                     temp_file("corrupt.txt", "1\n2\nabc\n3\n4x\n4\n"));
+  const auto input = temp_file("corrupt.txt", "1\n2\nabc\n3\n4x\n4\n");
+  const auto strict =
+      run(rehab() + " dsp features --fs 100 --window 2 --hop 1 --features iemg", input);
+  EXPECT_EQ(strict.exit_code, 1) << strict.err;
+  EXPECT_NE(strict.err.find("stdin:3: field 1 is not a number; 2 line(s) with a field that is not "
+                            "a number in all, refused"),
+            std::string::npos)
+      << strict.err;
+  EXPECT_TRUE(strict.out.empty()) << strict.out;
+  const auto r =
+      run(rehab() + " dsp features --fs 100 --window 2 --hop 1 --features iemg --lenient", input);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.err.find("2 corrupted line(s) skipped (first: line 3, field 1 is not a number)"),
+  EXPECT_NE(r.err.find("2 corrupted line(s) skipped (first: line 3, field 1 is not a number;"),
             std::string::npos)
       << r.err;
   EXPECT_EQ(r.out, "start,iemg_ch1\n0,3\n1,5\n2,7\n");
@@ -167,7 +176,16 @@ TEST(DspCliErrors, BadInputAndOptionsGetClearMessages) {
        "stdin:3: field 1 is NaN or infinite"},
       {"inf", "features --fs 100 --window 2 --hop 1 --features rms", "1 2\n-inf 3\n", 1,
        "stdin:2: field 1 is NaN or infinite"},
-      {"no_numbers", "filter --fs 100 --lowpass 10", "# only\nfoo\n", 1, "no numbers in the input"},
+      {"no_numbers", "filter --fs 100 --lowpass 10 --lenient", "# only\nfoo\n", 1,
+       "no numbers in the input"},
+      {"only_corrupted", "filter --fs 100 --lowpass 10", "# only\nfoo\n", 1,
+       "stdin:2: field 1 is not a number; 1 line(s)"},
+      {"huge", "features --fs 100 --window 2 --hop 1 --features ssi", "1\n1e308\n2\n3\n", 1,
+       "stdin:2: value 1e+308 (channel 1) beyond --max-abs 1e+09"},
+      {"huge_own_bound", "filter --fs 100 --lowpass 10 --max-abs 100", "1,2\n3,-100.5\n", 1,
+       "stdin:2: value -100.5 (channel 2) beyond --max-abs 100"},
+      {"max_abs_zero", "filter --fs 100 --lowpass 10 --max-abs 0", "1\n", 2,
+       "--max-abs must be in (0, 1e30]"},
       {"empty", "filter --fs 100 --lowpass 10", "", 1, "no numbers in the input"},
       {"window_too_long", "features --fs 100 --window 10 --hop 1 --features rms", "1\n2\n3\n", 1,
        "--window 10 is longer than the data (3 rows)"},

@@ -37,9 +37,13 @@ const char kMainHelp[] =
 const char kInputHelp[] =
     "Input (stdin): numbers separated by commas, tabs or spaces (detected on the first data\n"
     "line); lines starting with '#' and blank lines are ignored; CRLF line ends are accepted.\n"
-    "A line with a field that is not a number is skipped and counted (reported on stderr);\n"
-    "a ragged row, a NaN/Inf value or a missing column stops with an error (exit 1).\n"
-    "  --column K[,K...]   use these columns, 1-based, in this order (default: all, at most 8)\n";
+    "A line with a field that is not a number stops with an error naming it and counting them\n"
+    "all (exit 1): skipping it would move every later sample one sample period earlier.\n"
+    "A ragged row, a NaN/Inf value, a value beyond --max-abs or a missing column stops too.\n"
+    "  --column K[,K...]   use these columns, 1-based, in this order (default: all, at most 8)\n"
+    "  --lenient           skip and count lines with a field that is not a number instead\n"
+    "  --max-abs X         largest magnitude accepted, default 1e9 (at most 1e30): a sample\n"
+    "                      beyond it (1e308, say) would turn every later output into inf\n";
 
 const char kFilterOptionsHelp[] =
     "Filter options (Butterworth as scipy.signal.butter(N, Wn, btype, fs=fs, output='sos')):\n"
@@ -108,6 +112,8 @@ struct InputError : std::runtime_error {
 struct Options {
   std::optional<double> fs;
   std::vector<int> columns;
+  bool lenient = false;
+  double max_abs = 1e9;
   // filter
   std::optional<BandType> band;
   double band_low = 0.0;
@@ -194,6 +200,11 @@ Options parse_options(Verb verb, int argc, char** argv) {
       o.fs = parse_double(opt, value(i, opt));
     } else if (opt == "--column") {
       o.columns = parse_columns(opt, value(i, opt));
+    } else if (opt == "--lenient") {
+      o.lenient = true;
+    } else if (opt == "--max-abs") {
+      o.max_abs = parse_double(opt, value(i, opt));
+      if (!(o.max_abs > 0.0) || o.max_abs > 1e30) throw UsageError("--max-abs must be in (0, 1e30]");
     } else if (opt == "--bandpass" || opt == "--bandstop") {
       const double lo = parse_double(opt, value(i, opt));
       const double hi = parse_double(opt, value(i, opt));
@@ -305,8 +316,8 @@ struct Table {
   std::size_t rows = 0;
 };
 
-Table read_input(std::istream& in, const std::vector<int>& columns) {
-  TextRowParser parser(columns);
+Table read_input(std::istream& in, const Options& o) {
+  TextRowParser parser(o.columns);
   Table table;
   std::string line;
   std::size_t line_no = 0;
@@ -320,6 +331,14 @@ Table read_input(std::istream& in, const std::vector<int>& columns) {
     const LineResult r = parser.parse(line, row);
     switch (r.kind) {
       case LineKind::kData:
+        for (int c = 0; c < parser.output_columns(); ++c) {
+          if (!(std::fabs(row[c]) <= o.max_abs)) {
+            char msg[160];
+            std::snprintf(msg, sizeof msg, ": value %.6g (channel %d) beyond --max-abs %.6g",
+                          row[c], c + 1, o.max_abs);
+            throw InputError("stdin:" + std::to_string(line_no) + msg);
+          }
+        }
         table.values.insert(table.values.end(), row, row + parser.output_columns());
         ++table.rows;
         break;
@@ -337,10 +356,19 @@ Table read_input(std::istream& in, const std::vector<int>& columns) {
         throw InputError("stdin:" + std::to_string(line_no) + ": " + describe(r, parser));
     }
   }
+  if (corrupted > 0 && !o.lenient) {
+    throw InputError("stdin:" + std::to_string(first_corrupted) + ": " + first_reason + "; " +
+                     std::to_string(corrupted) +
+                     " line(s) with a field that is not a number in all, refused: skipping them "
+                     "would move every later sample earlier in time (--lenient skips them)");
+  }
   std::fprintf(stderr, "rehab dsp: read %zu row(s) x %d channel(s); %zu corrupted line(s) skipped",
                table.rows, parser.output_columns(), corrupted);
   if (corrupted > 0) {
-    std::fprintf(stderr, " (first: line %zu, %s)", first_corrupted, first_reason.c_str());
+    std::fprintf(stderr,
+                 " (first: line %zu, %s; --lenient: the samples after each skipped line are one "
+                 "sample period earlier than in the file)",
+                 first_corrupted, first_reason.c_str());
   }
   std::fprintf(stderr, "; %zu comment/blank line(s) ignored\n", ignored);
   if (table.rows == 0) throw InputError("stdin: no numbers in the input");
@@ -399,7 +427,7 @@ int run_filter(const Options& o) {
     throw UsageError("give at least one of --bandpass, --lowpass, --highpass, --notch, --bandstop");
   }
   check_filter_options(o, 1);
-  Table t = read_input(std::cin, o.columns);
+  Table t = read_input(std::cin, o);
   apply_filter(o, t);
   CsvOut out;
   const std::size_t nc = static_cast<std::size_t>(t.channels);
@@ -427,7 +455,7 @@ int run_features(const Options& o) {
   cfg.window = static_cast<std::size_t>(*o.window);
   cfg.hop = static_cast<std::size_t>(*o.hop);
 
-  Table t = read_input(std::cin, o.columns);
+  Table t = read_input(std::cin, o);
   if (cfg.window > t.rows) {
     throw InputError("--window " + std::to_string(cfg.window) + " is longer than the data (" +
                      std::to_string(t.rows) + " rows)");
@@ -478,7 +506,7 @@ int run_trigger(const Options& o) {
     }
     if (!(*o.k >= 0.0)) throw UsageError("--k must be >= 0");
   }
-  Table t = read_input(std::cin, o.columns);
+  Table t = read_input(std::cin, o);
   if (t.channels != 1) {
     throw InputError("trigger works on one channel, the input has " + std::to_string(t.channels) +
                      " (select one with --column K)");
