@@ -1,6 +1,11 @@
 #include "rehab/common/config.hpp"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -122,6 +127,31 @@ std::string read_text_file(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+std::string writable_folder_problem(const std::string& folder) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path existing = fs::absolute(folder, ec);
+  if (ec) return folder + ": " + ec.message();
+  const std::string wanted = existing.string();
+  while (!fs::exists(existing, ec) && existing.has_parent_path() && existing != existing.parent_path()) {
+    existing = existing.parent_path();
+  }
+  if (!fs::is_directory(existing, ec)) {
+    return existing == fs::path(wanted) ? wanted + " is not a folder"
+                                        : wanted + ": " + existing.string() + " is not a folder";
+  }
+  std::string probe = (existing / ".rehab-write-probe-XXXXXX").string();
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) {
+    const std::string why = std::strerror(errno);
+    return existing.string() == wanted ? "cannot write in " + wanted + ": " + why
+                                       : "cannot create " + wanted + " in " + existing.string() + ": " + why;
+  }
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return "";
 }
 
 std::string resolve_relative(const std::string& config_file, const std::string& path) {

@@ -79,9 +79,28 @@ void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions&
   if (o.insecure) spdlog::warn("{}", security::kInsecureWarning);
 }
 
-bool check_only(const cli::ArgParser& args, const std::string& file) {
+void check_service_options(const cli::ArgParser& args) {
   // A bed id names a partition, an identity and files: refused here already, before any check passes.
   cli::check_bed_id(args.get("--bed"));
+  args.get_int("--domain", 0, 232);
+  args.get_int("--rt-priority", 0, 99);
+  if (const auto list = args.get("--cpus"); !list.empty()) {
+    parse_cpu_list(list, static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
+  }
+  if (const auto hook = args.get("--fault-hook"); !hook.empty()) fault::parse_spec(hook);
+  if (args.get_flag("--insecure") && (args.has("--security") || args.has("--identity"))) {
+    throw cli::UsageError("--insecure excludes --security and --identity");
+  }
+  const auto level = args.get("--log-level");
+  if (spdlog::level::from_str(level) == spdlog::level::off && level != "off") {
+    throw cli::UsageError("--log-level: unknown level '" + level + "'");
+  }
+}
+
+bool check_only(const cli::ArgParser& args, const std::string& file) {
+  // What the service would refuse on its way to DDS is refused here already, so that
+  // `--check-config` (and `rehab launch --check`) passes only what would start.
+  check_service_options(args);
   if (!args.get_flag("--check-config")) return false;
   std::printf("%s: ok\n", file.c_str());
   return true;

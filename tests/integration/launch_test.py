@@ -65,7 +65,39 @@ def bad_config():
                                           "max_restarts": 0, "kind": "service", "required": False,
                                           "role": role, "bed": bed})
 
+    def with_args(d, service, args):
+        [x for x in d["hosts"][0]["services"] if x["name"] == service][0]["args"] = args
+
+    def second_stim_bridge(d):
+        s = json.loads(json.dumps([x for x in d["hosts"][0]["services"] if x["name"] == "stimulator_bridge"][0]))
+        s["name"] = "stimulator_bridge_2"
+        d["hosts"][0]["services"].append(s)
+
+    not_a_folder = os.path.join(tmp, "a_file")
+    open(not_a_folder, "w").write("not a folder\n")
+
     cases = [
+        ("rt_priority", variant("rtprio", mutate_dep=lambda d: with_args(d, "robot_bridge", ["--rt-priority", "150"])),
+         ["service robot_bridge", "--rt-priority: '150' is not an integer in [0, 99]"]),
+        ("fault_hook", variant("hook", mutate_dep=lambda d: with_args(d, "stimulator_bridge",
+                                                                       ["--fault-hook", "delay_ms=soon"])),
+         ["service stimulator_bridge", "--fault-hook 'delay_ms=soon'"]),
+        ("output_not_a_folder", variant("outdir", service="session_recorder",
+                                        mutate_cfg=lambda c: c.update(output_dir=os.path.join(not_a_folder, "rec"))),
+         ["outdir_session_recorder.json", "output_dir", "a_file is not a folder"]),
+        ("checkpoint_unwritable", variant("ckpt", service="aan_coordinator",
+                                          mutate_cfg=lambda c: c.update(checkpoint_dir="/proc/rehab-checkpoints")),
+         ["ckpt_aan_coordinator.json", "checkpoint_dir", "cannot create /proc/rehab-checkpoints in /proc",
+          "crash recovery needs it"]),
+        ("no_required_services", variant("noreq", service="aan_coordinator",
+                                         mutate_cfg=lambda c: c.update(required_services=[])),
+         ["noreq_aan_coordinator.json", "required_services", "the watchdog would supervise nothing"]),
+        ("unknown_required_service", variant("badreq", service="aan_coordinator",
+                                             mutate_cfg=lambda c: c.update(required_services=["stim_bridge"])),
+         ["badreq_aan_coordinator.json", "'stim_bridge' is not one of the services"]),
+        ("two_stim_bridges", variant("twostim", mutate_dep=second_stim_bridge),
+         ["twostim.json", "bed bed1 has two stimulator_bridge services",
+          "local/stimulator_bridge and local/stimulator_bridge_2"]),
         ("out_of_range", variant("out_of_range", service="robot_bridge", mutate_cfg=robot_speed),
          ["out_of_range_robot_bridge.json", "joints[0].max_speed", "out of range", "allowed [1e-06, 10]"]),
         ("unknown_key", variant("unknown_key", service="stimulator_bridge", mutate_cfg=stim_unknown),

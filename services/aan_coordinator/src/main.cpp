@@ -21,6 +21,7 @@
 #include <set>
 #include <thread>
 
+#include "rehab/common/access.hpp"
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
 #include "rehab/session/input_watch.hpp"
@@ -46,10 +47,31 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   c.session_file = config::resolve_relative(file, root.string("session"));
   c.robot_max_speed = root.number("robot_max_speed", 1e-6, 10);
   c.required_services = root.strings("required_services", 0, 16);
+  // An empty list would switch the watchdog off without a word.
+  if (c.required_services.empty()) {
+    root.fail("required_services", "empty: the watchdog would supervise nothing (list the services a session "
+                                   "needs, e.g. the sensor gateway and both bridges)");
+  }
+  for (std::size_t i = 0; i < c.required_services.size(); ++i) {
+    const auto& name = c.required_services[i];
+    const auto* role = access::find_role(name);
+    if (role == nullptr || !role->service || name == "aan_coordinator") {
+      root.fail("required_services", "entry " + std::to_string(i) + " '" + name +
+                                         "' is not one of the services the coordinator supervises");
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if (c.required_services[j] == name) root.fail("required_services", "'" + name + "' listed twice");
+    }
+  }
   c.service_timeout_s = root.number("service_timeout_ms", 100, 10000) / 1000.0;
   c.arm_window_s = root.number("arm_window_ms", 20, 2000) / 1000.0;
   c.input_timeout_s = root.number("input_timeout_ms", 20, 2000) / 1000.0;
-  if (auto dir = root.optional_string("checkpoint_dir")) c.checkpoint_dir = config::resolve_relative(file, *dir);
+  if (auto dir = root.optional_string("checkpoint_dir")) {
+    c.checkpoint_dir = config::resolve_relative(file, *dir);
+    if (const auto problem = config::writable_folder_problem(c.checkpoint_dir); !problem.empty()) {
+      root.fail("checkpoint_dir", problem + " (crash recovery needs it)");
+    }
+  }
   root.finish();
   return c;
 }

@@ -34,6 +34,9 @@ RecorderConfig load_config(const std::string& file) {
   RecorderConfig c;
   const auto resolve = [&](const std::string& p) { return config::resolve_relative(file, p); };
   c.output_dir = resolve(root.string("output_dir"));
+  if (const auto problem = config::writable_folder_problem(c.output_dir); !problem.empty()) {
+    root.fail("output_dir", problem);
+  }
   const auto topics = root.strings("topics", 0, 64);
   for (const auto& t : topics) {
     if (topics::find_topic(t) == nullptr) root.fail("topics", "unknown topic '" + t + "'");

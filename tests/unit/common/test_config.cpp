@@ -90,6 +90,25 @@ TEST(Files, ReadTextFileReturnsExactBytes) {
   EXPECT_EQ(rehab::config::read_text_file(path), content);
 }
 
+TEST(Files, AWritableFolderIsProbedNotGuessed) {
+  namespace fs = std::filesystem;
+  using rehab::config::writable_folder_problem;
+  const std::string work = COMMON_TEST_WORK_DIR;
+  EXPECT_EQ(writable_folder_problem(work), "");
+  // Not there yet, but creatable under an existing folder; the probe leaves nothing behind.
+  EXPECT_EQ(writable_folder_problem(work + "/not/yet/there"), "");
+  EXPECT_FALSE(fs::exists(work + "/not"));
+  for (const auto& entry : fs::directory_iterator(work)) {
+    EXPECT_EQ(entry.path().filename().string().rfind(".rehab-write-probe", 0), std::string::npos);
+  }
+  const auto file = write_file("plain_file", "x");
+  EXPECT_EQ(writable_folder_problem(file), file + " is not a folder");
+  EXPECT_EQ(writable_folder_problem(file + "/sub"), file + "/sub: " + file + " is not a folder");
+  // A file system nobody may create files in, root included (permission bits would not stop root).
+  const auto proc = writable_folder_problem("/proc/rehab-test-folder");
+  EXPECT_EQ(proc.rfind("cannot create /proc/rehab-test-folder in /proc: ", 0), 0u) << proc;
+}
+
 TEST(Files, MissingFileNamesThePath) {
   const std::string path = std::string(COMMON_TEST_WORK_DIR) + "/does/not/exist.json";
   const auto msg = config_error([&] { rehab::config::read_text_file(path); });

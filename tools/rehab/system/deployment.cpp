@@ -3,6 +3,7 @@
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include "rehab/common/access.hpp"
@@ -131,6 +132,21 @@ Deployment load_deployment(const std::string& file) {
     }
     h.finish();
     d.hosts.push_back(std::move(host));
+  }
+  // One of each per bed: two stimulator bridges (or coordinators, gateways…) of one bed would both
+  // act on its commands. Only the recorder may run more than once (a bedside and a remote copy).
+  std::map<std::pair<std::string, std::string>, std::string> single;
+  for (const auto& h : d.hosts) {
+    const auto bed = h.bed.empty() ? d.bed : h.bed;
+    for (const auto& s : h.services) {
+      if (s.executable.empty() || s.executable == "session_recorder") continue;
+      const auto [it, inserted] = single.emplace(std::make_pair(bed, s.executable), h.name + "/" + s.name);
+      if (!inserted) {
+        throw config::ConfigError(file + ": hosts: bed " + bed + " has two " + s.executable + " services (" +
+                                  it->second + " and " + h.name + "/" + s.name +
+                                  "); a bed has one of each, only the recorder may run twice");
+      }
+    }
   }
   auto session = root.object("session");
   d.autostart_session = session.boolean("autostart");

@@ -26,6 +26,11 @@ nlohmann::json load_json_file(const std::string& path);
 // Refuses what is not a regular file (a device, a FIFO) and files above kMaxTextFileBytes.
 constexpr std::uintmax_t kMaxTextFileBytes = 16u << 20;
 std::string read_text_file(const std::string& path);
+// "" when `folder` exists and this process can create a file in it, or when it does not exist
+// yet and can be created under its nearest existing ancestor; else what stands in the way (not a
+// folder, a read-only file system, no permission). Tested by creating and removing a probe file,
+// which holds for root as well (whom permission bits do not stop).
+std::string writable_folder_problem(const std::string& folder);
 // A path written in a config file, resolved against that file's folder when relative.
 std::string resolve_relative(const std::string& config_file, const std::string& path);
 // Parses JSON text; `origin` names the text in errors (a file name or "<stdin>").

@@ -20,7 +20,12 @@ namespace rehab::node {
 // --rt-priority and --fault-hook (fault_hook.hpp; installed by participant_options()).
 void add_service_options(cli::ArgParser& args, bool config_required);
 // True when --check-config was given: the caller has loaded and validated its config and exits 0.
+// First validates the service options as the run would (check_service_options), with or without
+// --check-config: a bad value is a cli::UsageError naming the option.
 bool check_only(const cli::ArgParser& args, const std::string& config_file);
+// --bed, --domain, --rt-priority, --cpus (against this host's CPUs), --fault-hook, --log-level,
+// --insecure with --security/--identity.
+void check_service_options(const cli::ArgParser& args);
 // --security DIR, --identity NAME, --insecure (also for the rehab tools' participants).
 void add_security_options(cli::ArgParser& args);
 // Fills the options' security from them; `identity` is the default identity (--identity overrides).
