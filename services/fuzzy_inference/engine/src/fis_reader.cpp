@@ -135,6 +135,9 @@ class Parser {
       }
       if (t.find('\0') != std::string_view::npos) fail(number, "the line contains a NUL byte");
       lines_.push_back({number, t});
+      // Empty comment lines at the end of a rationale say nothing (as those at its start, which
+      // never enter it): dropped, so that writing and reading back gives the same rationale.
+      while (!comment.empty() && comment.back() == '\n') comment.pop_back();
       comments_.push_back(std::move(comment));
       comment.clear();
       if (end == text_.size()) break;
