@@ -147,9 +147,14 @@ int run(int argc, char** argv) {
   std::string path = args.get("--out");
   if (path.empty()) {
     fs::create_directories(cfg.output_dir);
-    path = (fs::path(cfg.output_dir) / (bed + "_" + timestamp_for_file() + ".mcap")).string();
+    // A name of its own: a restart within the same second gets "-2", "-3", …; the writer's
+    // O_EXCL closes the race with another recorder picking the same name at the same moment.
+    const auto stem = (fs::path(cfg.output_dir) / (bed + "_" + timestamp_for_file())).string();
+    path = stem + ".mcap";
+    for (int n = 2; fs::exists(path) && n < 1000; ++n) path = stem + "-" + std::to_string(n) + ".mcap";
   }
   mcap::WriterOptions wopt;
+  wopt.exclusive = true;
   wopt.compression = cfg.compression == "zstd" ? mcap::Compression::kZstd
                      : cfg.compression == "lz4" ? mcap::Compression::kLz4 : mcap::Compression::kNone;
   wopt.flush_interval = std::chrono::milliseconds(static_cast<int>(cfg.flush_interval_ms));

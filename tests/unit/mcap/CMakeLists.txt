@@ -10,9 +10,11 @@ add_executable(test_mcap
     crash_test.cpp
     recording_queue_test.cpp
     idl_cdr_test.cpp
+    hostile_test.cpp
     cli_test.cpp)
 target_link_libraries(test_mcap PRIVATE mcap_test_support rehab_mcap_cli GTest::gtest_main
                                         rehab_warnings)
+target_compile_definitions(test_mcap PRIVATE MCAP_TEST_HOSTILE_DIR="${REHAB_SHARED_DIR}/data/hostile/mcap")
 gtest_discover_tests(test_mcap TEST_PREFIX "mcap." DISCOVERY_TIMEOUT 60)
 
 # Writes the recordings the independent reader checks, including one from a recorder process

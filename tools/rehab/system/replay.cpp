@@ -151,15 +151,39 @@ int cmd_replay(int argc, char** argv) {
   std::fprintf(stderr, "replaying %zu topics of %s into partition %s:%s on domain %d at %.2fx%s\n", channels.size(),
                args.get("FILE").c_str(), po.partition_kind.c_str(), bed.c_str(), po.domain_id, rate,
                live ? " (the live bed's partition: no process of it was heard)" : " (no live bed reads it)");
-  std::uint64_t first_log = 0, published = 0, failed = 0;
+  // Paced by the recorded log times, step by step: a step backwards or longer than kMaxStep (a
+  // flipped bit in a log time, near 2^64) is not waited for but reported, and the pace goes on
+  // from there. The recorder's heartbeats alone make every real step far shorter.
+  constexpr std::uint64_t kMaxStepNs = 60'000'000'000;
+  std::uint64_t prev_log = 0, published = 0, failed = 0, jumps = 0;
+  bool first = true;
+  double elapsed_ns = 0;  // recorded time replayed so far, the jumps left out
   const auto start = SteadyClock::now();
   reader.read_messages(
       [&](const mcap::MessageView& m) {
         if (node::shutdown_requested()) return false;
-        if (first_log == 0) first_log = m.log_time_ns;
-        const auto due = start + std::chrono::nanoseconds(static_cast<std::int64_t>(
-                                     static_cast<double>(m.log_time_ns - first_log) / rate));
-        std::this_thread::sleep_until(due);
+        if (!first) {
+          if (m.log_time_ns < prev_log || m.log_time_ns - prev_log > kMaxStepNs) {
+            if (jumps++ < 5) {
+              std::fprintf(stderr,
+                           "rehab replay: message %llu of %s: log time %llu ns is %s the previous one (%llu ns); "
+                           "published without waiting\n",
+                           static_cast<unsigned long long>(m.sequence), m.channel->topic.c_str(),
+                           static_cast<unsigned long long>(m.log_time_ns),
+                           m.log_time_ns < prev_log ? "before" : "more than 60 s after",
+                           static_cast<unsigned long long>(prev_log));
+            }
+          } else {
+            elapsed_ns += static_cast<double>(m.log_time_ns - prev_log);
+          }
+        }
+        first = false;
+        prev_log = m.log_time_ns;
+        const auto due = start + std::chrono::nanoseconds(static_cast<std::int64_t>(elapsed_ns / rate));
+        // In slices, so that Ctrl-C is heard within one.
+        while (SteadyClock::now() < due && !node::shutdown_requested()) {
+          std::this_thread::sleep_until(std::min(due, SteadyClock::now() + std::chrono::milliseconds(200)));
+        }
         auto it = channels.find(m.channel->id);
         if (it != channels.end()) {
           if (it->second->publish(m.data, m.size)) ++published;
@@ -168,9 +192,10 @@ int cmd_replay(int argc, char** argv) {
         return true;
       },
       ids);
-  std::printf("replayed %llu messages (%llu could not be decoded)\n", static_cast<unsigned long long>(published),
-              static_cast<unsigned long long>(failed));
-  return failed == 0 ? 0 : 1;
+  std::printf("replayed %llu messages (%llu could not be decoded, %llu log-time jumps not waited for)\n",
+              static_cast<unsigned long long>(published), static_cast<unsigned long long>(failed),
+              static_cast<unsigned long long>(jumps));
+  return failed == 0 && jumps == 0 ? 0 : 1;
 }
 
 }  // namespace rehab::system_cli

@@ -1,6 +1,8 @@
 #include "rehab/mcap/cdr.hpp"
 
+#include <algorithm>
 #include <charconv>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -39,13 +41,24 @@ size_t primitive_size(Kind k) {
   }
 }
 
-// Smallest number of bytes one element can occupy: bounds a sequence count against the bytes left
-// so a corrupt count cannot make us allocate gigabytes.
-size_t min_size(const Type& t) {
+size_t saturating_add(size_t a, size_t b) { return a > SIZE_MAX - b ? SIZE_MAX : a + b; }
+size_t saturating_mul(size_t a, size_t b) { return b != 0 && a > SIZE_MAX / b ? SIZE_MAX : a * b; }
+
+// Smallest number of bytes one element can occupy (alignment aside): bounds a sequence or array
+// count against the bytes left so a corrupt count cannot make us allocate gigabytes. A struct
+// occupies at least the sum of its members; an empty struct nothing (the value budget bounds it).
+size_t min_size(const Type& t, int depth = 0) {
   const Type& r = idl::resolved(t);
   const size_t p = primitive_size(r.kind);
   if (p != 0) return p;
   if (r.kind == Kind::kString || r.kind == Kind::kSequence) return 4;
+  if (depth > kMaxDepth) return 0;
+  if (r.kind == Kind::kArray) return saturating_mul(r.bound, min_size(*r.element, depth + 1));
+  if (r.kind == Kind::kStruct) {
+    size_t sum = r.base != nullptr ? min_size(*r.base, depth + 1) : 0;
+    for (const idl::Field& f : r.fields) sum = saturating_add(sum, min_size(*f.type, depth + 1));
+    return sum;
+  }
   return 0;
 }
 
@@ -71,11 +84,19 @@ struct Path {
 
 class Decoder {
  public:
-  Decoder(const uint8_t* data, size_t size, bool swap) : p_(data), n_(size), swap_(swap) {}
+  // Every value decoded costs one unit of a budget of the payload's size plus 1024: a value takes
+  // at least one byte unless it is an empty struct, so no real message reaches it, and a schema
+  // of empty structs in large arrays cannot make one message of a few bytes fill the memory.
+  Decoder(const uint8_t* data, size_t size, bool swap)
+      : p_(data), n_(size), swap_(swap), budget_(saturating_add(size, 1024)) {}
   std::string error;
 
   bool value(const Type& t, nlohmann::json& out, const Path& path, int depth) {
     if (depth > kMaxDepth) return fail(path, "nesting deeper than 64");
+    if (++values_ > budget_) {
+      return fail(path, "more than " + std::to_string(budget_) + " values in a payload of " +
+                            std::to_string(n_) + " bytes (a schema of empty structs?)");
+    }
     const Type& r = idl::resolved(t);
     switch (r.kind) {
       case Kind::kBool: {
@@ -163,7 +184,7 @@ class Decoder {
         }
         out = nlohmann::json::array();
         auto& arr = out.get_ref<nlohmann::json::array_t&>();
-        arr.reserve(count);
+        arr.reserve(std::min<size_t>(count, budget_ - std::min(values_, budget_)));
         for (uint32_t i = 0; i < count; ++i) {
           arr.emplace_back();
           const Path item{&path, nullptr, i};
@@ -232,6 +253,8 @@ class Decoder {
   size_t n_;
   size_t pos_ = 0;
   bool swap_;
+  size_t budget_;
+  size_t values_ = 0;
 };
 
 }  // namespace

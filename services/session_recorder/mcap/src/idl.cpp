@@ -251,6 +251,21 @@ class Parser {
   }
   std::string qualify(const std::string& n) const { return scope_.empty() ? n : scope_ + "::" + n; }
 
+  // Modules and sequences nest by recursion in this parser: at most kMaxNesting deep.
+  static constexpr std::size_t kMaxNesting = 64;
+  struct Nesting {
+    Nesting(Parser& p, const Token& at, const char* what) : parser(p) {
+      if (++parser.nesting_ > kMaxNesting) {
+        parser.fail_at(at, std::string(what) + " nested more than " + std::to_string(kMaxNesting) + " deep");
+      }
+    }
+    ~Nesting() { --parser.nesting_; }
+    Nesting(const Nesting&) = delete;
+    Nesting& operator=(const Nesting&) = delete;
+    Parser& parser;
+  };
+  std::size_t nesting_ = 0;
+
   Type* make(Kind k) {
     schema_->types_.push_back(std::make_unique<Type>());
     Type* t = schema_->types_.back().get();
@@ -305,6 +320,8 @@ class Parser {
       next();
       const std::string name = ident();
       expect("{");
+      // Bounded, as every nesting here: a hostile schema must not overflow the stack.
+      const Nesting guard(*this, t, "modules");
       const std::string saved = scope_;
       scope_ = qualify(name);
       while (!accept("}")) {
@@ -480,6 +497,7 @@ class Parser {
   Type* array_dims(Type* element) {
     std::vector<uint32_t> dims;
     while (accept("[")) {
+      if (dims.size() == kMaxNesting) fail_at(peek(), "more than " + std::to_string(kMaxNesting) + " array dimensions");
       dims.push_back(bound_expr());
       expect("]");
     }
@@ -581,6 +599,7 @@ class Parser {
     if (w == "sequence") {
       next();
       expect("<");
+      const Nesting guard(*this, t, "sequences");
       Type* seq = make(Kind::kSequence);
       seq->element = type_spec();
       if (accept(",")) seq->bound = bound_expr();

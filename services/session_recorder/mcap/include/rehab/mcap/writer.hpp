@@ -28,6 +28,9 @@ struct WriterOptions {
   std::chrono::milliseconds flush_interval{500};
   // Also fdatasync() on each flush: survives power loss, not only a process crash (slower).
   bool sync_on_flush = false;
+  // Refuse a file that already exists (O_EXCL) instead of truncating it: the recorder never
+  // overwrites a recording (two restarts in one second once gave two files one name).
+  bool exclusive = false;
   int zstd_level = 3;
   std::string profile;  // MCAP header profile; empty for plain omgidl/cdr recordings
   std::string library = "rehab-mcap 0.1.0";
