@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -112,6 +113,115 @@ TEST(Cli, InfoRecoverAndExport) {
   EXPECT_EQ(j[77]["sequence"], 77);
   EXPECT_EQ(j[77]["message"], test::to_json(test::make_sample(77)));
   EXPECT_EQ(run({"export", path, "--topic", "rehab/nope", "--json", "--out", dir + "/x.json"}), 1);
+}
+
+TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
+  // 3000 messages in chunks of about 1 KiB (zstd, with CRCs). One bit flipped at 60 places across
+  // the file, one copy each: every export either gives back every message unchanged with exit 0,
+  // or exits 1 having said on stderr what it skipped or could not read.
+  const std::string dir = test::make_temp_dir("bitflip");
+  const std::string path = dir + "/rec.mcap";
+  {
+    Writer w;
+    WriterOptions o;
+    o.chunk_size_bytes = 1024;
+    w.open(path, o);
+    const uint16_t sc = w.add_schema(test::kSampleType, "omgidl", std::string(test::kTestIdl));
+    const uint16_t ch = w.add_channel("rehab/test/sample", "cdr", sc);
+    for (uint32_t i = 0; i < 3000; ++i) {
+      const auto b = test::encode(test::make_sample(i));
+      w.write_message(ch, i, 1000 + i, 1000 + i, b.data(), b.size());
+    }
+    w.close();
+  }
+  const std::string bytes = slurp(path);
+  int silent_loss = 0, refused = 0, intact = 0, skipped_named = 0;
+  for (int k = 0; k < 60; ++k) {
+    std::string copy = bytes;
+    const std::size_t at = 8 + (copy.size() - 16) * static_cast<std::size_t>(k) / 60;  // past the magic
+    copy[at] = static_cast<char>(copy[at] ^ (1 << (k % 8)));
+    const std::string flipped = dir + "/flip.mcap";
+    {
+      std::ofstream f(flipped, std::ios::binary | std::ios::trunc);
+      f << copy;
+    }
+    const std::string out = dir + "/flip.json";
+    std::remove(out.c_str());
+    testing::internal::CaptureStderr();
+    const int rc = run({"export", flipped, "--topic", "rehab/test/sample", "--json", "--out", out, "--quiet"});
+    const std::string err = testing::internal::GetCapturedStderr();
+    if (rc == 0) {
+      const auto j = nlohmann::json::parse(slurp(out));
+      bool whole = j.size() == 3000;
+      for (std::size_t i = 0; whole && i < j.size(); ++i) {
+        whole = j[i]["message"] == test::to_json(test::make_sample(static_cast<uint32_t>(i)));
+      }
+      if (whole) {
+        ++intact;
+      } else {
+        ++silent_loss;
+        ADD_FAILURE() << "flip at byte " << at << ": exit 0 with " << j.size() << " messages";
+      }
+    } else {
+      ++refused;
+      EXPECT_FALSE(err.empty()) << "flip at byte " << at << ": exit " << rc << " without a word";
+      if (err.find("skipped bytes ") != std::string::npos) ++skipped_named;
+    }
+  }
+  std::printf("bit flips: %d refused with a message (%d naming the skipped bytes), %d read intact, %d silent\n",
+              refused, skipped_named, intact, silent_loss);
+  EXPECT_EQ(silent_loss, 0);
+  EXPECT_GT(skipped_named, 30);  // most flips land in a chunk's compressed records
+  // --allow-damaged: the same damaged file exports what can be read, exit 0, still saying so.
+  std::string copy = bytes;
+  copy[bytes.size() / 2] = static_cast<char>(copy[bytes.size() / 2] ^ 0x10);
+  {
+    std::ofstream f(dir + "/flip.mcap", std::ios::binary | std::ios::trunc);
+    f << copy;
+  }
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(run({"export", dir + "/flip.mcap", "--topic", "rehab/test/sample", "--json", "--out", dir + "/a.json",
+                 "--quiet", "--allow-damaged"}),
+            0);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("skipped bytes "), std::string::npos) << err;
+  EXPECT_NE(err.find(" lost"), std::string::npos) << err;
+  EXPECT_LT(nlohmann::json::parse(slurp(dir + "/a.json")).size(), 3000u);
+
+  // One record length made huge (the third chunk's): the linear scan cannot get past it, and the
+  // summary's chunk index lets the reader resume after it (it once read up to it and said nothing).
+  copy = bytes;
+  std::size_t at = 8, chunks = 0;
+  while (at + 9 <= copy.size()) {
+    uint64_t len = 0;
+    std::memcpy(&len, copy.data() + at + 1, 8);
+    if (static_cast<uint8_t>(copy[at]) == 0x06 && ++chunks == 3) {
+      const uint64_t huge = 1ull << 40;
+      std::memcpy(copy.data() + at + 1, &huge, 8);
+      break;
+    }
+    at += 9 + len;
+  }
+  ASSERT_EQ(chunks, 3u);
+  {
+    std::ofstream f(dir + "/len.mcap", std::ios::binary | std::ios::trunc);
+    f << copy;
+  }
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(run({"export", dir + "/len.mcap", "--topic", "rehab/test/sample", "--json", "--out", dir + "/l.json",
+                 "--quiet"}),
+            1);
+  const std::string len_err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(len_err.find("unreadable records (a damaged record length?)"), std::string::npos) << len_err;
+  const auto resumed = nlohmann::json::parse(slurp(dir + "/l.json"));
+  EXPECT_GT(resumed.size(), 2800u);  // all but one chunk's messages
+  EXPECT_LT(resumed.size(), 3000u);
+  EXPECT_EQ(resumed.back()["message"], test::to_json(test::make_sample(2999)));
+  testing::internal::CaptureStdout();
+  EXPECT_EQ(run({"record", "info", dir + "/len.mcap"}), 1);
+  const std::string info = testing::internal::GetCapturedStdout();
+  EXPECT_NE(info.find("DAMAGED (summary and footer valid"), std::string::npos) << info;
+  EXPECT_NE(info.find("unreadable:  bytes "), std::string::npos) << info;
 }
 
 // Session topics with the field names the report reads.

@@ -87,6 +87,26 @@ bool topic_matches(const std::string& topic, const std::string& wanted) {
          topic[topic.size() - wanted.size() - 1] == '/';
 }
 
+std::vector<std::string> describe_skipped(const mcap::ScanReport& report) {
+  std::vector<std::string> out;
+  for (const auto& s : report.skipped) {
+    if (s.length == 0) {  // a shortfall no byte range explains
+      out.push_back(s.reason);
+      continue;
+    }
+    std::string line = "bytes " + std::to_string(s.offset) + "-" + std::to_string(s.offset + s.length) + " (" +
+                       std::to_string(s.length) + " bytes): " + s.reason;
+    line += s.times_known ? "; messages logged " + format_time_ns(s.start_ns) + " to " + format_time_ns(s.end_ns) +
+                                " lost"
+                          : "; the messages it held are lost (their times unknown)";
+    out.push_back(std::move(line));
+  }
+  if (report.skipped_ranges > report.skipped.size()) {
+    out.push_back(std::to_string(report.skipped_ranges - report.skipped.size()) + " further ranges skipped");
+  }
+  return out;
+}
+
 std::string format_time_ns(uint64_t ns) {
   const auto secs = static_cast<std::time_t>(ns / 1000000000ull);
   std::tm tm{};

@@ -15,13 +15,16 @@ using mcap::idl::Type;
 namespace {
 
 const char* kExportHelp =
-    "usage: rehab export FILE --topic T (--csv | --json) [--out F] [--quiet]\n\n"
+    "usage: rehab export FILE --topic T (--csv | --json) [--out F] [--quiet] [--allow-damaged]\n\n"
     "Decodes every message of topic T (CDR, with the IDL schema stored in the recording) and\n"
     "writes it as CSV or JSON to F (default: standard output).\n"
     "  CSV: columns log_time_ns, publish_time_ns, sequence, then the fields; nested structs and\n"
     "       fixed arrays become columns ('pose.x', 'gain[0]'), a sequence is one cell of JSON.\n"
     "  JSON: an array of {log_time_ns, publish_time_ns, sequence, message}. Enums are names.\n"
-    "Progress goes to standard error for recordings over 4 MiB unless --quiet.\n";
+    "Progress goes to standard error for recordings over 4 MiB unless --quiet.\n"
+    "A damaged part of the recording (a chunk whose CRC or compression fails, a malformed record)\n"
+    "is skipped and named on standard error with its byte range and time span; the exit status is\n"
+    "then 1, unless --allow-damaged (what could be read is written either way).\n";
 
 constexpr uint64_t kProgressThresholdBytes = 4 * 1024 * 1024;
 
@@ -72,7 +75,7 @@ int run_export(int argc, char** argv) {
   ParsedArgs args;
   std::string err;
   if (!parse_args(argc, argv, 1, {"--topic", "--out"},
-                  {"--csv", "--json", "--quiet", "--help", "-h"}, args, err)) {
+                  {"--csv", "--json", "--quiet", "--allow-damaged", "--help", "-h"}, args, err)) {
     std::fprintf(stderr, "rehab export: %s\n%s", err.c_str(), kExportHelp);
     return kExitUsage;
   }
@@ -195,9 +198,18 @@ int run_export(int argc, char** argv) {
     std::fprintf(stderr, "rehab export: writing the output failed\n");
     return kExitFailure;
   }
+  const auto skipped = describe_skipped(reader.report());
+  for (const auto& line : skipped) {
+    std::fprintf(stderr, "rehab export: %s: skipped %s\n", args.positional[0].c_str(), line.c_str());
+  }
   if (bad > 0) {
     std::fprintf(stderr, "rehab export: %llu messages of '%s' could not be decoded; first: %s\n",
                  static_cast<unsigned long long>(bad), topic.c_str(), first_error.c_str());
+    return kExitFailure;
+  }
+  if (!skipped.empty() && !args.has("--allow-damaged")) {
+    std::fprintf(stderr, "rehab export: the recording is damaged: its messages in the ranges above are not in the "
+                         "output (--allow-damaged: exit 0 anyway)\n");
     return kExitFailure;
   }
   return kExitOk;

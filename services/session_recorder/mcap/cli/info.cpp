@@ -51,9 +51,12 @@ int run_info(int argc, char** argv) {
   std::printf("header:      profile '%s', library '%s'\n", reader.profile().c_str(),
               reader.library().c_str());
   const bool whole = rep.has_footer && rep.summary_valid;
+  const auto gaps = describe_skipped(rep);
   std::printf("state:       %s\n",
-              whole ? "complete (summary and footer valid)"
-                    : "INCOMPLETE (no valid summary/footer): run 'rehab record recover'");
+              !whole ? "INCOMPLETE (no valid summary/footer): run 'rehab record recover'"
+              : gaps.empty() ? "complete (summary and footer valid)"
+                             : "DAMAGED (summary and footer valid, but part of the data section cannot be read)");
+  for (const auto& g : gaps) std::printf("unreadable:  %s\n", g.c_str());
   if (!whole) {
     std::printf("readable to: byte %llu of %llu\n",
                 static_cast<unsigned long long>(rep.data_end_offset),
@@ -107,7 +110,7 @@ int run_info(int argc, char** argv) {
     std::printf("problems:\n");
     for (const auto& p : rep.problems) std::printf("  %s\n", p.c_str());
   }
-  return crc_ok && rep.damaged_chunks == 0 ? kExitOk : kExitFailure;
+  return crc_ok && rep.damaged_chunks == 0 && gaps.empty() ? kExitOk : kExitFailure;
 }
 
 int run_recover(int argc, char** argv) {

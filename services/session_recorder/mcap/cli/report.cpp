@@ -32,7 +32,7 @@ using nlohmann::json;
 namespace {
 
 const char* kReportHelp =
-    "usage: rehab report FILE [--out DIR] [--format svg|png] [--quiet]\n\n"
+    "usage: rehab report FILE [--out DIR] [--format svg|png] [--quiet] [--allow-damaged]\n\n"
     "Writes into DIR (default: FILE without '.mcap' plus '-report'):\n"
     "  repetitions.csv   per repetition: final state, EMG trigger, FES onset, Mech onset and\n"
     "                    completion times (s), range of motion when recorded\n"
@@ -48,7 +48,10 @@ const char* kReportHelp =
     "Topics read: rehab/session/outcome, rehab/emg/frames, rehab/emg/triggers,\n"
     "rehab/robot/joint_state, rehab/session/state, rehab/pain/estimate, rehab/session/calibration\n"
     "(also with a prefix).\n"
-    "Plots need gnuplot; a plot whose topic or field is missing is skipped and listed.\n";
+    "Plots need gnuplot; a plot whose topic or field is missing is skipped and listed.\n"
+    "A damaged part of the recording is skipped and listed, with its byte range and time span, in\n"
+    "report.md (\"Damaged recording\") and on standard error; the exit status is then 1, unless\n"
+    "--allow-damaged (the report is written either way).\n";
 
 constexpr const char* kOutcomeTopic = "rehab/session/outcome";
 constexpr const char* kEmgTopic = "rehab/emg/frames";
@@ -265,7 +268,7 @@ int run_gnuplot(const std::string& dir, const std::string& script, std::string& 
 int run_report(int argc, char** argv) {
   ParsedArgs args;
   std::string err;
-  if (!parse_args(argc, argv, 1, {"--out", "--format"}, {"--quiet", "--help", "-h"}, args, err)) {
+  if (!parse_args(argc, argv, 1, {"--out", "--format"}, {"--quiet", "--allow-damaged", "--help", "-h"}, args, err)) {
     std::fprintf(stderr, "rehab report: %s\n%s", err.c_str(), kReportHelp);
     return kExitUsage;
   }
@@ -426,6 +429,9 @@ int run_report(int argc, char** argv) {
         },
         ids, [&](uint64_t done, uint64_t total) { progress.update(done, total); });
   progress.finish(std::to_string(stats.message_count) + " messages read");
+  // What the reader could not deliver: never silent (a damaged chunk once removed a repetition).
+  const auto skipped = describe_skipped(reader.report());
+  for (const auto& line : skipped) notes.push_back("damaged recording: skipped " + line);
   for (const auto& [topic, n] : decode_errors) {
     notes.push_back(std::to_string(n) + " messages of " + topic + " could not be decoded");
   }
@@ -727,6 +733,11 @@ int run_report(int argc, char** argv) {
   for (const auto& n : notes) std::fprintf(stderr, "rehab report: %s\n", n.c_str());
   if (!plotted) {
     std::fprintf(stderr, "rehab report: %s\n", gp_error.c_str());
+    return kExitFailure;
+  }
+  if (!skipped.empty() && !args.has("--allow-damaged")) {
+    std::fprintf(stderr, "rehab report: the recording is damaged: the report lacks the messages of the ranges above "
+                         "(--allow-damaged: exit 0 anyway)\n");
     return kExitFailure;
   }
   return kExitOk;

@@ -52,6 +52,11 @@ struct Reader::Impl {
   std::vector<AttachmentInfo> attachments;
   ScanReport report;
   std::vector<DataItem> items;
+  // Chunks the summary's chunk index lists (offset, whole record length).
+  std::vector<std::pair<uint64_t, uint64_t>> indexed_chunks;
+  // Byte ranges of the data section the scan could not read (before a chunk it resumed at).
+  std::vector<ScanReport::Skipped> scan_gaps;
+  std::map<uint16_t, uint64_t>* counting = nullptr;  // messages seen per channel (read_messages)
   uint32_t data_end_crc = 0;
   uint64_t data_end_record_offset = 0;
   bool have_summary_stats = false;
@@ -68,7 +73,10 @@ struct Reader::Impl {
     if (lz4 != nullptr) LZ4F_freeDecompressionContext(lz4);
   }
 
+  std::string last_problem;
+
   void problem(uint64_t offset, const std::string& what) {
+    last_problem = what;
     if (report.problems.size() < kMaxProblems) {
       report.problems.push_back("offset " + std::to_string(offset) + ": " + what);
     } else if (report.problems.size() == kMaxProblems) {
@@ -189,6 +197,43 @@ struct Reader::Impl {
       report.data_end_offset = rec_offset + rec_len;
     }
     read_summary();
+    resume_from_chunk_index();
+  }
+
+  // A record the linear scan could not get past (a flipped length, say) hides every chunk after
+  // it. The summary's chunk index names them: each one that is where the index says, with the
+  // length it says, is read too, and the bytes between are reported as skipped.
+  void resume_from_chunk_index() {
+    if (!report.summary_valid || report.data_end_found || indexed_chunks.empty()) return;
+    uint64_t gap_start = report.data_end_offset;
+    uint64_t resumed = 0;
+    for (const auto& [offset, length] : indexed_chunks) {
+      if (offset < gap_start || length < detail::kRecordHeaderSize || offset > size || length > size - offset) {
+        continue;
+      }
+      ByteCursor h(data + offset, static_cast<size_t>(detail::kRecordHeaderSize));
+      uint8_t op = 0;
+      uint64_t len = 0;
+      if (!h.u8(op) || !h.u64(len) || op != detail::kOpChunk || detail::kRecordHeaderSize + len != length) continue;
+      if (offset > gap_start) {
+        ScanReport::Skipped g;
+        g.offset = gap_start;
+        g.length = offset - gap_start;
+        g.reason = "unreadable records (a damaged record length?)";
+        scan_gaps.push_back(g);
+      }
+      items.push_back({true, offset, length});
+      ++report.chunk_count;
+      ++resumed;
+      gap_start = offset + length;
+    }
+    report.skipped = scan_gaps;
+    report.skipped_ranges = scan_gaps.size();
+    if (resumed > 0) {
+      problem(report.data_end_offset, "the scan stopped here; resumed at " + std::to_string(resumed) +
+                                          " chunk(s) of the summary's chunk index after it");
+      report.data_end_offset = gap_start;
+    }
   }
 
   void read_summary() {
@@ -237,6 +282,11 @@ struct Reader::Impl {
       if (rop == detail::kOpSchema || rop == detail::kOpChannel) {
         // The summary repeats definitions; it also holds ones whose data-section copy was lost.
         parse_definition(rop, body, rlen, 0);
+      } else if (rop == detail::kOpChunkIndex) {
+        uint64_t start = 0, end = 0, chunk_offset = 0, chunk_length = 0;
+        if (r.u64(start) && r.u64(end) && r.u64(chunk_offset) && r.u64(chunk_length)) {
+          indexed_chunks.emplace_back(chunk_offset, chunk_length);
+        }
       } else if (rop == detail::kOpStatistics) {
         uint32_t map_len = 0;
         const uint8_t* m = nullptr;
@@ -371,6 +421,7 @@ struct Reader::Impl {
       return true;
     }
     if (!wanted.empty() && (ch >= wanted.size() || !wanted[ch])) return true;
+    if (counting != nullptr) ++(*counting)[ch];
     const auto it = channels.find(ch);
     if (it == channels.end()) return true;  // counted by the caller as unknown
     v.channel = &it->second;
@@ -492,6 +543,30 @@ bool Reader::read_messages(const MessageCallback& callback,
   }
   const uint64_t total = m.report.data_end_offset;
   uint64_t damaged = 0;
+  m.report.skipped.clear();
+  m.report.skipped_ranges = m.scan_gaps.size();
+  m.report.skipped = m.scan_gaps;
+  std::map<uint16_t, uint64_t> delivered;  // per wanted channel
+  m.counting = &delivered;
+  struct Reset {
+    Impl& m;
+    ~Reset() { m.counting = nullptr; }
+  } reset{m};
+  // A range whose messages were not delivered; a chunk's header holds its time span.
+  const auto skip = [&](const DataItem& item, uint64_t offset, uint64_t length) {
+    ++m.report.skipped_ranges;
+    if (m.report.skipped.size() >= kMaxProblems) return;
+    ScanReport::Skipped s;
+    s.offset = offset;
+    s.length = length;
+    s.reason = m.last_problem;
+    if (item.is_chunk) {
+      ByteCursor h(m.data + item.offset + detail::kRecordHeaderSize,
+                   static_cast<size_t>(item.length - detail::kRecordHeaderSize));
+      s.times_known = h.u64(s.start_ns) && h.u64(s.end_ns) && s.start_ns <= s.end_ns;
+    }
+    m.report.skipped.push_back(std::move(s));
+  };
   for (const DataItem& item : m.items) {
     if (progress) progress(item.offset, total);
     const uint8_t* body = m.data + item.offset + detail::kRecordHeaderSize;
@@ -499,13 +574,17 @@ bool Reader::read_messages(const MessageCallback& callback,
     bool bad = false;
     if (!item.is_chunk) {
       if (!m.deliver(body, body_len, wanted, callback, bad)) return false;
-      if (bad) m.problem(item.offset, "malformed Message record, skipped");
+      if (bad) {
+        m.problem(item.offset, "malformed Message record, skipped");
+        skip(item, item.offset, item.length);
+      }
       continue;
     }
     size_t n = 0;
     const uint8_t* recs = m.chunk_records(item, n);
     if (recs == nullptr) {
       ++damaged;
+      skip(item, item.offset, item.length);
       continue;
     }
     ByteCursor c(recs, n);
@@ -515,12 +594,14 @@ bool Reader::read_messages(const MessageCallback& callback,
       const uint8_t* rb = nullptr;
       if (!c.u8(op) || !c.u64(len) || !c.span(len, rb)) {
         m.problem(item.offset, "malformed record inside Chunk, rest of chunk skipped");
+        skip(item, item.offset, item.length);
         break;
       }
       if (op == detail::kOpMessage) {
         if (!m.deliver(rb, len, wanted, callback, bad)) return false;
         if (bad) {
           m.problem(item.offset, "malformed Message inside Chunk, skipped");
+          skip(item, item.offset, item.length);
           bad = false;
         }
       } else if (op == detail::kOpSchema || op == detail::kOpChannel) {
@@ -529,6 +610,23 @@ bool Reader::read_messages(const MessageCallback& callback,
     }
   }
   m.report.damaged_chunks = damaged;
+  // The summary's count per channel says whether anything went missing that no range explains.
+  if (m.have_summary_stats) {
+    for (const auto& [ch, expected] : m.summary_stats.channel_message_counts) {
+      if (!wanted.empty() && (ch >= wanted.size() || !wanted[ch])) continue;
+      const uint64_t got = delivered.count(ch) != 0 ? delivered.at(ch) : 0;
+      if (got >= expected) continue;
+      ++m.report.skipped_ranges;
+      if (m.report.skipped.size() < kMaxProblems) {
+        ScanReport::Skipped s;
+        const auto it = m.channels.find(ch);
+        s.reason = "the summary counts " + std::to_string(expected) + " messages of " +
+                   (it != m.channels.end() ? it->second.topic : "channel " + std::to_string(ch)) + ", " +
+                   std::to_string(got) + " were found";
+        m.report.skipped.push_back(std::move(s));
+      }
+    }
+  }
   if (progress) progress(total, total);
   return true;
 }

@@ -28,6 +28,18 @@ struct ScanReport {
   uint64_t damaged_chunks = 0;  // CRC mismatch or failed decompression, skipped when reading
   // Each names the byte offset and what was wrong; capped so a garbage file cannot flood it.
   std::vector<std::string> problems;
+  // What the last read_messages() could not deliver: byte ranges of the data section whose
+  // messages were skipped (a damaged chunk, a malformed record), with the time span the chunk's
+  // header declares when it could be read. Capped like problems (skipped_ranges counts them all).
+  struct Skipped {
+    uint64_t offset = 0;
+    uint64_t length = 0;
+    bool times_known = false;
+    uint64_t start_ns = 0, end_ns = 0;  // message log times the range held (times_known)
+    std::string reason;
+  };
+  std::vector<Skipped> skipped;
+  uint64_t skipped_ranges = 0;
 };
 
 struct MessageView {
