@@ -222,6 +222,29 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
   const std::string info = testing::internal::GetCapturedStdout();
   EXPECT_NE(info.find("DAMAGED (summary and footer valid"), std::string::npos) << info;
   EXPECT_NE(info.find("unreadable:  bytes "), std::string::npos) << info;
+
+  // A crashed recording (no summary: cut at 90 %) whose first chunk's length is damaged: the scan
+  // finds the chunks after it by their headers, and recover keeps them (it once kept 0).
+  copy = bytes.substr(0, bytes.size() * 9 / 10);
+  at = 8;
+  while (at + 9 <= copy.size()) {
+    uint64_t len = 0;
+    std::memcpy(&len, copy.data() + at + 1, 8);
+    if (static_cast<uint8_t>(copy[at]) == 0x06) {
+      const uint64_t huge = 1ull << 40;
+      std::memcpy(copy.data() + at + 1, &huge, 8);
+      break;
+    }
+    at += 9 + len;
+  }
+  {
+    std::ofstream f(dir + "/crashed.mcap", std::ios::binary | std::ios::trunc);
+    f << copy;
+  }
+  EXPECT_EQ(run({"record", "recover", dir + "/crashed.mcap"}), 0);
+  Reader recovered;
+  recovered.open(dir + "/crashed.recovered.mcap");
+  EXPECT_GT(recovered.statistics().message_count, 2000u);
 }
 
 // Session topics with the field names the report reads.

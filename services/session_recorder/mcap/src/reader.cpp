@@ -161,6 +161,8 @@ struct Reader::Impl {
                                 " record (needs " + std::to_string(len) + " bytes, " +
                                 std::to_string(size - rec_offset - detail::kRecordHeaderSize) +
                                 " present)");
+        // A crash's torn tail, or a damaged length with whole chunks behind it: look for them.
+        if (!first && resync(c, rec_offset)) continue;
         break;
       }
       const uint64_t rec_len = detail::kRecordHeaderSize + len;
@@ -192,12 +194,58 @@ struct Reader::Impl {
       }
       if (!ok) {
         problem(rec_offset, std::string("malformed ") + detail::opcode_name(op) + " record");
+        if (resync(c, rec_offset)) continue;
         break;
       }
       report.data_end_offset = rec_offset + rec_len;
     }
     read_summary();
     resume_from_chunk_index();
+    report.skipped = scan_gaps;
+    report.skipped_ranges = scan_gaps.size();
+  }
+
+  // A Chunk record at `at`: its opcode, a length within the file, and a header that agrees with
+  // that length to the byte (a known compression, start <= end). Random bytes virtually never do;
+  // the chunk's CRC is checked again when it is read.
+  bool plausible_chunk(uint64_t at) const {
+    if (at + detail::kRecordHeaderSize > size || data[at] != detail::kOpChunk) return false;
+    ByteCursor r(data + at, static_cast<size_t>(size - at));
+    uint8_t op = 0;
+    uint64_t len = 0, start = 0, end = 0, usize = 0, csize = 0;
+    uint32_t crc = 0, clen = 0;
+    if (!r.u8(op) || !r.u64(len) || len > r.remaining()) return false;
+    ByteCursor b(data + at + detail::kRecordHeaderSize, static_cast<size_t>(len));
+    if (!b.u64(start) || !b.u64(end) || !b.u64(usize) || !b.u32(crc) || !b.u32(clen) || clen > 4) return false;
+    const uint8_t* name_bytes = nullptr;
+    if (!b.span(clen, name_bytes)) return false;
+    const std::string compression(reinterpret_cast<const char*>(name_bytes), clen);
+    if (compression != "zstd" && compression != "lz4" && !compression.empty()) return false;
+    return b.u64(csize) && csize == b.remaining() && start <= end && usize <= kMaxChunkUncompressed &&
+           (!compression.empty() || csize == usize);
+  }
+
+  // After a record the scan cannot get past: the next plausible chunk after it, the bytes between
+  // a skipped range. False (the scan ends there, as a crash's torn tail does) when there is none.
+  bool resync(ByteCursor& c, uint64_t bad_offset) {
+    for (uint64_t at = bad_offset + 1; at + detail::kRecordHeaderSize <= size; ++at) {
+      const void* hit = std::memchr(data + at, detail::kOpChunk, static_cast<size_t>(size - at));
+      if (hit == nullptr) return false;
+      at = static_cast<uint64_t>(static_cast<const uint8_t*>(hit) - data);
+      if (!plausible_chunk(at)) continue;
+      ScanReport::Skipped g;
+      g.offset = bad_offset;
+      g.length = at - bad_offset;
+      g.reason = "unreadable records (a damaged record length?)";
+      scan_gaps.push_back(g);
+      problem(bad_offset, "resumed at the chunk at byte " + std::to_string(at));
+      ByteCursor from(data, size);
+      const uint8_t* skipped = nullptr;
+      from.span(at, skipped);
+      c = from;
+      return true;
+    }
+    return false;
   }
 
   // A record the linear scan could not get past (a flipped length, say) hides every chunk after
@@ -227,8 +275,6 @@ struct Reader::Impl {
       ++resumed;
       gap_start = offset + length;
     }
-    report.skipped = scan_gaps;
-    report.skipped_ranges = scan_gaps.size();
     if (resumed > 0) {
       problem(report.data_end_offset, "the scan stopped here; resumed at " + std::to_string(resumed) +
                                           " chunk(s) of the summary's chunk index after it");
