@@ -30,6 +30,16 @@ if(REHAB_WERROR)
   target_compile_options(rehab_warnings INTERFACE -Werror)
 endif()
 
+# Long fuzzing runs (tests/fuzz/README.md): every target built for libFuzzer, with ASan and UBSan.
+option(REHAB_FUZZ "Instrument every target for libFuzzer with ASan and UBSan (clang only)" OFF)
+if(REHAB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "REHAB_FUZZ needs clang: -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 enable_testing()
 include(GoogleTest)
 

@@ -1,40 +1,49 @@
-# libFuzzer target for the .fis parser (and what a parsed system must then survive: validation,
-# evaluation, writing and reading back). libFuzzer needs clang; under other compilers this
-# folder adds nothing. Build and run (see services/fuzzy_inference/engine/README.md):
-#   cmake -S /work/main -B build-fuzz -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
-#         -DREHAB_ONLY="services/fuzzy_inference/engine;tests/fuzz"
-#   cmake --build build-fuzz -j2 --target fuzz_fis_parser
-#   mkdir -p /tmp/fis_corpus   # new inputs go to the first folder, keep it out of the tree
-#   build-fuzz/bin/fuzz_fis_parser -max_total_time=300 -max_len=4096 -dict=tests/fuzz/fis.dict \
-#         /tmp/fis_corpus tests/fuzz/corpus/fis deploy/fis ../shared/data/fis
-if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  message(STATUS "tests/fuzz: compiler is ${CMAKE_CXX_COMPILER_ID}, libFuzzer targets need clang")
-  return()
-endif()
-if(NOT TARGET rehab_fuzzy)
-  message(STATUS "tests/fuzz: rehab_fuzzy is not part of this build, no .fis fuzzer")
-  return()
+# A fuzzer for every parser of untrusted bytes: configuration JSON (with the gateway's loader),
+# the .fis text and JSON of the fuzzy engine, EMG text rows, the MCAP reader with its IDL schemas
+# and CDR decoding, and the IDL parser with the CDR decoder on arbitrary payloads. Each is a
+# libFuzzer entry point. Under clang it is linked with libFuzzer (and ASan/UBSan); under other
+# compilers with fuzz_driver.cpp, which runs the corpus and bounded random mutations of it. The
+# short runs below are part of ctest; long, coverage-guided runs: tests/fuzz/README.md.
+set(_fuzz_clang OFF)
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set(_fuzz_clang ON)
 endif()
 
-# The engine's sources are compiled into the fuzzer so that they are instrumented too.
-get_target_property(_fuzzy_sources rehab_fuzzy SOURCES)
-get_target_property(_fuzzy_dir rehab_fuzzy SOURCE_DIR)
-list(TRANSFORM _fuzzy_sources PREPEND "${_fuzzy_dir}/")
-add_executable(fuzz_fis_parser fuzz_fis_parser.cpp ${_fuzzy_sources})
-target_include_directories(fuzz_fis_parser PRIVATE ${_fuzzy_dir}/include)
-target_link_libraries(fuzz_fis_parser PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json
-                      rehab_warnings)
-target_compile_options(fuzz_fis_parser PRIVATE -fsanitize=fuzzer,address,undefined
-                       -fno-sanitize-recover=undefined)
-target_link_options(fuzz_fis_parser PRIVATE -fsanitize=fuzzer,address,undefined)
+# rehab_fuzzer(NAME LIBRARY MAX_LEN [FIXTURE name] CORPUS...)
+function(rehab_fuzzer name lib max_len)
+  cmake_parse_arguments(F "" "FIXTURE" "" ${ARGN})
+  if(NOT TARGET ${lib})
+    message(STATUS "tests/fuzz: ${lib} is not part of this build, no ${name}")
+    return()
+  endif()
+  if(_fuzz_clang)
+    add_executable(${name} ${name}.cpp)
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    # libFuzzer writes new inputs into the first corpus folder: one in the build tree.
+    set(_scratch ${CMAKE_CURRENT_BINARY_DIR}/${name}_corpus)
+    file(MAKE_DIRECTORY ${_scratch})
+    set(_args -runs=20000 -seed=1 -max_len=${max_len} -max_total_time=15 -rss_limit_mb=2048 ${_scratch}
+              ${F_UNPARSED_ARGUMENTS})
+  else()
+    add_executable(${name} ${name}.cpp fuzz_driver.cpp)
+    set(_args --runs 20000 --seconds 15 --seed 1 --max-len ${max_len} ${F_UNPARSED_ARGUMENTS})
+  endif()
+  target_link_libraries(${name} PRIVATE ${lib} rehab_warnings)
+  add_test(NAME fuzz.${name}_smoke COMMAND ${name} ${_args} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(fuzz.${name}_smoke PROPERTIES TIMEOUT 120)
+  if(F_FIXTURE)
+    set_tests_properties(fuzz.${name}_smoke PROPERTIES FIXTURES_REQUIRED ${F_FIXTURE})
+  endif()
+endfunction()
 
-# A short smoke run in ctest (seconds); the multi-minute run is the command above. libFuzzer
-# writes new inputs into the first corpus folder, so that one is in the build tree.
-set(_fis_scratch_corpus ${CMAKE_CURRENT_BINARY_DIR}/fis_corpus)
-file(MAKE_DIRECTORY ${_fis_scratch_corpus})
-add_test(NAME fuzzy.fuzz_fis_parser_smoke
-         COMMAND fuzz_fis_parser -runs=3000 -seed=1 -max_len=4096
-                 -dict=${CMAKE_CURRENT_SOURCE_DIR}/fis.dict ${_fis_scratch_corpus}
-                 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/fis ${CMAKE_SOURCE_DIR}/deploy/fis
-                 ${REHAB_SHARED_DIR}/data/fis)
-set_tests_properties(fuzzy.fuzz_fis_parser_smoke PROPERTIES TIMEOUT 120)
+set(_c ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
+rehab_fuzzer(fuzz_fis_parser rehab_fuzzy 4096 ${_c}/fis ${CMAKE_SOURCE_DIR}/deploy/fis ${REHAB_SHARED_DIR}/data/fis)
+rehab_fuzzer(fuzz_fis_json rehab_fuzzy 8192 ${_c}/fis_json)
+rehab_fuzzer(fuzz_config_json rehab_gateway 4096 ${CMAKE_SOURCE_DIR}/deploy)
+rehab_fuzzer(fuzz_emg_rows rehab_dsp 4096 ${_c}/emg_rows)
+rehab_fuzzer(fuzz_idl_cdr rehab_mcap 4096 ${_c}/idl_cdr)
+# The recordings written by tests/unit/mcap's fixture (one recovered after SIGKILL) and the crafted
+# ones of ../shared/data/hostile.
+rehab_fuzzer(fuzz_mcap_reader rehab_mcap 65536 FIXTURE mcap_js_files
+             ${CMAKE_BINARY_DIR}/tests/unit/mcap/js_fixture ${REHAB_SHARED_DIR}/data/hostile/mcap)

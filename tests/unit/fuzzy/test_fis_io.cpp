@@ -117,6 +117,17 @@ TEST(FisIo, JsonRoundTripIsExact) {
   EXPECT_TRUE(fis_from_json(to_json(s)) == s);
 }
 
+TEST(FisIo, AJsonNumberBeyondADoubleIsAFisError) {
+  // Found by fuzz_fis_json: nlohmann's out_of_range (406) escaped as another exception type.
+  try {
+    parse_fis_json(R"({"name": "x", "inputs": [{"min": 6e667}]})", "big.json");
+    ADD_FAILURE() << "accepted";
+  } catch (const FisError& e) {
+    EXPECT_NE(std::string(e.what()).find("invalid JSON"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("6e667"), std::string::npos) << e.what();
+  }
+}
+
 TEST(FisIo, JsonErrorsNameThePath) {
   nlohmann::json j = to_json(load_fis_file(kTipper));
   auto expect_json_error = [](const nlohmann::json& bad, const std::string& fragment) {

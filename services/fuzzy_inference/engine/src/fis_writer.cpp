@@ -270,7 +270,8 @@ FisSystem parse_fis_json(std::string_view text, const std::string& source) {
   json j;
   try {
     j = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // A syntax error, and also a number beyond a double (out_of_range 406, found by fuzz_fis_json).
     throw FisError(source, std::string("invalid JSON: ") + e.what());
   }
   return fis_from_json(j, source);
