@@ -12,6 +12,7 @@ packages=(
   libfuzzylite-dev fuzzylite gnuplot-nox
   python3 python3-scipy python3-numpy
   clang libclang-rt-14-dev
+  cyclonedds-dev cyclonedds-tools
   iproute2 openssl procps
 )
 command -v node > /dev/null 2>&1 || packages+=(nodejs)
