@@ -14,6 +14,10 @@ add_test(NAME fault.coordinator_sigstop
                  --fault sigstop --runs 3)
 set_tests_properties(fault.coordinator_kill fault.coordinator_sigstop PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 # rehab estop from a separate process → every actuator safe (issue 7's bound: 50 ms), latched.
+add_test(NAME fault.recorder_disk_full_pauses
+         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/disk_full_test.py --bin ${CMAKE_BINARY_DIR}/bin
+                 --src ${CMAKE_SOURCE_DIR})
+set_tests_properties(fault.recorder_disk_full_pauses PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 add_test(NAME fault.estop_latched
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/estop_test.py --bin ${CMAKE_BINARY_DIR}/bin
                  --src ${CMAKE_SOURCE_DIR} --runs 2)

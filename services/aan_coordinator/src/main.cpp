@@ -469,6 +469,11 @@ class CheckpointWriter {
     return revision;
   }
   std::uint64_t done() const { return file_.empty() ? submitted_.load() : done_.load(); }
+  // Why the latest checkpoint could not be written ("" when it was): crash recovery is off then.
+  std::string problem() {
+    std::lock_guard<std::mutex> l(mutex_);
+    return problem_;
+  }
 
  private:
   void run() {
@@ -480,9 +485,12 @@ class CheckpointWriter {
       pending_.clear();
       const std::uint64_t revision = submitted_.load();
       lock.unlock();
-      if (!write_file_atomically(file_, text)) log_->error("checkpoint {} not written: {}", file_, std::strerror(errno));
+      const bool ok = write_file_atomically(file_, text);
+      const std::string why = ok ? std::string() : std::strerror(errno);
+      if (!ok) log_->error("checkpoint {} not written: {}", file_, why);
       done_ = revision;
       lock.lock();
+      problem_ = why;  // the latest write's: a freed disk clears it
     }
   }
   std::string file_;
@@ -490,6 +498,7 @@ class CheckpointWriter {
   std::mutex mutex_;
   std::condition_variable cv_;
   std::string pending_;
+  std::string problem_;
   std::atomic<std::uint64_t> submitted_{0}, done_{0};
   bool stop_ = false;
   std::thread thread_;
@@ -884,6 +893,7 @@ int run(int argc, char** argv) {
   std::uint64_t calibration_revision_published = 0;
   auto published_phase = sess.outputs().phase;
   node::PeriodicLoop loop(topics::kCommandRefreshPeriod);
+  bool recording_fault_paused = false;  // this episode of a recorder FAULT has paused the session
   auto next_state = SteadyClock::now();
   auto next_heartbeat = SteadyClock::now();
   health.set_state(msg::HEALTH_OK);
@@ -896,6 +906,13 @@ int run(int argc, char** argv) {
     const bool heartbeat_due = SteadyClock::now() >= next_heartbeat;
     if (heartbeat_due) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
+      // A checkpoint that cannot be written (a full disk) silently ended crash recovery: say so.
+      if (const auto why = checkpoint_writer.problem(); !why.empty()) {
+        health.set_state(msg::HEALTH_DEGRADED, "crash recovery off: the checkpoint " + checkpoint_file +
+                                                   " cannot be written: " + why);
+      } else {
+        health.set_state(msg::HEALTH_OK);
+      }
       health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
                      joint_reader->sequence_gaps() + trigger_reader->sequence_gaps());
     }
@@ -976,6 +993,31 @@ int run(int argc, char** argv) {
       safety_writer->write(ev);
     }
     watchdog_reason = loss_key;
+    // A recording that cannot be written (the recorder's heartbeat says FAULT: a full disk, an I/O
+    // error) pauses a running session, once per episode: the therapist sees why and decides; a
+    // resume goes on unrecorded until the recorder can write again. (The recorder is not a
+    // required service: losing its process does not stop therapy, a restart continues the file.)
+    {
+      const auto rec = services.find("session_recorder");
+      const bool recorder_fault = rec != services.end() && rec->second.second == msg::HEALTH_FAULT &&
+                                  SteadyClock::now() - rec->second.first <
+                                      std::chrono::duration<double>(cfg.service_timeout_s);
+      if (recorder_fault && !recording_fault_paused && lost.empty() &&
+          (phase_before == session::Phase::kRunning || phase_before == session::Phase::kReturning)) {
+        auto pause = session::Command::make(session::CommandKind::kPause, 0.0, session::StimMode::kOff);
+        pause.origin = "aan_coordinator";
+        const auto r = sess.command(t, pause);
+        log->error("the recording cannot be written: session {}", r.accepted ? "paused" : "not paused: " + r.reason);
+        msg::SafetyEvent ev;
+        ev.kind(msg::SAFETY_SERVICE_FAULT);
+        ev.source("aan_coordinator");
+        ev.subject("session_recorder");
+        ev.reason("the recording cannot be written: session paused until the therapist resumes");
+        safety_writer->write(ev);
+        recording_fault_paused = true;
+      }
+      if (!recorder_fault) recording_fault_paused = false;
+    }
     // Commands, refreshed every period so the bridges' deadlines hold while we are alive.
     decide_and_command(t, 0);
     const auto& out = sess.outputs();

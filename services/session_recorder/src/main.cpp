@@ -162,10 +162,12 @@ int run(int argc, char** argv) {
   qopt.capacity_bytes = static_cast<std::size_t>(cfg.queue_mb * 1024 * 1024);
   std::mutex event_mutex;
   std::string loss_detail;
+  bool cannot_write = false;  // the file refused data (a full disk, an I/O error): a fault, kept
   mcap::RecordingQueue queue(path, wopt, qopt, [&](const mcap::RecordingEvent& e) {
     std::lock_guard<std::mutex> lock(event_mutex);
     loss_detail = std::to_string(e.total_lost) + " messages lost (last: " + std::to_string(e.count) + " " +
                   mcap::drop_reason_name(e.reason) + (e.detail.empty() ? "" : ", " + e.detail) + ")";
+    if (e.reason == mcap::DropReason::kDiskFull || e.reason == mcap::DropReason::kWriteError) cannot_write = true;
   });
 
   std::map<std::string, std::string> meta{{"software", "hybrid-rehab 0.1.0"},
@@ -221,12 +223,31 @@ int run(int argc, char** argv) {
     const auto st = queue.stats();
     {
       std::lock_guard<std::mutex> lock(event_mutex);
-      if (!loss_detail.empty()) health.set_state(msg::HEALTH_DEGRADED, loss_detail);
+      // A recording that cannot be written is a fault (the coordinator pauses the session for the
+      // therapist to see); one that dropped messages under load is degraded.
+      if (cannot_write) {
+        health.set_state(msg::HEALTH_FAULT, "cannot write the recording " + path + ": " + loss_detail);
+      } else if (!loss_detail.empty()) {
+        health.set_state(msg::HEALTH_DEGRADED, loss_detail);
+      }
     }
     health.publish(st.messages_durable, 0, 0, st.total_lost());
   }
   // Delete the readers first so nothing is pushed while the queue drains.
   recorders.clear();
+  {
+    // What was lost, in the file itself (when it can still be written): a reader that finds this
+    // record knows the recording is not whole even though its summary and CRCs are fine.
+    const auto lost = queue.stats();
+    if (lost.total_lost() > 0) {
+      queue.write_metadata("recording_losses",
+                           {{"messages_lost", std::to_string(lost.total_lost())},
+                            {"queue_full", std::to_string(lost.dropped_queue_full)},
+                            {"too_large", std::to_string(lost.dropped_too_large)},
+                            {"disk_full", std::to_string(lost.lost_disk_full)},
+                            {"write_error", std::to_string(lost.lost_write_error)}});
+    }
+  }
   const auto status = queue.stop();
   const auto st = queue.stats();
   log->info("stopped: {} messages recorded ({} bytes), {} lost; file {}{}", st.messages_durable,

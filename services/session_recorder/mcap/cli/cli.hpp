@@ -58,6 +58,9 @@ std::string format_time_ns(uint64_t ns);
 // What the reader skipped in its last read, one line each ("bytes 1200-5300 (4100 bytes): Chunk
 // CRC mismatch, skipped; messages logged 12:00:01.000 to 12:00:02.000 lost"); empty when nothing.
 std::vector<std::string> describe_skipped(const mcap::ScanReport& report);
+// describe_skipped(reader.report()), and what the recorder itself wrote it lost (its
+// "recording_losses" metadata: messages dropped under load or refused by a full disk).
+std::vector<std::string> describe_losses(const mcap::Reader& reader);
 
 // Exact match, or `wanted` after a '/' prefix ("bed2/rehab/emg/frames" matches "rehab/emg/frames").
 bool topic_matches(const std::string& topic, const std::string& wanted);

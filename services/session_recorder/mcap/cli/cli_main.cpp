@@ -94,7 +94,7 @@ std::vector<std::string> describe_skipped(const mcap::ScanReport& report) {
       out.push_back(s.reason);
       continue;
     }
-    std::string line = "bytes " + std::to_string(s.offset) + "-" + std::to_string(s.offset + s.length) + " (" +
+    std::string line = "skipped bytes " + std::to_string(s.offset) + "-" + std::to_string(s.offset + s.length) + " (" +
                        std::to_string(s.length) + " bytes): " + s.reason;
     line += s.times_known ? "; messages logged " + format_time_ns(s.start_ns) + " to " + format_time_ns(s.end_ns) +
                                 " lost"
@@ -103,6 +103,21 @@ std::vector<std::string> describe_skipped(const mcap::ScanReport& report) {
   }
   if (report.skipped_ranges > report.skipped.size()) {
     out.push_back(std::to_string(report.skipped_ranges - report.skipped.size()) + " further ranges skipped");
+  }
+  return out;
+}
+
+std::vector<std::string> describe_losses(const mcap::Reader& reader) {
+  auto out = describe_skipped(reader.report());
+  for (const auto& m : reader.metadata()) {
+    if (m.name != "recording_losses") continue;
+    const auto get = [&](const char* key) {
+      const auto it = m.entries.find(key);
+      return it == m.entries.end() ? std::string("?") : it->second;
+    };
+    out.push_back("the recorder lost " + get("messages_lost") + " messages while recording (full disk " +
+                  get("disk_full") + ", write errors " + get("write_error") + ", queue full " + get("queue_full") +
+                  ", too large " + get("too_large") + ")");
   }
   return out;
 }

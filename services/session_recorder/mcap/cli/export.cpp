@@ -198,9 +198,9 @@ int run_export(int argc, char** argv) {
     std::fprintf(stderr, "rehab export: writing the output failed\n");
     return kExitFailure;
   }
-  const auto skipped = describe_skipped(reader.report());
+  const auto skipped = describe_losses(reader);
   for (const auto& line : skipped) {
-    std::fprintf(stderr, "rehab export: %s: skipped %s\n", args.positional[0].c_str(), line.c_str());
+    std::fprintf(stderr, "rehab export: %s: %s\n", args.positional[0].c_str(), line.c_str());
   }
   if (bad > 0) {
     std::fprintf(stderr, "rehab export: %llu messages of '%s' could not be decoded; first: %s\n",

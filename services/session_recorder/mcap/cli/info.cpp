@@ -51,12 +51,12 @@ int run_info(int argc, char** argv) {
   std::printf("header:      profile '%s', library '%s'\n", reader.profile().c_str(),
               reader.library().c_str());
   const bool whole = rep.has_footer && rep.summary_valid;
-  const auto gaps = describe_skipped(rep);
+  const auto gaps = describe_losses(reader);
   std::printf("state:       %s\n",
               !whole ? "INCOMPLETE (no valid summary/footer): run 'rehab record recover'"
               : gaps.empty() ? "complete (summary and footer valid)"
-                             : "DAMAGED (summary and footer valid, but part of the data section cannot be read)");
-  for (const auto& g : gaps) std::printf("unreadable:  %s\n", g.c_str());
+                             : "DAMAGED (summary and footer valid, but messages are missing: listed below)");
+  for (const auto& g : gaps) std::printf("missing:     %s\n", g.c_str());
   if (!whole) {
     std::printf("readable to: byte %llu of %llu\n",
                 static_cast<unsigned long long>(rep.data_end_offset),

@@ -430,8 +430,8 @@ int run_report(int argc, char** argv) {
         ids, [&](uint64_t done, uint64_t total) { progress.update(done, total); });
   progress.finish(std::to_string(stats.message_count) + " messages read");
   // What the reader could not deliver: never silent (a damaged chunk once removed a repetition).
-  const auto skipped = describe_skipped(reader.report());
-  for (const auto& line : skipped) notes.push_back("damaged recording: skipped " + line);
+  const auto skipped = describe_losses(reader);
+  for (const auto& line : skipped) notes.push_back("damaged recording: " + line);
   for (const auto& [topic, n] : decode_errors) {
     notes.push_back(std::to_string(n) + " messages of " + topic + " could not be decoded");
   }
