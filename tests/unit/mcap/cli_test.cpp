@@ -221,7 +221,7 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
   EXPECT_EQ(run({"record", "info", dir + "/len.mcap"}), 1);
   const std::string info = testing::internal::GetCapturedStdout();
   EXPECT_NE(info.find("DAMAGED (summary and footer valid"), std::string::npos) << info;
-  EXPECT_NE(info.find("unreadable:  bytes "), std::string::npos) << info;
+  EXPECT_NE(info.find("missing:     skipped bytes "), std::string::npos) << info;
 
   // A crashed recording (no summary: cut at 90 %) whose first chunk's length is damaged: the scan
   // finds the chunks after it by their headers, and recover keeps them (it once kept 0).
