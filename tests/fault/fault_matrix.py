@@ -284,6 +284,7 @@ def run_cell(args, service, fault, index, rng):
         cell.update(analyse(args, log, launch.all_lines(), service, fault, t_fault, t_fault_end, cell))
     finally:
         bf.teardown(args, cell, launch, observer, bed, shm_before, shm_ours)
+    cell["failures"] = cell.get("failures", []) + cell.pop("resume_failures", [])
     if "t_fault_ns" in cell:
         cell.update(recorder_loss(args, tmp, log, cell["t_fault_ns"], service, fault))
         cell["failures"] = cell.get("failures", []) + cell.pop("rec_failures", [])
@@ -354,6 +355,19 @@ def resume(args, log, launch, domain, bed, required, service, fault, t_fault, t_
     if ok:
         r["resumed"] = "yes"
         r["resumed_after_cmd_ms"] = ms(t_res, time.time_ns())
+        # A bridge armed again after a safe state of its own says the safe state is over (a typed
+        # SAFETY_CLEARED, not text).
+        cleared = {e["source"] for e in log.of("safety")
+                   if e["src_ns"] >= t_res and 0 <= e["kind"] < len(SAFETY_KINDS) and
+                   SAFETY_KINDS[e["kind"]] == "cleared"}
+        r["cleared_by"] = sorted(cleared)
+        # Every bridge that went to a safe state of its own after the fault (its own safety event).
+        went_safe = {e["source"] for e in log.of("safety")
+                     if t_fault <= e["src_ns"] < t_res and e["source"] in ("stimulator_bridge", "robot_bridge") and
+                     not (0 <= e["kind"] < len(SAFETY_KINDS) and SAFETY_KINDS[e["kind"]] == "cleared")}
+        missing = went_safe - cleared
+        if missing:
+            r["resume_failures"] = ["resumed without a SAFETY_CLEARED event from %s" % ", ".join(sorted(missing))]
         # The same session goes on: its repetition index never goes back (a restarted coordinator
         # continues from its checkpoint; the interrupted repetition is repeated).
         before = [st["repetition"] for st in log.of("session") if st["src_ns"] < t_fault]

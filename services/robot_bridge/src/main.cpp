@@ -46,7 +46,18 @@ int run(int argc, char** argv) {
     const auto sp = core.update(now_s(), reading);
     device->apply(sp);
     if (core.safe_reason() != last_reason) {
+      const std::string previous = last_reason;
       last_reason = core.safe_reason();
+      // Armed again (a therapist's start, resume or reset re-armed it): the safe state is over.
+      if (last_reason.empty() && !previous.empty() && core.armed()) {
+        log->info("armed again (the safe state was: {})", previous);
+        msg::SafetyEvent ev;
+        ev.kind(msg::SAFETY_CLEARED);
+        ev.source("robot_bridge");
+        ev.subject("robot");
+        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) + " (was: " + previous + ")");
+        safety_writer->write(ev);
+      }
       if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
         log->warn("safe state: {} ({})", last_reason, sp.mode == msg::ROBOT_SAFE ? "SAFE" : "HOLD");
         msg::SafetyEvent ev;

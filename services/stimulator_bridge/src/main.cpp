@@ -68,7 +68,18 @@ int run(int argc, char** argv) {
     status.foreign_samples(binding.foreign_samples());
     if (status_gate.should_write(status, SteadyClock::now(), event)) status_writer->write(status);
     if (core.safe_reason() != last_reason) {
+      const std::string previous = last_reason;
       last_reason = core.safe_reason();
+      // Armed again (a therapist's start, resume or reset re-armed it): the safe state is over.
+      if (last_reason.empty() && !previous.empty() && core.armed()) {
+        log->info("armed again (the safe state was: {})", previous);
+        msg::SafetyEvent ev;
+        ev.kind(msg::SAFETY_CLEARED);
+        ev.source("stimulator_bridge");
+        ev.subject("stimulator");
+        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) + " (was: " + previous + ")");
+        safety_writer->write(ev);
+      }
       if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
         log->warn("output off: {}", last_reason);
         msg::SafetyEvent ev;
