@@ -6,6 +6,7 @@ disarmed). Then: every status stays safe while latched, the session reports the 
 and after `rehab estop --reset` the bridges stay disarmed (nobody armed them again).
 usage: estop_test.py --bin DIR --src DIR [--runs N] [--bound-ms MS]"""
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -14,6 +15,21 @@ import tempfile
 import time
 
 import bridge_failsafe_test as ft
+
+
+def recorded_estops(args, tmp):
+    """The E-stop samples of the session's recording (in `tmp`), as the observer logs them."""
+    out = []
+    for name in sorted(os.listdir(tmp)):
+        if not name.endswith(".mcap"):
+            continue
+        p = subprocess.run([os.path.join(args.bin, "rehab"), "export", os.path.join(tmp, name), "--topic",
+                            "rehab/safety/estop", "--json", "--quiet"], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+        if p.returncode == 0:
+            out += [{"src_ns": r["message"]["source_timestamp_ns"], "engaged": r["message"]["engaged"]}
+                    for r in json.loads(p.stdout)]
+    return out
 
 
 def run_once(args, run):
@@ -41,10 +57,18 @@ def run_once(args, run):
         observer.send_signal(signal.SIGTERM)
         observer.wait(timeout=15)
     log.poll()
-    engaged = [e for e in log.of("estop") if e["engaged"]]
-    resets = [e for e in log.of("estop") if not e["engaged"]]
+    stops = log.of("estop")
+    if not any(e["engaged"] for e in stops):
+        # `rehab estop` waits for the bed's own E-stop readers (the bridges, the coordinator, the
+        # recorder) before it writes and leaves, not for this test's observer: on a loaded host the
+        # observer's secure handshake with it can still be under way. The recorder's copy says when.
+        stops = recorded_estops(args, tmp)
+        print("run %d: the observer had not matched `rehab estop`'s writer; the E-stop's times are the "
+              "recording's (%d samples)" % (run, len(stops)))
+    engaged = [e for e in stops if e["engaged"]]
+    resets = [e for e in stops if not e["engaged"]]
     if not engaged:
-        raise ft.TestFailure("the observer never saw the emergency stop")
+        raise ft.TestFailure("neither the observer nor the recording has the emergency stop")
     t0 = engaged[0]["src_ns"]
     t_reset = resets[0]["src_ns"] if resets else None
     stim = sorted(log.of("stim_status"), key=lambda s: s["src_ns"])

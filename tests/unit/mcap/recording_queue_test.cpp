@@ -91,6 +91,18 @@ TEST(RecordingQueue, OverflowIsCountedAndReported) {
   EXPECT_EQ(reported_full, st.dropped_queue_full);
   EXPECT_EQ(reported_large, 1u);
   EXPECT_EQ(count_messages(dir + "/q.mcap"), accepted);
+  // Every loss is in the file too, where it happened: gap records summing to all of them.
+  Reader r;
+  r.open(dir + "/q.mcap");
+  uint64_t in_gaps = 0, gaps = 0;
+  for (const auto& m : r.metadata()) {
+    if (m.name != "recording_gap") continue;
+    ++gaps;
+    in_gaps += std::stoull(m.entries.at("messages_lost"));
+    EXPECT_FALSE(m.entries.at("reasons").empty());
+  }
+  EXPECT_GT(gaps, 0u);
+  EXPECT_EQ(in_gaps, st.dropped_queue_full + st.dropped_too_large);
 }
 
 // The child process may write at most kLimit bytes (RLIMIT_FSIZE): writes beyond fail with EFBIG,

@@ -1,4 +1,5 @@
 // `rehab record|export|report`: inspect, recover, export and report on session recordings.
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <exception>
@@ -110,11 +111,20 @@ std::vector<std::string> describe_skipped(const mcap::ScanReport& report) {
 std::vector<std::string> describe_losses(const mcap::Reader& reader) {
   auto out = describe_skipped(reader.report());
   for (const auto& m : reader.metadata()) {
-    if (m.name != "recording_losses") continue;
     const auto get = [&](const char* key) {
       const auto it = m.entries.find(key);
       return it == m.entries.end() ? std::string("?") : it->second;
     };
+    if (m.name == "recording_gap") {
+      std::uint64_t before = 0;
+      const auto t = get("before_log_time_ns");
+      const bool known = !t.empty() && t.find_first_not_of("0123456789") == std::string::npos &&
+                         (before = std::strtoull(t.c_str(), nullptr, 10)) > 0;
+      out.push_back("a gap the recorder wrote: " + get("messages_lost") + " messages lost (" + get("reasons") + ")" +
+                    (known ? " up to " + format_time_ns(before) : ""));
+      continue;
+    }
+    if (m.name != "recording_losses") continue;
     out.push_back("the recorder lost " + get("messages_lost") + " messages while recording (full disk " +
                   get("disk_full") + ", write errors " + get("write_error") + ", queue full " + get("queue_full") +
                   ", too large " + get("too_large") + ")");

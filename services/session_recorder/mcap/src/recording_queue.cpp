@@ -79,7 +79,11 @@ bool RecordingQueue::try_push(uint16_t channel_id, uint32_t sequence, uint64_t l
 }
 
 void RecordingQueue::emit(DropReason reason, uint64_t count, const std::string& detail) {
-  if (!on_event_ || count == 0) return;
+  if (count == 0) return;
+  gap_pending_ += count;
+  const std::string name = drop_reason_name(reason);
+  if (gap_reasons_.find(name) == std::string::npos) gap_reasons_ += (gap_reasons_.empty() ? "" : ", ") + name;
+  if (!on_event_) return;
   RecordingEvent ev;
   ev.reason = reason;
   ev.count = count;
@@ -119,6 +123,7 @@ void RecordingQueue::drain(std::vector<uint8_t>& buf, size_t used) {
            "message for unknown channel id " + std::to_string(e.channel_id));
     }
     note_write(st, lost_before);
+    last_log_ns_ = std::max(last_log_ns_, e.log_time_ns);
     pos += sizeof e + ((e.size + 7u) & ~size_t{7});
   }
   const uint64_t lost_before = writer_.stats().messages_lost;
@@ -133,6 +138,15 @@ void RecordingQueue::drain(std::vector<uint8_t>& buf, size_t used) {
     emit(DropReason::kMessageTooLarge, tl - reported_too_large_,
          "message larger than queue capacity of " + std::to_string(options_.capacity_bytes));
     reported_too_large_ = tl;
+  }
+  // The gap, in the file where it happened (as soon as the file takes a record again).
+  if (gap_pending_ > 0 &&
+      writer_.write_metadata("recording_gap", {{"messages_lost", std::to_string(gap_pending_)},
+                                               {"reasons", gap_reasons_},
+                                               {"before_log_time_ns", std::to_string(last_log_ns_)}}) ==
+          WriteStatus::kOk) {
+    gap_pending_ = 0;
+    gap_reasons_.clear();
   }
 }
 

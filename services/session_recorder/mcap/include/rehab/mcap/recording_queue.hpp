@@ -118,6 +118,11 @@ class RecordingQueue {
   Writer writer_;
   uint64_t reported_queue_full_ = 0;
   uint64_t reported_too_large_ = 0;
+  // Messages lost since the last gap record, and why: written as a "recording_gap" metadata
+  // record at the end of the drain that noticed them, retried until the file takes it.
+  uint64_t gap_pending_ = 0;
+  std::string gap_reasons_;
+  uint64_t last_log_ns_ = 0;  // of the newest message drained
   uint64_t lost_disk_full_ = 0;
   uint64_t lost_write_error_ = 0;
   uint64_t write_error_events_ = 0;
