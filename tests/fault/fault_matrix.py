@@ -69,9 +69,12 @@ SERVICES = ["plant_simulator", "sensor_gateway", "feature_service", "fuzzy_infer
 FAULTS = ["kill", "sigstop", "crash", "delay", "corrupt-nan", "corrupt-range", "device-fault"]
 BRIDGES = ("robot_bridge", "stimulator_bridge")
 INPUT_SERVICES = ("sensor_gateway", "feature_service", "fuzzy_inference")
-# The reduced matrix of ctest: every fault kind and every service at least once.
-REDUCED = ["session_recorder:kill", "fuzzy_inference:sigstop", "sensor_gateway:crash", "feature_service:kill",
-           "aan_coordinator:delay",
+# The reduced matrix of ctest: every fault kind and every service at least once, and every input
+# service of the stimulation decision killed and frozen (the input watch's bound).
+REDUCED = ["session_recorder:kill",
+           "sensor_gateway:kill", "sensor_gateway:sigstop", "feature_service:kill", "feature_service:sigstop",
+           "fuzzy_inference:kill", "fuzzy_inference:sigstop",
+           "sensor_gateway:crash", "aan_coordinator:delay",
            "feature_service:corrupt-nan", "plant_simulator:corrupt-range", "robot_bridge:device-fault",
            "stimulator_bridge:device-fault", "aan_coordinator:crash"]
 PHASES = ["idle", "running", "returning", "paused", "faulted", "estopped", "finished", "stopped"]
