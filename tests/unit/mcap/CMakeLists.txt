@@ -15,6 +15,14 @@ add_executable(test_mcap
 target_link_libraries(test_mcap PRIVATE mcap_test_support rehab_mcap_cli GTest::gtest_main
                                         rehab_warnings)
 target_compile_definitions(test_mcap PRIVATE MCAP_TEST_HOSTILE_DIR="${REHAB_SHARED_DIR}/data/hostile/mcap")
+# `rehab replay` is tested on crafted recordings too; the tool may be added after this folder.
+function(_mcap_test_link_rehab)
+  if(TARGET rehab)
+    target_compile_definitions(test_mcap PRIVATE MCAP_TEST_REHAB="$<TARGET_FILE:rehab>")
+    add_dependencies(test_mcap rehab)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL _mcap_test_link_rehab)
 gtest_discover_tests(test_mcap TEST_PREFIX "mcap." DISCOVERY_TIMEOUT 60)
 
 # Writes the recordings the independent reader checks, including one from a recorder process

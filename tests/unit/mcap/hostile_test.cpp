@@ -2,8 +2,14 @@
 // every schema and message of each is read the way `rehab export` and `rehab report` read them,
 // and each ends with a clear error naming what is wrong, within bounded memory and stack.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cctype>
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <string>
@@ -12,6 +18,8 @@
 #include "rehab/mcap/cdr.hpp"
 #include "rehab/mcap/idl.hpp"
 #include "rehab/mcap/reader.hpp"
+#include "rehab/mcap/writer.hpp"
+#include "test_messages.hpp"
 
 namespace rehab::mcap {
 namespace {
@@ -103,6 +111,38 @@ TEST(Hostile, AStimulatorStatusWithACorruptCountIsRefusedNotAllocated) {
             std::string::npos)
       << o.decode_errors[0];
 }
+
+#ifdef MCAP_TEST_REHAB
+TEST(Hostile, ReplayDoesNotWaitForALogTimeJump) {
+  // Two session-state messages, the second logged near 2^63 ns (a flipped bit): `rehab replay`
+  // once slept for it; it must say so, not wait, and exit 1. The payloads need not decode: the
+  // pace comes before the decode (both are then counted as not decodable).
+  const std::string dir = test::make_temp_dir("replay_jump");
+  const std::string path = dir + "/jump.mcap";
+  {
+    Writer w;
+    w.open(path, {});
+    const uint16_t sc = w.add_schema("rehab::msg::SessionState", "omgidl", "struct SessionState { long x; };");
+    const uint16_t ch = w.add_channel("rehab/session/state", "cdr", sc);
+    const std::vector<uint8_t> payload = {0, 1, 0, 0, 1, 0, 0, 0};
+    w.write_message(ch, 1, 1000, 1000, payload.data(), payload.size());
+    w.write_message(ch, 2, (1ull << 63) + 5, 2000, payload.data(), payload.size());
+    w.close();
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string cmd = std::string(MCAP_TEST_REHAB) + " replay --insecure --domain 232 --bed jump" +
+                          std::to_string(::getpid()) + " --wait-ms 0 " + path + " > " + dir + "/out.txt 2>&1";
+  const int status = std::system(cmd.c_str());
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::ifstream in(dir + "/out.txt");
+  const std::string out((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_LT(took, 30.0) << out;  // bounded (it would have slept for centuries)
+  ASSERT_TRUE(WIFEXITED(status)) << out;
+  EXPECT_EQ(WEXITSTATUS(status), 1) << out;
+  EXPECT_NE(out.find("more than 60 s after the previous one"), std::string::npos) << out;
+  EXPECT_NE(out.find("1 log-time jumps not waited for"), std::string::npos) << out;
+}
+#endif
 
 TEST(Idl, NestingIsBoundedEverywhereTheParserRecurses) {
   std::string modules, close;
