@@ -325,6 +325,19 @@ void Participant::on_security_refusal(std::function<void(const Refusal&)> callba
   on_refusal_ = std::move(callback);
 }
 
+std::vector<Participant::PendingPeer> Participant::unauthenticated_peers(std::chrono::milliseconds older_than) const {
+  std::lock_guard<std::mutex> lock(security_mutex_);
+  std::vector<PendingPeer> out;
+  const auto now = SteadyClock::now();
+  for (const auto& [prefix, since] : pending_auth_) {
+    const auto waiting = std::chrono::duration_cast<std::chrono::milliseconds>(now - since);
+    if (waiting < older_than) continue;
+    const auto it = announced_.find(prefix);
+    out.push_back({prefix, it == announced_.end() ? std::string() : it->second, waiting});
+  }
+  return out;
+}
+
 std::vector<Participant::EndpointState> Participant::endpoints() const {
   std::lock_guard<std::mutex> lock(mutex_);
   std::vector<EndpointState> out;
@@ -346,7 +359,14 @@ void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
   std::lock_guard<std::mutex> lock(p_->security_mutex_);
   if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
     p_->announced_.erase(prefix);
+    p_->pending_auth_.erase(prefix);
+    p_->authorised_.erase(prefix);
     return;
+  }
+  // Fast DDS reports a discovery before its handshake ends (PDPListener), and the handshake's
+  // answer may come first: a peer already authorised is not pending.
+  if (p_->secure_ && info.status == Status::DISCOVERED_PARTICIPANT && p_->authorised_.count(prefix) == 0) {
+    p_->pending_auth_.emplace(prefix, SteadyClock::now());
   }
   // The identity token's subject, e.g. "CN=aan_coordinator.bed1, O=..., C=...": keep the CN.
   for (const auto& prop : info.info.identity_token_.properties()) {
@@ -361,6 +381,13 @@ void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
 
 void Participant::Listener::onParticipantAuthentication(
     fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) {
+  {
+    std::lock_guard<std::mutex> lock(p_->security_mutex_);
+    p_->pending_auth_.erase(info.guid.guidPrefix);
+    if (info.status == eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
+      p_->authorised_.insert(info.guid.guidPrefix);
+    }
+  }
   if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
   p_->refusals_.fetch_add(1);
   std::function<void(const Refusal&)> callback;

@@ -746,6 +746,10 @@ int cmd_estop(int argc, char** argv) {
   return 0;
 }
 
+// A handshake takes well under a second on a quiet host and a few seconds on a loaded one; Fast
+// DDS resends a handshake request with growing intervals meanwhile.
+constexpr std::chrono::milliseconds kHandshakeStall{15000};
+
 int cmd_monitor(int argc, char** argv) {
   cli::ArgParser args("rehab monitor",
                       "Watch session state, events, safety events and health (read-only).");
@@ -762,8 +766,16 @@ int cmd_monitor(int argc, char** argv) {
   const auto end = args.has("--duration")
                        ? SteadyClock::now() + std::chrono::duration<double>(args.get_double("--duration", 0, 1e6))
                        : SteadyClock::time_point::max();
+  auto next_check = SteadyClock::now();
   while (!node::shutdown_requested() && SteadyClock::now() < end) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (SteadyClock::now() < next_check) continue;
+    next_check = SteadyClock::now() + std::chrono::seconds(1);
+    // A handshake that never ends would hide that peer's bed or service for the whole run.
+    if (const auto stuck = w.renew_if_unauthenticated(kHandshakeStall); !stuck.empty()) {
+      print_line("monitor", "DDS Security handshake with " + stuck + " never ended (" +
+                                std::to_string(kHandshakeStall.count() / 1000) + " s): joined again with a fresh participant");
+    }
   }
   w.print_summary();
   return 0;

@@ -41,8 +41,13 @@ const char* phase_name(msg::SessionPhase p) {
 }
 
 SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_beds, bool print_events)
-    : participant_(std::make_unique<dds::Participant>(options)), bed_id_(options.bed_id), print_events_(print_events),
-      all_beds_(all_beds) {
+    : options_(options), bed_id_(options.bed_id), print_events_(print_events), all_beds_(all_beds) {
+  open();
+}
+
+void SessionWatcher::open() {
+  const bool all_beds = all_beds_;
+  participant_ = std::make_unique<dds::Participant>(options_);
   heartbeat_reader_ = participant_->make_reader<msg::Heartbeat>(
       topics::kHeartbeat, {[this](const msg::Heartbeat& h, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -167,6 +172,18 @@ void wait_for_discovery(const W& writer) {
   }
 }
 }  // namespace
+
+std::string SessionWatcher::renew_if_unauthenticated(std::chrono::milliseconds older_than) {
+  if (!participant_ || renewals_ >= kMaxRenewals) return "";
+  const auto stuck = participant_->unauthenticated_peers(older_than);
+  if (stuck.empty()) return "";
+  std::string names;
+  for (const auto& p : stuck) names += (names.empty() ? "" : ", ") + (p.identity.empty() ? dds::to_hex(p.participant) : p.identity);
+  ++renewals_;
+  close();
+  open();
+  return names;
+}
 
 void SessionWatcher::close() {
   // Not under mutex_: a callback running meanwhile takes it, and deleting its reader waits for it.

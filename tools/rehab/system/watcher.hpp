@@ -66,13 +66,25 @@ class SessionWatcher {
   // while they leave (Fast DDS 2.9.1 can abort a participant that sees a peer leave just as the
   // peer's lease check runs: PDP.cpp:1140, which killed the launcher at the end of a session).
   void close();
+  // DDS Security's handshake with a discovered participant can stall for good in Fast DDS 2.9.1
+  // (neither side authorises nor refuses the other; docs/security.md): this watcher then never
+  // hears that peer. When a peer has been discovered and neither authorised nor refused for
+  // `older_than`, the watcher leaves the domain and joins again with a fresh participant (a new
+  // handshake with every peer), keeping what it has seen; at most kMaxRenewals times, so that a
+  // foreign peer that never completes a handshake cannot keep it leaving. Returns the peers
+  // that were stuck ("" when nothing was done).
+  std::string renew_if_unauthenticated(std::chrono::milliseconds older_than);
+  static constexpr int kMaxRenewals = 3;
 
  private:
+  void open();
   void on_state(const msg::SessionState& s);
   bool release_estop(std::string& report);
   std::string script_of(const msg::RepetitionOutcome& o) const;
 
+  dds::ParticipantOptions options_;
   std::unique_ptr<dds::Participant> participant_;  // null once closed
+  int renewals_ = 0;
   std::string bed_id_;
   bool print_events_;
   mutable std::mutex mutex_;

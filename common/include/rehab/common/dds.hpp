@@ -17,6 +17,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <functional>
 #include <map>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -403,6 +404,15 @@ class Participant {
     std::string what;
   };
   std::uint32_t security_refusals() const { return refusals_.load(); }
+  // Remote participants discovered at least `older_than` ago whose authentication has neither
+  // succeeded nor failed (always empty without security). In Fast DDS 2.9.1 a handshake can stall
+  // for good, and the pair then never matches (docs/security.md).
+  struct PendingPeer {
+    GuidPrefix participant;
+    std::string identity;  // as announced; "" when unknown
+    std::chrono::milliseconds waiting{0};
+  };
+  std::vector<PendingPeer> unauthenticated_peers(std::chrono::milliseconds older_than) const;
   // Called from a DDS thread for every refusal (keep it short; it may repeat for the same peer).
   void on_security_refusal(std::function<void(const Refusal&)> callback);
 
@@ -463,6 +473,8 @@ class Participant {
   std::atomic<std::uint64_t> endpoint_generation_{0};
   mutable std::mutex security_mutex_;
   std::map<GuidPrefix, std::string> announced_;
+  std::map<GuidPrefix, SteadyClock::time_point> pending_auth_;  // discovered, not yet authorised or refused
+  std::set<GuidPrefix> authorised_;
   std::function<void(const Refusal&)> on_refusal_;
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
