@@ -60,6 +60,7 @@ set(REHAB_SUBDIRS
     services/robot_bridge
     services/stimulator_bridge
     services/session_recorder
+    services/console
     tools/rehab
     tools/remote_relay
     tests

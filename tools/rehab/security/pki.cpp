@@ -497,6 +497,58 @@ void Store::bundle(const std::vector<std::string>& names, const std::string& out
   }
 }
 
+void Store::issue_tls_server(const std::vector<std::string>& hosts, int days, const std::string& out_dir) const {
+  if (hosts.empty()) throw std::runtime_error("a TLS server certificate needs at least one host name or address");
+  if (days < 1 || days > 825) throw std::runtime_error("a TLS server certificate's validity must be 1-825 days");
+  std::string san;
+  for (const auto& h : hosts) {
+    if (h.empty() || h.size() > 253) throw std::runtime_error("host name '" + h + "' is empty or too long");
+    bool ip = true;
+    for (const char c : h) {
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == ':')) {
+        throw std::runtime_error("'" + h + "' is not a host name or an IP address");
+      }
+      if (!(std::isdigit(static_cast<unsigned char>(c)) || c == '.' || c == ':' || std::isxdigit(static_cast<unsigned char>(c)))) ip = false;
+    }
+    const bool looks_ip = ip && (h.find(':') != std::string::npos || std::count(h.begin(), h.end(), '.') == 3);
+    san += (san.empty() ? "" : ",") + std::string(looks_ip ? "IP:" : "DNS:") + h;
+  }
+  const fs::path dir(dir_);
+  if (!has_ca_key()) throw std::runtime_error(dir_ + " has no CA key (ca/ca.key): issue certificates on the CA's host");
+  const auto settings = read_json(dir / "ca" / "store.json", nlohmann::json::object());
+  const auto org = settings.value("organisation", std::string("Hybrid Rehab Clinic"));
+  const auto country = settings.value("country", std::string("DE"));
+  auto ca = load_cert(dir / "ca" / "ca.crt");
+  auto ca_key = load_key(dir / "ca" / "ca.key");
+  auto key = new_key();
+  Cert c(X509_new());
+  X509_set_version(c.get(), 2);
+  std::unique_ptr<BIGNUM, Deleter<BIGNUM, BN_free>> bn(BN_new());
+  if (!bn || BN_rand(bn.get(), 127, BN_RAND_TOP_ANY, BN_RAND_BOTTOM_ANY) != 1) fail("no random serial");
+  BN_to_ASN1_INTEGER(bn.get(), X509_get_serialNumber(c.get()));
+  const auto not_before = now_s() - 3600;
+  ASN1_TIME_set(X509_getm_notBefore(c.get()), static_cast<time_t>(not_before));
+  ASN1_TIME_set(X509_getm_notAfter(c.get()), static_cast<time_t>(not_before + 3600 + static_cast<std::int64_t>(days) * 86400));
+  X509_NAME* name = X509_get_subject_name(c.get());
+  const auto cn = "console " + hosts.front();
+  X509_NAME_add_entry_by_txt(name, "C", MBSTRING_UTF8, reinterpret_cast<const unsigned char*>(country.c_str()), -1, -1, 0);
+  X509_NAME_add_entry_by_txt(name, "O", MBSTRING_UTF8, reinterpret_cast<const unsigned char*>(org.c_str()), -1, -1, 0);
+  X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_UTF8, reinterpret_cast<const unsigned char*>(cn.c_str()), -1, -1, 0);
+  X509_set_issuer_name(c.get(), X509_get_subject_name(ca.get()));
+  X509_set_pubkey(c.get(), key.get());
+  add_ext(c.get(), ca.get(), NID_basic_constraints, "critical,CA:FALSE");
+  add_ext(c.get(), ca.get(), NID_key_usage, "critical,digitalSignature");
+  add_ext(c.get(), ca.get(), NID_ext_key_usage, "serverAuth");
+  add_ext(c.get(), ca.get(), NID_subject_alt_name, san.c_str());
+  add_ext(c.get(), ca.get(), NID_subject_key_identifier, "hash");
+  add_ext(c.get(), ca.get(), NID_authority_key_identifier, "keyid:always");
+  if (X509_sign(c.get(), ca_key.get(), EVP_sha256()) == 0) fail("cannot sign the console's certificate");
+  const fs::path out(out_dir);
+  fs::create_directories(out);
+  write_file(out / "console.key", key_pem(key.get()), true);
+  write_file(out / "console.crt", cert_pem(c.get()) + cert_pem(ca.get()), false);
+}
+
 std::vector<IdentityInfo> Store::list() const {
   std::vector<IdentityInfo> out;
   const fs::path ids = fs::path(dir_) / "identities";

@@ -54,6 +54,11 @@ class Store {
   // identities (their keys private to the owner), in `out` (created; must be empty or absent).
   void bundle(const std::vector<std::string>& names, const std::string& out) const;
   std::vector<IdentityInfo> list() const;
+  // An HTTPS server certificate of the clinic CA (for the therapist console), valid for the DNS
+  // names and IP addresses in `hosts` (subjectAltName; at least one), for `days` days: writes
+  // `out_dir`/console.crt (the certificate, then the CA's) and `out_dir`/console.key (0600).
+  // A browser that trusts the clinic CA (ca/ca.crt) then trusts the console.
+  void issue_tls_server(const std::vector<std::string>& hosts, int days, const std::string& out_dir) const;
   bool has_identity(const std::string& name) const;
 
  private:

@@ -111,6 +111,24 @@ int cmd_issue(int argc, char** argv) {
   return 0;
 }
 
+int cmd_console_cert(int argc, char** argv) {
+  cli::ArgParser args("rehab security console-cert",
+                      "Issue the therapist console's HTTPS certificate from the clinic CA, for the host names and\n"
+                      "addresses its browsers use (e.g. console.clinic.local,10.0.0.5). Browsers that trust the\n"
+                      "clinic CA (ca/ca.crt) trust the console; give the files to `console --tls-cert --tls-key`.");
+  args.positional("HOSTS", "comma-separated DNS names and IP addresses");
+  add_dir(args);
+  args.option("--days", "N", "validity in days (at most 825, what browsers accept)", std::string("365"));
+  args.option("--out", "DIR", "where to write console.crt and console.key (default: DIR/console-tls)");
+  if (!args.parse(argc, argv)) return 0;
+  pki::Store store(dir_of(args));
+  if (!store.exists()) throw cli::UsageError(store.dir() + " holds no identity store (rehab security init)");
+  const auto out = args.has("--out") ? args.get("--out") : store.dir() + "/console-tls";
+  store.issue_tls_server(split_list(args.get("HOSTS")), args.get_int("--days", 1, 825), out);
+  std::printf("%s/console.crt, %s/console.key: issued for %s\n", out.c_str(), out.c_str(), args.get("HOSTS").c_str());
+  return 0;
+}
+
 int cmd_deployment(int argc, char** argv) {
   cli::ArgParser args("rehab security deployment",
                       "Issue every identity a deployment needs (each service of each host as its bed's role, each\n"
@@ -194,7 +212,7 @@ int cli_main(int argc, char** argv) {
   return cli::guarded_main(program, [&] {
     if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
       std::printf(
-          "usage: rehab security init|issue|deployment|bundle|revoke|list [options]\n\n"
+          "usage: rehab security init|issue|deployment|bundle|revoke|list|console-cert [options]\n\n"
           "The clinic's DDS Security: a CA, one identity per service and station of each bed, permissions\n"
           "of least privilege per bed (common/src/access.cpp), a revocation list. `rehab launch` creates\n"
           "the store and the identities a host needs on its first run; '<command> --help' for each.\n");
@@ -207,6 +225,7 @@ int cli_main(int argc, char** argv) {
     if (sub == "bundle") return cmd_bundle(argc - 1, argv + 1);
     if (sub == "revoke") return cmd_revoke(argc - 1, argv + 1);
     if (sub == "list") return cmd_list(argc - 1, argv + 1);
+    if (sub == "console-cert") return cmd_console_cert(argc - 1, argv + 1);
     throw cli::UsageError("unknown command '" + sub + "' (see 'rehab security --help')");
   });
 }
