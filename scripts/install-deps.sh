@@ -14,7 +14,10 @@ packages=(
   clang libclang-rt-14-dev
   cyclonedds-dev cyclonedds-tools
   iproute2 openssl procps
+  libboost-dev libssl-dev
 )
+# The console's browser tests drive Debian's Chromium (no browser download).
+[ "${1:-}" = "--with-test-tools" ] && packages+=(chromium)
 command -v node > /dev/null 2>&1 || packages+=(nodejs)
 command -v npm > /dev/null 2>&1 || packages+=(npm)
 
@@ -32,9 +35,18 @@ else
   echo "all Debian packages present"
 fi
 
-# The independent MCAP reader used by the tests (locked versions).
+# The console page's plotting library (locked version), served from the checkout: never fetched
+# by the browser at run time.
+if [ ! -f services/console/web/node_modules/uplot/dist/uPlot.iife.min.js ]; then
+  npm ci --prefix services/console/web --no-audit --no-fund
+fi
+# The independent MCAP reader, and the console tests' browser driver and Foxglove client (locked
+# versions).
 if [ "${1:-}" = "--with-test-tools" ]; then
   if [ ! -d tests/unit/mcap/js/node_modules ]; then
     npm ci --prefix tests/unit/mcap/js --no-audit --no-fund
+  fi
+  if [ ! -d tests/console/node_modules ]; then
+    npm ci --prefix tests/console --no-audit --no-fund
   fi
 fi

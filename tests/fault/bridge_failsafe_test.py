@@ -108,6 +108,7 @@ def make_deployment(src, tmp, wait_limit_s):
     rec["metadata_files"] = [coord["session"]]
     files["recorder.json"] = rec
     dep = load("single_host.json")
+    dep["hosts"][0]["services"] = [s for s in dep["hosts"][0]["services"] if "config" in s]  # not the console
     local = {"plant_simulator": "sim.json", "aan_coordinator": "coordinator.json",
              "session_recorder": "recorder.json"}
     for s in dep["hosts"][0]["services"]:

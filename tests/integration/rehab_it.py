@@ -45,6 +45,8 @@ def make_deployment(script, session_file=None, tag=""):
     rec["metadata_files"] = [coord["session"]]
     json.dump(rec, open(os.path.join(tmp, "recorder.json"), "w"))
     dep = json.load(open(os.path.join(DEPLOY, "single_host.json")))
+    # The bedside console (a command, no config of its own) is the console tests' subject.
+    dep["hosts"][0]["services"] = [s for s in dep["hosts"][0]["services"] if "config" in s]
     local = {"plant_simulator": "sim.json", "aan_coordinator": "coordinator.json",
              "session_recorder": "recorder.json"}
     for s in dep["hosts"][0]["services"]:

@@ -137,6 +137,7 @@ def main():
         # The same services, configurations and session, all on one host (deploy/single_host.json).
         single = json.load(open(os.path.join(rehab_it.SRC, "deploy", "single_host.json")))
         by_name = {sv["name"]: sv for h in d["hosts"] for sv in h["services"]}
+        single["hosts"][0]["services"] = [sv for sv in single["hosts"][0]["services"] if "config" in sv]
         for sv in single["hosts"][0]["services"]:
             sv["config"] = by_name[sv["name"]]["config"]
         single["session"] = d["session"]
