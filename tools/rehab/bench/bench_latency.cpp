@@ -270,7 +270,15 @@ std::string read_tail(const std::string& file, std::size_t bytes) {
 std::string prepare_deployment(const std::string& file, const std::string& dir, const std::string& session) {
   auto dep = config::load_json_file(file);
   for (auto& host : dep.at("hosts")) {
-    for (auto& s : host.at("services")) {
+    // Services given by a command line (the console) watch the chain but are not part of it; the
+    // bench measures the chain as the control loop runs it, so they are not started.
+    auto& services = host.at("services");
+    for (auto it = services.begin(); it != services.end();) {
+      if (it->contains("config")) { ++it; continue; }
+      std::printf("  not started in the bench: %s (not in the measured chain)\n", it->value("name", "?").c_str());
+      it = services.erase(it);
+    }
+    for (auto& s : services) {
       auto cfg = config::resolve_relative(file, s.at("config").get<std::string>());
       if (s.at("name") == "aan_coordinator" && !session.empty()) {
         auto coord = config::load_json_file(cfg);
