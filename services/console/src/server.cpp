@@ -437,6 +437,8 @@ void Server::Impl::accept() {
     if (ec) {
       if (ec == net::error::operation_aborted) return;
       log->warn("accept: {}", ec.message());
+    } else if (socket.set_option(tcp::no_delay(true), ec); ec) {
+      log->warn("accept: TCP_NODELAY: {}", ec.message());
     } else if (tls) {
       std::make_shared<HttpSession<TlsStream>>(TlsStream(std::move(socket), *tls), *this)->run();
     } else {
