@@ -638,6 +638,7 @@ async function estops(p) {
     }
     return { f, stop: false };
   };
+  let broken = false;
   for (let i = 1; i <= CLICKS; i++) {
     const { f, stop } = await cycle(`E-stop click ${i}`, () => page.click('#estop-button'));
     if (f) {
@@ -646,7 +647,7 @@ async function estops(p) {
         `click → estop frame ${fmt(f.send_ms, 2)}; bridges' stamps +${fmt(f.stim_stamp_ms)} / +${fmt(f.robot_stamp_ms)}; ages at the page ${fmt(f.stim_age_ms)} / ${fmt(f.robot_age_ms)}; ` +
         `answer '${f.answer_by}' at ${fmt(f.answer_ms)}; reference viewer safe at ${fmt(f.reference && f.reference.safe_ms)}, bare chromium viewer at ${fmt(f.bare && f.bare.safe_ms)}; the page's statuses ${fmt(f.page_lag_before_ms)} ms old before the click; long tasks [${(f.long_tasks_ms || []).join(', ')}] ms; FES ${f.fes ? 'on' : 'off'})`);
     }
-    if (stop) break;
+    if (stop) { broken = true; break; }
   }
   const safe = e.clicks.map((f) => f.safe_ms);
   const p50 = percentile(safe, 50), p99 = percentile(safe, 99);
@@ -695,6 +696,7 @@ async function estops(p) {
   e.latched = latched;
   console.log(`  the first safe statuses after a click carried estop_latched: stimulator ${latched.stim} of ${e.n}, robot ${latched.robot} of ${e.n} (the others: the coordinator's safe commands, before the bridges' latch)`);
   // The keyboard: Escape and Space engage the stop as well (not in the figures above).
+  if (broken) { failed('the E-stop cycles ended early (above); the keyboard stops were not tried'); return; }
   for (const key of ['Escape', 'Space']) {
     await page.evaluate(() => { if (document.activeElement) document.activeElement.blur(); });
     const { f, stop } = await cycle(`E-stop key ${key}`, () => page.keyboard.press(key));

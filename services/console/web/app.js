@@ -3,6 +3,11 @@
  * Talks the protocol of docs/console.md: GET /api/me, POST /api/login, POST /api/logout, and the
  * WebSocket /ws (subprotocol rehab.console.v1). Plots with uPlot (global `uPlot`, loaded from
  * /vendor/uplot/). Plain script, no build step; nothing is fetched from anywhere else.
+ *
+ * Data flow: the socket's message handler parses each frame once and only updates plain data
+ * (rings of numbers, the latest sample of each topic, queues of log rows) and marks what changed.
+ * Every DOM and plot update happens in one render, in an animation frame, at most 10 times per
+ * second, for the parts marked as changed. The render writes the DOM without reading layout.
  */
 (function () {
   'use strict';
@@ -15,12 +20,17 @@
   const OUTCOME_CAP = 200;
   const EMG_WINDOW_S = 5;
   const EMG_CAP = 2000;              // points per channel (250/s x 5 s = 1250, with margin)
+  const EMG_MAX_CHANNELS = 8;        // EmgFrame.channel_count is 1..8
   const PAIN_WINDOW_S = 60;
   const PAIN_CAP = 2400;             // 30/s x 60 s = 1800, with margin
   const KIN_WINDOW_S = 10;
   const KIN_CAP = 600;               // 30/s x 10 s = 300, with margin
+  const KIN_MAX_JOINTS = 12;
   const TRIGGER_CAP = 64;
-  const RENDER_MIN_MS = 100;         // at most 10 redraws per second
+  const RENDER_MIN_MS = 100;         // at most 10 renders per second
+  const PLOT_MIN_MS = { emg: 100, kin: 200, pain: 500 };   // uPlot setData at most this often
+  const SECONDARY_MIN_MS = 200;      // features, fired rules, joints table
+  const HEALTH_MIN_MS = 500;         // the health table's ages and counters (changes: next render)
   const HEALTH_SILENT_MS = 1500;     // as the server's "silent"
   const BACKOFF_MIN_MS = 500;
   const BACKOFF_MAX_MS = 10000;
@@ -73,9 +83,13 @@
 
   function num(v) {
     if (v === null || v === undefined || v === '') return NaN;
-    const n = typeof v === 'number' ? v : Number(v);
+    const n = typeof v === 'number' ? v : typeof v === 'string' ? Number(v) : NaN;
     return Number.isFinite(n) ? n : NaN;
   }
+  // A plain object (a sample's data, an entry of a list), or an empty one.
+  function obj(v) { return v !== null && typeof v === 'object' && !Array.isArray(v) ? v : {}; }
+  function list(v) { return Array.isArray(v) ? v : []; }
+  function str(v) { return v === null || v === undefined ? '' : typeof v === 'object' ? '' : String(v); }
 
   function fmt(v, digits) {
     const n = num(v);
@@ -87,7 +101,7 @@
 
   function clockText(ns) {
     const ms = nsToMs(ns);
-    if (!Number.isFinite(ms) || ms <= 0) return '–';
+    if (!Number.isFinite(ms) || ms <= 0 || ms > 8.64e15) return '–';
     const d = new Date(ms);
     const p = (x, n) => String(x).padStart(n || 2, '0');
     return `${p(d.getHours())}:${p(d.getMinutes())}:${p(d.getSeconds())}.${p(d.getMilliseconds(), 3)}`;
@@ -104,7 +118,7 @@
   const ENUM_PREFIXES = ['PHASE_', 'AAN_', 'STIM_', 'ROBOT_', 'HEALTH_', 'EVENT_', 'VERDICT_', 'CMD_',
     'SAFETY_', 'CALIBRATION_', 'SAFE_', 'PAIN_', 'PROTOCOL_', 'AMPLITUDE_'];
   function setEnum(elem, name) {
-    const s = name === null || name === undefined || name === '' ? '–' : String(name);
+    const s = name === null || name === undefined || name === '' || typeof name === 'object' ? '–' : String(name);
     if (elem.dataset.value === s) return;
     elem.dataset.value = s;
     elem.textContent = '';
@@ -130,51 +144,122 @@
     setEnum(e, name);
     return e;
   }
-  function barFill(pct) {
+  function pct(v) { return `${Math.max(0, Math.min(100, Number.isFinite(v) ? v : 0))}%`; }
+  function barFill(p) {
     const i = document.createElement('i');
-    i.style.width = `${Math.max(0, Math.min(100, pct))}%`;
+    i.style.width = pct(p);
     return i;
   }
+  // DOM writes only when the value differs (a read of text, a class or a data attribute is not a
+  // layout read).
   function setText(elem, s) {
     if (elem && elem.textContent !== s) elem.textContent = s;
   }
-  function prependCapped(list, row, cap) {
-    list.insertBefore(row, list.firstChild);
-    while (list.childElementCount > cap) list.removeChild(list.lastElementChild);
+  function setData(elem, key, s) {
+    if (elem && elem.dataset[key] !== s) elem.dataset[key] = s;
+  }
+  function setClass(elem, s) {
+    if (elem && elem.className !== s) elem.className = s;
+  }
+  function setWidth(elem, s) {
+    if (elem && elem.style.width !== s) elem.style.width = s;
+  }
+  function prependCapped(parent, row, cap) {
+    parent.insertBefore(row, parent.firstChild);
+    while (parent.childElementCount > cap) parent.removeChild(parent.lastElementChild);
+  }
+  // Rows in arrival order, shown newest first; only the newest `cap` are built.
+  function prependRows(parent, items, build, cap) {
+    if (!items.length) return;
+    const frag = document.createDocumentFragment();
+    const from = Math.max(0, items.length - cap);
+    for (let i = items.length - 1; i >= from; i--) {
+      let row = null;
+      try { row = build(items[i]); } catch (e) { row = null; }
+      if (row) frag.appendChild(row);
+    }
+    parent.insertBefore(frag, parent.firstChild);
+    while (parent.childElementCount > cap) parent.removeChild(parent.lastElementChild);
+  }
+  // A queue of at most `cap` items (the oldest dropped).
+  function enqueue(q, item, cap) {
+    q.push(item);
+    if (q.length > 2 * cap) q.splice(0, q.length - cap);
   }
 
-  // Fixed-size ring of columns (Float64Array; NaN = no value).
+  // Plotted values stay within what a canvas and an axis can take.
+  function clampY(v) { return v > 1e9 ? 1e9 : v < -1e9 ? -1e9 : v; }
+
+  // Fixed-size ring of columns (Float64Array; NaN = no value). Column 0 is the time (s), never
+  // decreasing: a row older than the last is dropped, one more than a second older restarts the
+  // ring (another clock, a new session).
   class Ring {
     constructor(cap, ncols) {
-      this.cap = cap;
+      this.cap = Math.max(2, Math.floor(cap) || 2);
+      this.ncols = Math.max(1, Math.min(64, Math.floor(ncols) || 1));
       this.cols = [];
-      for (let i = 0; i < ncols; i++) this.cols.push(new Float64Array(cap));
+      for (let i = 0; i < this.ncols; i++) this.cols.push(new Float64Array(this.cap));
       this.head = 0;
       this.len = 0;
     }
+    clear() { this.head = 0; this.len = 0; }
+    lastT() { return this.len ? this.cols[0][(this.head - 1 + this.cap) % this.cap] : NaN; }
+    accept(t) {
+      if (!Number.isFinite(t)) return false;
+      if (this.len) {
+        const last = this.lastT();
+        if (t < last - 1) this.clear();
+        else if (t < last) return false;
+      }
+      return true;
+    }
     push(vals) {
+      const t = vals[0];
+      if (!this.accept(t)) return false;
       const i = this.head;
-      for (let c = 0; c < this.cols.length; c++) {
+      this.cols[0][i] = t;
+      for (let c = 1; c < this.ncols; c++) {
         const v = vals[c];
-        this.cols[c][i] = (v === null || v === undefined) ? NaN : v;
+        this.cols[c][i] = typeof v === 'number' && Number.isFinite(v) ? clampY(v) : NaN;
       }
       this.head = (i + 1) % this.cap;
       if (this.len < this.cap) this.len++;
+      return true;
     }
-    clear() { this.head = 0; this.len = 0; }
-    lastT() { return this.len ? this.cols[0][(this.head - 1 + this.cap) % this.cap] : NaN; }
-    // uPlot data: x relative to x0 (s), points with x >= xmin only, NaN -> null.
+    // The same for four columns, without an array per row.
+    push4(t, a, b, c) {
+      if (!this.accept(t)) return false;
+      const i = this.head;
+      const k = this.cols;
+      k[0][i] = t;
+      if (this.ncols > 1) k[1][i] = Number.isFinite(a) ? clampY(a) : NaN;
+      if (this.ncols > 2) k[2][i] = Number.isFinite(b) ? clampY(b) : NaN;
+      if (this.ncols > 3) k[3][i] = Number.isFinite(c) ? clampY(c) : NaN;
+      this.head = (i + 1) % this.cap;
+      if (this.len < this.cap) this.len++;
+      return true;
+    }
+    // uPlot data: x relative to x0 (s), rows with x >= xmin only, NaN -> null.
     toData(x0, xmin) {
-      const out = this.cols.map(() => []);
-      const start = (this.head - this.len + this.cap) % this.cap;
-      for (let k = 0; k < this.len; k++) {
-        const i = (start + k) % this.cap;
-        const x = this.cols[0][i] - x0;
-        if (x < xmin) continue;
-        out[0].push(x);
-        for (let c = 1; c < this.cols.length; c++) {
+      const cap = this.cap, n = this.len, t = this.cols[0];
+      const start = (this.head - n + cap) % cap;
+      // the first row inside the window (the times are sorted)
+      let lo = 0, hi = n;
+      while (lo < hi) {
+        const mid = (lo + hi) >> 1;
+        if (t[(start + mid) % cap] - x0 < xmin) lo = mid + 1; else hi = mid;
+      }
+      const m = n - lo;
+      // The arrays handed to uPlot are reused from one setData to the next (filled right before it).
+      if (!this.out) { this.out = []; for (let c = 0; c < this.ncols; c++) this.out.push([]); }
+      const out = this.out;
+      for (let c = 0; c < this.ncols; c++) out[c].length = m;
+      for (let k = 0; k < m; k++) {
+        const i = (start + lo + k) % cap;
+        out[0][k] = t[i] - x0;
+        for (let c = 1; c < this.ncols; c++) {
           const v = this.cols[c][i];
-          out[c].push(Number.isNaN(v) ? null : v);
+          out[c][k] = v === v ? v : null;   // NaN -> null (a gap)
         }
       }
       return out;
@@ -198,7 +283,10 @@
     pending: new Map(),     // id -> {li, sentAt, what}
     tiles: new Map(),       // bed -> {el, refs}
     overviewBeds: [],
-    droppedTotal: 0,
+    overviewDirty: false,
+    answers: [],            // answers not shown yet
+    errors: [],             // the console's error frames not shown yet
+    droppedTotal: 0, droppedCount: 0, droppedDirty: false,
   };
 
   // Bed view data (reset when the watched bed changes).
@@ -206,6 +294,7 @@
   function freshBed() {
     return {
       state: null, stateAt: 0,
+      overview: null,
       pain: null, painAt: 0,
       calibration: null,
       features: null,
@@ -220,9 +309,15 @@
       stim: null, stimCommand: null,
       robot: null, robotCommand: null,
       health: new Map(),      // service -> {data, at}
+      healthShape: '',        // the services listed, in order
+      healthAt: 0,            // last render of the health table
+      secondaryAt: 0,         // last render of the features, rules and joints
       seen: new Set(),        // events already listed
-      dirty: { state: true, emg: true, pain: true, kin: true, features: true, rules: true, stim: true,
-        robot: true, health: true, cal: true },
+      audit: [], safety: [], outcomes: [],   // rows not shown yet
+      plotAt: { emg: 0, kin: 0, pain: 0 },    // last setData of each plot (performance.now())
+      sig: { stimCaption: '', robot: '', rules: '' },
+      dirty: { state: true, emg: true, pain: true, kin: true, joints: true, features: true, rules: true, stim: true,
+        robot: true, health: true, healthNow: true, cal: true },
     };
   }
 
@@ -242,10 +337,11 @@
     send,
   };
 
+
   // ---------------------------------------------------------------------------------------------
   // Log-in
   // ---------------------------------------------------------------------------------------------
-  function show(elem, on) { if (elem) elem.hidden = !on; }
+  function show(elem, on) { if (elem && elem.hidden !== !on) elem.hidden = !on; }
 
   async function boot() {
     let r;
@@ -467,19 +563,20 @@
     }
   }
 
+
   // ---------------------------------------------------------------------------------------------
-  // Messages
+  // Messages: data only (the render shows them)
   // ---------------------------------------------------------------------------------------------
   function onMessage(m) {
-    if (!m || typeof m !== 'object') return;
+    if (!m || typeof m !== 'object' || Array.isArray(m)) return;
     switch (m.type) {
-      case 'hello': onHello(m); break;
-      case 'overview': onOverview(m); break;
       case 'sample': onSample(m); break;
       case 'emg': onEmg(m); break;
+      case 'overview': onOverview(m); break;
       case 'answer': onAnswer(m); break;
       case 'dropped': onDropped(m); break;
-      case 'error': logLocal('error', `Console error: ${m.text || '(no text)'}`); break;
+      case 'hello': onHello(m); break;
+      case 'error': enqueue(S.errors, `Console error: ${str(m.text) || '(no text)'}`, 20); scheduleRender(); break;
       default: break;
     }
   }
@@ -491,7 +588,7 @@
     S.serverOffsetMs = Number.isFinite(t) ? t - Date.now() : 0;
     applyIdentity(m.user, m.role, Array.isArray(m.beds) ? m.beds : undefined, !!m.can_command);
     show($('keyboard-help'), S.canCommand);
-    const serverBed = (m.bed === null || m.bed === undefined) ? null : String(m.bed);
+    const serverBed = (m.bed === null || m.bed === undefined || typeof m.bed === 'object') ? null : String(m.bed);
     let want = S.watched;
     if (!want && serverBed) want = serverBed;
     if (!want && S.userBeds.length === 1) want = S.userBeds[0];
@@ -505,25 +602,219 @@
 
   function serverNowS() { return (Date.now() + S.serverOffsetMs) / 1000; }
 
+  function onOverview(m) {
+    const beds = [];
+    for (const b of list(m.beds)) {
+      if (b === null || typeof b !== 'object' || Array.isArray(b)) continue;
+      if (b.bed === null || b.bed === undefined || typeof b.bed === 'object' || b.bed === '') continue;
+      beds.push(b);
+    }
+    S.overviewBeds = beds;
+    S.overviewDirty = true;
+    if (B && S.watched !== null && !B.state) {
+      // Until the bed's own SessionState arrives, the overview fills its header.
+      for (const b of beds) {
+        if (String(b.bed) === S.watched) { B.overview = b; B.dirty.state = true; }
+      }
+    }
+    scheduleRender();
+  }
+
+  function onSample(m) {
+    stats.samples++;
+    if (!B || S.watched === null || String(m.bed) !== S.watched) return;
+    const topic = typeof m.topic === 'string' ? m.topic : '';
+    const d = obj(m.data);
+    lastSample[topic] = d;
+    const dirty = B.dirty;
+    switch (topic) {
+      case 'rehab/stim/status': B.stim = d; dirty.stim = true; break;
+      case 'rehab/robot/status': B.robot = d; dirty.robot = true; break;
+      case 'rehab/health/heartbeat': {
+        const svc = str(d.service) || '?';
+        const prev = B.health.get(svc);
+        // a new service or a change of its state or detail is shown at the next render
+        if (!prev || prev.data.state !== d.state || prev.data.detail !== d.detail) dirty.healthNow = true;
+        B.health.set(svc, { data: d, at: Date.now() });
+        dirty.health = true;
+        break;
+      }
+      case 'rehab/session/state': B.state = d; B.stateAt = Date.now(); dirty.state = true; dirty.cal = true; break;
+      case 'rehab/robot/joint_state': onJointState(d); break;
+      case 'rehab/stim/command': B.stimCommand = d; dirty.stim = true; break;
+      case 'rehab/robot/command': B.robotCommand = d; dirty.robot = true; break;
+      case 'rehab/emg/features':
+        B.features = d;
+        if (Array.isArray(d.channels)) B.env = d.channels.slice(0, EMG_MAX_CHANNELS).map((c) => num(obj(c).rms_uv));
+        dirty.features = true;
+        break;
+      case 'rehab/pain/estimate': {
+        B.pain = d; B.painAt = Date.now();
+        const t = nsToS(d.source_timestamp_ns);
+        const thr = B.state ? num(B.state.pain_threshold) : NaN;
+        if (Number.isFinite(t)) B.painRing.push([t, num(d.pain), thr]);
+        dirty.pain = true; dirty.rules = true; dirty.state = true;
+        break;
+      }
+      case 'rehab/session/events': if (firstTime(topic, d)) enqueue(B.audit, d, LOG_CAP); break;
+      case 'rehab/session/outcome': if (firstTime(topic, d)) enqueue(B.outcomes, d, OUTCOME_CAP); break;
+      case 'rehab/safety/events': if (firstTime(topic, d)) enqueue(B.safety, { estop: false, d }, LOG_CAP); break;
+      case 'rehab/safety/estop': if (firstTime(topic, d)) enqueue(B.safety, { estop: true, d }, LOG_CAP); break;
+      case 'rehab/session/calibration': B.calibration = d; dirty.cal = true; break;
+      case 'rehab/emg/triggers': {
+        B.lastTrigger = d;
+        const t = nsToS(d.source_timestamp_ns);
+        if (Number.isFinite(t)) {
+          const ch = num(d.channel);
+          B.triggers.push({ t, channel: Number.isInteger(ch) && ch >= 0 ? ch : 0 });
+          if (B.triggers.length > TRIGGER_CAP) B.triggers.shift();
+        }
+        dirty.emg = true; dirty.cal = true;
+        break;
+      }
+      case 'rehab/emg/rest_calibration': B.restCal = d; dirty.cal = true; break;
+      default: return;
+    }
+    scheduleRender();
+  }
+
+  // Events are listed once, even when sent again (a new connection, a late joiner's history).
+  function firstTime(topic, d) {
+    if (d.sequence_number === undefined || d.sequence_number === null) return true;
+    const key = `${topic}|${str(d.source) || str(d.issuer)}|${str(d.sequence_number)}|${str(d.source_timestamp_ns)}`;
+    if (B.seen.has(key)) return false;
+    B.seen.add(key);
+    if (B.seen.size > 4 * LOG_CAP) B.seen.delete(B.seen.values().next().value);
+    return true;
+  }
+
+  function emgThreshold() {
+    // In force: the rest calibration's threshold times the therapist's scale; without a rest
+    // calibration, the latest trigger's (which already includes the scale).
+    if (!B) return { value: NaN, channel: 0 };
+    const chan = (v) => { const c = num(v); return Number.isInteger(c) && c >= 0 ? c : 0; };
+    const scale = B.state ? num(B.state.emg_threshold_scale) : NaN;
+    const sc = Number.isFinite(scale) ? scale : 1;
+    if (B.restCal && B.restCal.valid !== false && num(B.restCal.threshold_uv) > 0) {
+      return { value: num(B.restCal.threshold_uv) * sc, channel: chan(B.restCal.channel) };
+    }
+    if (B.lastTrigger && num(B.lastTrigger.threshold_uv) > 0) {
+      return { value: num(B.lastTrigger.threshold_uv), channel: chan(B.lastTrigger.channel) };
+    }
+    const cal = B.calibration;
+    if (cal && cal.rest_valid && num(cal.emg_threshold_uv) > 0) {
+      return { value: num(cal.emg_threshold_uv) * sc, channel: 0 };
+    }
+    return { value: NaN, channel: 0 };
+  }
+
+  // `emg`: display points of every channel, evenly spaced from t_ns. Whatever the message holds
+  // (no samples, channels of different lengths, a rate of 0, NaN or a huge one, no time), the rings
+  // keep their fixed size and their times stay sorted.
+  function onEmg(m) {
+    if (!B || S.watched === null || String(m.bed) !== S.watched) return;
+    const samples = list(m.samples);
+    let total = 0;
+    for (const ch of samples) if (Array.isArray(ch)) total += ch.length;
+    stats.emgPoints += total;
+    const nch = Math.min(samples.length, EMG_MAX_CHANNELS);
+    const t0 = nsToS(m.t_ns);
+    if (!nch || !Number.isFinite(t0)) { scheduleRender(); return; }
+    if (B.emg.length > nch) B.emg.length = nch;      // fewer channels: their plots are rebuilt
+    while (B.emg.length < nch) B.emg.push(new Ring(EMG_CAP, 4));
+    const cnt = Array.isArray(samples[0]) ? samples[0].length : 0;
+    // Spacing of the points: 1/rate_hz (the display rate); if that does not fit the time between
+    // two messages (rate_hz being the acquisition rate), the time between messages over the count.
+    const rate = num(m.rate_hz);
+    let dt = rate > 0 ? 1 / rate : NaN;
+    const gap = t0 - B.emgLastT0;
+    if (Number.isFinite(gap) && gap > 0 && gap < 1 && B.emgLastCount > 0) {
+      const measured = gap / B.emgLastCount;
+      if (!Number.isFinite(dt) || dt < measured / 2 || dt > measured * 2) dt = measured;
+    }
+    if (!(dt >= 1e-6 && dt <= 1)) dt = cnt > 0 ? Math.min(1, Math.max(1e-6, 0.1 / cnt)) : 0.004;
+    const thr = emgThreshold();
+    const thrChannel = thr.channel < nch ? thr.channel : 0;
+    for (let c = 0; c < nch; c++) {
+      const ring = B.emg[c];
+      const arr = list(samples[c]);
+      const env = Number.isFinite(B.env[c]) ? B.env[c] : NaN;
+      const th = c === thrChannel ? thr.value : NaN;
+      let base = t0;
+      const last = ring.lastT();
+      if (ring.len && base <= last && base >= last - 1) base = last + dt;   // a batch that overlaps the last
+      const from = Math.max(0, arr.length - EMG_CAP);
+      for (let i = from; i < arr.length; i++) ring.push4(base + i * dt, num(arr[i]), env, th);
+    }
+    B.emgLastT0 = t0;
+    B.emgLastCount = cnt;
+    B.dirty.emg = true;
+    scheduleRender();
+  }
+
+  function onJointState(d) {
+    B.joint = d;
+    const joints = list(d.joints).slice(0, KIN_MAX_JOINTS).map(obj);
+    const names = joints.map((j) => str(j.name));
+    if (!B.kinRing || names.length !== B.kinJoints.length || names.some((n, i) => n !== B.kinJoints[i])) {
+      B.kinJoints = names;
+      B.kinRing = new Ring(KIN_CAP, 3 + names.length);
+      B.kinRebuild = true;
+    }
+    const t = nsToS(d.source_timestamp_ns);
+    if (Number.isFinite(t)) {
+      const vals = [t, num(d.end_effector_velocity_m_s) * 1000, B.state ? num(B.state.velocity_threshold_mm_s) : NaN];
+      for (let i = 0; i < joints.length; i++) vals.push(jointDisplay(names[i], num(joints[i].position)));
+      B.kinRing.push(vals);
+    }
+    B.dirty.kin = true;
+    B.dirty.joints = true;
+  }
+
+  function isLinearJoint(name) { return /path|linear|_m$|slide|prismatic/i.test(name || ''); }
+  function jointDisplay(name, v) { return isLinearJoint(name) ? v * 1000 : v * 180 / Math.PI; }
+  function jointUnit(name) { return isLinearJoint(name) ? 'mm' : '°'; }
+
+  function onAnswer(m) {
+    stats.answers.push(m);
+    if (stats.answers.length > 1000) stats.answers.splice(0, stats.answers.length - 1000);
+    enqueue(S.answers, m, LOG_CAP);
+    scheduleRender();
+  }
+
+  function onDropped(m) {
+    const total = num(m.total), count = num(m.count);
+    S.droppedTotal = Number.isFinite(total) ? total : S.droppedTotal + (Number.isFinite(count) ? count : 0);
+    S.droppedCount = Number.isFinite(count) ? count : 0;
+    S.droppedDirty = true;
+    scheduleRender();
+  }
+
   // ---------------------------------------------------------------------------------------------
   // Overview
   // ---------------------------------------------------------------------------------------------
-  function onOverview(m) {
-    const beds = Array.isArray(m.beds) ? m.beds : [];
-    S.overviewBeds = beds;
+  function renderOverview() {
+    S.overviewDirty = false;
+    const beds = S.overviewBeds;
     const box = $('overview');
     const seen = new Set();
     for (const b of beds) {
       const bed = String(b.bed);
+      if (seen.has(bed)) continue;
       seen.add(bed);
       let t = S.tiles.get(bed);
-      if (!t) { t = makeTile(bed); S.tiles.set(bed, t); box.appendChild(t.el); }
+      if (!t) {
+        t = makeTile(bed);
+        S.tiles.set(bed, t);
+        t.el.classList.toggle('watched', bed === S.watched);
+        box.appendChild(t.el);
+      }
       updateTile(t, b);
     }
     for (const [bed, t] of S.tiles) {
       if (!seen.has(bed)) { t.el.remove(); S.tiles.delete(bed); }
     }
-    show($('overview-empty'), beds.length === 0);
+    show($('overview-empty'), seen.size === 0);
   }
 
   function makeTile(bed) {
@@ -587,26 +878,22 @@
     const over = Number.isFinite(pain) && Number.isFinite(thr) && pain >= thr;
     r.pain.classList.toggle('bad', over);
     const fill = r.painBar.firstChild, mark = r.painBar.lastChild;
-    fill.style.width = `${Number.isFinite(pain) && pain >= 0 ? Math.min(100, pain * 10) : 0}%`;
+    setWidth(fill, `${Number.isFinite(pain) && pain >= 0 ? Math.min(100, pain * 10) : 0}%`);
     fill.classList.toggle('over', over);
-    mark.style.left = `${Number.isFinite(thr) ? Math.min(100, Math.max(0, thr * 10)) : 100}%`;
-    const health = String(b.health || '–');
+    const left = `${Number.isFinite(thr) ? Math.min(100, Math.max(0, thr * 10)) : 100}%`;
+    if (mark.style.left !== left) mark.style.left = left;
+    const health = str(b.health) || '–';
     const so = num(b.services_ok), st = num(b.services_total);
     setText(r.health, `${health}${Number.isFinite(so) && Number.isFinite(st) ? ` (${so}/${st})` : ''}`);
-    r.health.className = 'tile-value health-' + health.replace(/[^a-z]/g, '');
+    setClass(r.health, 'tile-value health-' + health.replace(/[^a-z]/g, ''));
     const estop = b.estop_engaged === true;
-    r.estopFlag.hidden = !estop;
+    if (r.estopFlag.hidden !== !estop) r.estopFlag.hidden = !estop;
     t.el.classList.toggle('estop', estop);
-    t.el.dataset.health = health;
+    setData(t.el, 'health', health);
     const age = num(b.age_ms);
     t.el.classList.toggle('stale', Number.isFinite(age) && age > HEALTH_SILENT_MS);
-    t.el.title = Number.isFinite(age) ? `last state ${ageText(age)} ago` : '';
-    if (B && S.watched === t.bed && !B.state) {
-      // Until the bed's own SessionState arrives, the overview fills its header.
-      B.overview = b;
-      B.dirty.state = true;
-      requestRender();
-    }
+    const title = Number.isFinite(age) ? `last state ${ageText(age)} ago` : '';
+    if (t.el.title !== title) t.el.title = title;
   }
 
   function watchBed(bed) {
@@ -626,7 +913,7 @@
     setText($('overview-hint'), 'Other beds: click a tile to follow it.');
     for (const [b, t] of S.tiles) t.el.classList.toggle('watched', b === bed);
     updateEstopButton();
-    requestRender();
+    scheduleRender();
   }
 
   function showOverview(sendWatch) {
@@ -639,13 +926,16 @@
     show($('bed-view'), false);
     show($('back-to-overview'), false);
     setText($('overview-hint'), 'Select a bed to follow it.');
-    document.title = 'Hybrid Rehab – therapist console';
+    setTitle('Hybrid Rehab – therapist console');
     for (const t of S.tiles.values()) t.el.classList.remove('watched');
     updateEstopButton();
   }
 
+  let shownTitle = null;
+  function setTitle(s) { if (shownTitle !== s) { shownTitle = s; document.title = s; } }
+
   // ---------------------------------------------------------------------------------------------
-  // Bed view: data in
+  // Bed view: reset, log rows
   // ---------------------------------------------------------------------------------------------
   function resetBedView(bed) {
     B = freshBed();
@@ -672,159 +962,8 @@
     if (S.canCommand) resetInputs();
   }
 
-  function onSample(m) {
-    stats.samples++;
-    const topic = String(m.topic || '');
-    const d = m.data || {};
-    if (S.watched === null || String(m.bed) !== S.watched || !B) return;
-    lastSample[topic] = d;
-    const now = Date.now();
-    switch (topic) {
-      case 'rehab/session/state':
-        B.state = d; B.stateAt = now; B.dirty.state = true; B.dirty.cal = true;
-        break;
-      case 'rehab/session/events': if (firstTime(topic, d)) addAudit(d); break;
-      case 'rehab/session/outcome': if (firstTime(topic, d)) addOutcome(d); break;
-      case 'rehab/session/calibration': B.calibration = d; B.dirty.cal = true; break;
-      case 'rehab/emg/features':
-        B.features = d;
-        if (Array.isArray(d.channels)) B.env = d.channels.map((c) => num(c && c.rms_uv));
-        B.dirty.features = true;
-        break;
-      case 'rehab/emg/triggers': {
-        B.lastTrigger = d;
-        const t = nsToS(d.source_timestamp_ns);
-        if (Number.isFinite(t)) {
-          B.triggers.push({ t, channel: num(d.channel) || 0 });
-          if (B.triggers.length > TRIGGER_CAP) B.triggers.shift();
-        }
-        B.dirty.emg = true; B.dirty.cal = true;
-        break;
-      }
-      case 'rehab/emg/rest_calibration': B.restCal = d; B.dirty.cal = true; break;
-      case 'rehab/pain/estimate': {
-        B.pain = d; B.painAt = now;
-        const t = nsToS(d.source_timestamp_ns);
-        const thr = B.state ? num(B.state.pain_threshold) : NaN;
-        if (Number.isFinite(t)) {
-          if (t < B.painRing.lastT() - 1) B.painRing.clear();
-          B.painRing.push([t, num(d.pain), thr]);
-        }
-        B.dirty.pain = true; B.dirty.rules = true; B.dirty.state = true;
-        break;
-      }
-      case 'rehab/robot/joint_state': onJointState(d); break;
-      case 'rehab/robot/status': B.robot = d; B.dirty.robot = true; break;
-      case 'rehab/robot/command': B.robotCommand = d; B.dirty.robot = true; break;
-      case 'rehab/stim/status': B.stim = d; B.dirty.stim = true; break;
-      case 'rehab/stim/command': B.stimCommand = d; B.dirty.stim = true; break;
-      case 'rehab/safety/events': if (firstTime(topic, d)) addSafety(d); break;
-      case 'rehab/safety/estop': if (firstTime(topic, d)) addEstopEvent(d); break;
-      case 'rehab/health/heartbeat': {
-        const svc = String(d.service || '?');
-        B.health.set(svc, { data: d, at: now });
-        B.dirty.health = true;
-        break;
-      }
-      default: break;
-    }
-    requestRender();
-  }
-
-  // Events are listed once, even when sent again (a new connection, a late joiner's history).
-  function firstTime(topic, d) {
-    if (d.sequence_number === undefined || d.sequence_number === null) return true;
-    const key = `${topic}|${d.source || d.issuer || ''}|${d.sequence_number}|${d.source_timestamp_ns}`;
-    if (B.seen.has(key)) return false;
-    B.seen.add(key);
-    if (B.seen.size > 4 * LOG_CAP) B.seen.delete(B.seen.values().next().value);
-    return true;
-  }
-
-  function emgThreshold() {
-    // In force: the rest calibration's threshold times the therapist's scale; without a rest
-    // calibration, the latest trigger's (which already includes the scale).
-    if (!B) return { value: NaN, channel: 0 };
-    const scale = B.state ? num(B.state.emg_threshold_scale) : NaN;
-    const sc = Number.isFinite(scale) ? scale : 1;
-    if (B.restCal && B.restCal.valid !== false && num(B.restCal.threshold_uv) > 0) {
-      return { value: num(B.restCal.threshold_uv) * sc, channel: num(B.restCal.channel) || 0 };
-    }
-    if (B.lastTrigger && num(B.lastTrigger.threshold_uv) > 0) {
-      return { value: num(B.lastTrigger.threshold_uv), channel: num(B.lastTrigger.channel) || 0 };
-    }
-    const cal = B.calibration;
-    if (cal && cal.rest_valid && num(cal.emg_threshold_uv) > 0) {
-      return { value: num(cal.emg_threshold_uv) * sc, channel: 0 };
-    }
-    return { value: NaN, channel: 0 };
-  }
-
-  function onEmg(m) {
-    if (S.watched === null || String(m.bed) !== S.watched || !B) return;
-    const samples = Array.isArray(m.samples) ? m.samples : [];
-    const nch = Math.max(samples.length, 0);
-    let total = 0;
-    for (const ch of samples) total += Array.isArray(ch) ? ch.length : 0;
-    stats.emgPoints += total;
-    if (!nch) { requestRender(); return; }
-    while (B.emg.length < nch) B.emg.push(new Ring(EMG_CAP, 4));
-    const t0 = nsToS(m.t_ns);
-    const cnt = Array.isArray(samples[0]) ? samples[0].length : 0;
-    // Spacing of the points: 1/rate_hz (the display rate); if that does not fit the time between
-    // two messages (rate_hz being the acquisition rate), the time between messages over the count.
-    let dt = num(m.rate_hz) > 0 ? 1 / num(m.rate_hz) : NaN;
-    const gap = t0 - B.emgLastT0;
-    if (Number.isFinite(gap) && gap > 0 && gap < 1 && B.emgLastCount > 0) {
-      const measured = gap / B.emgLastCount;
-      if (!Number.isFinite(dt) || dt < measured / 2 || dt > measured * 2) dt = measured;
-    }
-    if (!Number.isFinite(dt)) dt = cnt > 0 ? 0.1 / cnt : 0.004;
-    if (Number.isFinite(t0)) {
-      const thr = emgThreshold();
-      const thrChannel = thr.channel < nch ? thr.channel : 0;
-      for (let c = 0; c < nch; c++) {
-        const ring = B.emg[c];
-        const arr = Array.isArray(samples[c]) ? samples[c] : [];
-        if (t0 < ring.lastT() - 1) ring.clear();
-        const env = Number.isFinite(B.env[c]) ? B.env[c] : NaN;
-        const th = c === thrChannel ? thr.value : NaN;
-        for (let i = 0; i < arr.length; i++) ring.push([t0 + i * dt, num(arr[i]), env, th]);
-      }
-      B.emgLastT0 = t0;
-      B.emgLastCount = cnt;
-    }
-    B.dirty.emg = true;
-    requestRender();
-  }
-
-  function onJointState(d) {
-    B.joint = d;
-    const joints = Array.isArray(d.joints) ? d.joints : [];
-    const names = joints.map((j) => String((j && j.name) || ''));
-    if (!B.kinRing || names.join('|') !== B.kinJoints.join('|')) {
-      B.kinJoints = names;
-      B.kinRing = new Ring(KIN_CAP, 3 + names.length);
-      destroyPlot('kin');
-    }
-    const t = nsToS(d.source_timestamp_ns);
-    if (Number.isFinite(t)) {
-      if (t < B.kinRing.lastT() - 1) B.kinRing.clear();
-      const vals = [t, num(d.end_effector_velocity_m_s) * 1000,
-        B.state ? num(B.state.velocity_threshold_mm_s) : NaN];
-      joints.forEach((j, i) => vals.push(jointDisplay(names[i], num(j && j.position))));
-      B.kinRing.push(vals);
-    }
-    B.dirty.kin = true;
-  }
-
-  function isLinearJoint(name) { return /path|linear|_m$|slide|prismatic/i.test(name || ''); }
-  function jointDisplay(name, v) { return isLinearJoint(name) ? v * 1000 : v * 180 / Math.PI; }
-  function jointUnit(name) { return isLinearJoint(name) ? 'mm' : '°'; }
-  function jointVelUnit(name) { return isLinearJoint(name) ? 'mm/s' : '°/s'; }
-
-  function addAudit(d) {
-    const verdict = String(d.verdict || '');
+  function auditRow(d) {
+    const verdict = str(d.verdict);
     const cls = verdict === 'VERDICT_REFUSED' ? 'refused' : verdict === 'VERDICT_ACCEPTED' ? 'accepted' : '';
     const parts = [
       h('span', { class: 'log-time' }, clockText(d.source_timestamp_ns)),
@@ -839,37 +978,34 @@
       parts.push(enumNode(verdict, 'log-verdict ' + cls));
       if (d.command) parts.push(enumNode(d.command, 'log-command'));
     }
-    parts.push(h('span', { class: 'log-text' }, String(d.text || '')));
-    const li = h('li', { class: 'log-row ' + cls, 'data-kind': d.kind || '', 'data-verdict': verdict || '' }, parts);
-    prependCapped($('audit-log'), li, LOG_CAP);
+    parts.push(h('span', { class: 'log-text' }, str(d.text)));
+    return h('li', { class: 'log-row ' + cls, 'data-kind': str(d.kind), 'data-verdict': verdict }, parts);
   }
 
-  function addSafety(d) {
-    const kind = String(d.kind || '');
+  function safetyRow(item) {
+    const d = item.d;
+    if (item.estop) {
+      const engaged = d.engaged === true;
+      return h('li', { class: 'log-row ' + (engaged ? 'alarm estop' : 'cleared'), 'data-kind': 'EMERGENCY_STOP' }, [
+        h('span', { class: 'log-time' }, clockText(d.source_timestamp_ns)),
+        h('span', { class: 'log-kind' }, engaged ? 'EMERGENCY STOP engaged' : 'EMERGENCY STOP reset'),
+        h('span', { class: 'log-src' }, `by ${str(d.issuer) || '?'}`),
+        h('span', { class: 'log-text' }, str(d.reason)),
+      ]);
+    }
+    const kind = str(d.kind);
     const cls = kind === 'SAFETY_CLEARED' ? 'cleared' : 'alarm';
-    const li = h('li', { class: 'log-row ' + cls, 'data-kind': kind }, [
+    return h('li', { class: 'log-row ' + cls, 'data-kind': kind }, [
       h('span', { class: 'log-time' }, clockText(d.source_timestamp_ns)),
       enumNode(kind, 'log-kind'),
-      h('span', { class: 'log-src' }, `${d.source || '?'} → ${d.subject || '?'}`),
-      h('span', { class: 'log-text' }, String(d.reason || '') + (d.offender ? ` (offender ${d.offender})` : '')),
+      h('span', { class: 'log-src' }, `${str(d.source) || '?'} → ${str(d.subject) || '?'}`),
+      h('span', { class: 'log-text' }, str(d.reason) + (d.offender ? ` (offender ${str(d.offender)})` : '')),
     ]);
-    prependCapped($('safety-log'), li, LOG_CAP);
   }
 
-  function addEstopEvent(d) {
-    const engaged = d.engaged === true;
-    const li = h('li', { class: 'log-row ' + (engaged ? 'alarm estop' : 'cleared'), 'data-kind': 'EMERGENCY_STOP' }, [
-      h('span', { class: 'log-time' }, clockText(d.source_timestamp_ns)),
-      h('span', { class: 'log-kind' }, engaged ? 'EMERGENCY STOP engaged' : 'EMERGENCY STOP reset'),
-      h('span', { class: 'log-src' }, `by ${d.issuer || '?'}`),
-      h('span', { class: 'log-text' }, String(d.reason || '')),
-    ]);
-    prependCapped($('safety-log'), li, LOG_CAP);
-  }
-
-  function addOutcome(d) {
+  function outcomeRow(d) {
     const s = (v) => (num(v) >= 0 ? `${fmt(v, 2)} s` : '–');
-    const tr = h('tr', null, [
+    return h('tr', null, [
       h('td', null, String(num(d.repetition))),
       h('td', null, enumNode(d.final_state)),
       h('td', null, s(d.trigger_time_s)),
@@ -879,7 +1015,12 @@
       h('td', null, `${fmt(num(d.range_of_motion_m) * 1000, 0)} mm`),
       h('td', null, num(d.peak_pain) >= 0 ? fmt(d.peak_pain, 1) : '–'),
     ]);
-    prependCapped($('outcomes-table').tBodies[0], tr, OUTCOME_CAP);
+  }
+
+  function renderLogs() {
+    if (B.audit.length) { prependRows($('audit-log'), B.audit, auditRow, LOG_CAP); B.audit = []; }
+    if (B.safety.length) { prependRows($('safety-log'), B.safety, safetyRow, LOG_CAP); B.safety = []; }
+    if (B.outcomes.length) { prependRows($('outcomes-table').tBodies[0], B.outcomes, outcomeRow, OUTCOME_CAP); B.outcomes = []; }
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -937,6 +1078,7 @@
       flashTileStops();
       return;
     }
+    // The frame first: the command log's row and the button's feedback come after it.
     const obj = { type: 'estop', id: S.nextId++, bed: target };
     const ok = sendTracked(obj);
     const btn = $('estop-button');
@@ -951,38 +1093,43 @@
     setTimeout(() => document.body.classList.remove('flash-stops'), 1200);
   }
 
-  function onAnswer(m) {
-    const id = m.id === undefined || m.id === null ? '' : String(m.id);
-    stats.answers.push(m);
-    if (stats.answers.length > 1000) stats.answers.splice(0, stats.answers.length - 1000);
-    const accepted = m.accepted === true;
-    const p = S.pending.get(id);
-    let li;
-    if (p) {
-      li = p.li;
-      S.pending.delete(id);
-    } else {
-      li = h('li', { class: 'log-row cmd-entry', 'data-id': id }, [
-        h('span', { class: 'log-time' }, clockText(Date.now() * 1e6)),
-        h('span', { class: 'cmd-id' }, `#${id}`),
-        h('span', { class: 'cmd-what' }, '(sent outside this page)'),
-        h('span', { class: 'cmd-status' }, ''),
-      ]);
-      prependCapped($('command-log'), li, LOG_CAP);
+  function renderAnswers() {
+    const q = S.answers;
+    S.answers = [];
+    for (const m of q) {
+      const id = m.id === undefined || m.id === null || typeof m.id === 'object' ? '' : String(m.id);
+      const accepted = m.accepted === true;
+      const p = S.pending.get(id);
+      let li;
+      if (p) {
+        li = p.li;
+        S.pending.delete(id);
+      } else {
+        li = h('li', { class: 'log-row cmd-entry', 'data-id': id }, [
+          h('span', { class: 'log-time' }, clockText(Date.now() * 1e6)),
+          h('span', { class: 'cmd-id' }, `#${id}`),
+          h('span', { class: 'cmd-what' }, '(sent outside this page)'),
+          h('span', { class: 'cmd-status' }, ''),
+        ]);
+        prependCapped($('command-log'), li, LOG_CAP);
+      }
+      li.classList.remove('pending', 'slow');
+      li.classList.add('answer', accepted ? 'accepted' : 'refused');
+      li.classList.remove(accepted ? 'refused' : 'accepted');
+      li.setAttribute('data-accepted', accepted ? 'true' : 'false');
+      li.setAttribute('data-by', str(m.by));
+      const status = li.querySelector('.cmd-status');
+      if (status) {
+        status.textContent = '';
+        status.appendChild(h('strong', null, accepted ? 'ACCEPTED' : 'REFUSED'));
+        status.appendChild(document.createTextNode(` by ${str(m.by) || '?'}${m.text ? ': ' + str(m.text) : ''}`));
+      }
     }
-    li.classList.remove('pending', 'slow');
-    li.classList.add('answer', accepted ? 'accepted' : 'refused');
-    li.classList.remove(accepted ? 'refused' : 'accepted');
-    li.setAttribute('data-accepted', accepted ? 'true' : 'false');
-    li.setAttribute('data-by', String(m.by || ''));
-    const status = li.querySelector('.cmd-status');
-    status.textContent = '';
-    status.appendChild(h('strong', null, accepted ? 'ACCEPTED' : 'REFUSED'));
-    status.appendChild(document.createTextNode(` by ${m.by || '?'}${m.text ? ': ' + m.text : ''}`));
     updatePendingIndicator();
   }
 
   function failPending(text) {
+    if (S.answers.length) renderAnswers();   // answers received before the close
     for (const [, p] of S.pending) {
       p.li.classList.remove('pending', 'slow');
       p.li.classList.add('failed');
@@ -999,13 +1146,12 @@
     show(ind, n > 0);
   }
 
-  function onDropped(m) {
-    const total = num(m.total), count = num(m.count);
-    S.droppedTotal = Number.isFinite(total) ? total : S.droppedTotal + (Number.isFinite(count) ? count : 0);
+  function renderDropped() {
+    S.droppedDirty = false;
     const d = $('dropped');
     setText(d, `display thinned: ${S.droppedTotal} dropped`);
-    d.dataset.count = String(Number.isFinite(count) ? count : 0);
-    d.dataset.total = String(S.droppedTotal);
+    setData(d, 'count', String(S.droppedCount));
+    setData(d, 'total', String(S.droppedTotal));
     show(d, true);
   }
 
@@ -1154,41 +1300,89 @@
   }, true);
 
   // ---------------------------------------------------------------------------------------------
-  // Rendering (at most 10 per second, in animation frames)
+
+  // ---------------------------------------------------------------------------------------------
+  // Rendering: one render at a time, in an animation frame, at most 10 per second
   // ---------------------------------------------------------------------------------------------
   let renderQueued = false;
-  let lastRender = 0;
-  function requestRender() {
+  let lastRender = -1e9;
+  function scheduleRender() {
     if (renderQueued) return;
     renderQueued = true;
     const wait = Math.max(0, RENDER_MIN_MS - (performance.now() - lastRender));
-    setTimeout(() => {
-      if (document.hidden) { render(false); return; }   // no frames in a hidden tab: text only
-      requestAnimationFrame(() => render(true));
-    }, wait);
+    setTimeout(renderSlot, wait);
   }
-
-  function render(withPlots) {
+  function renderSlot() {
+    if (document.hidden) { renderNow(false); return; }   // no frames in a hidden tab: text only
+    requestAnimationFrame(() => renderNow(true));
+  }
+  function renderNow(withPlots) {
     renderQueued = false;
     lastRender = performance.now();
-    setText($('emg-points'), String(stats.emgPoints));
-    if (!B) return;
-    const d = B.dirty;
-    if (d.state) { d.state = false; renderState(); }
-    if (d.cal) { d.cal = false; renderCalibration(); }
-    if (d.features) { d.features = false; renderFeatures(); }
-    if (d.rules) { d.rules = false; renderRules(); }
-    if (d.stim) { d.stim = false; renderStim(); }
-    if (d.robot) { d.robot = false; renderRobot(); }
-    if (d.health) { d.health = false; renderHealth(); }
-    if (d.kin) renderJointsTable();
-    if (withPlots && typeof window.uPlot === 'function') {
-      if (d.emg) { d.emg = false; renderEmgPlots(); }
-      if (d.pain) { d.pain = false; renderPainPlot(); }
-      if (d.kin) { d.kin = false; renderKinPlot(); }
-    } else if (withPlots) {
-      noPlots();
+    let again = false;
+    try {
+      again = render(withPlots);
+    } catch (e) {
+      console.error('render failed', e);
     }
+    if (again) scheduleRender();
+  }
+
+  // Returns true when something is left for a later render (a plot drawn less often).
+  function render(withPlots) {
+    setText($('emg-points'), String(stats.emgPoints));
+    if (S.overviewDirty) guarded(renderOverview);
+    if (S.answers.length) guarded(renderAnswers);
+    if (S.droppedDirty) guarded(renderDropped);
+    if (S.errors.length) { const q = S.errors; S.errors = []; for (const t of q) logLocal('error', t); }
+    if (!B) return false;
+    const d = B.dirty;
+    // The safety-relevant part first: the E-stop latch, the stimulator, the robot.
+    if (d.state) { d.state = false; guarded(renderState); }
+    if (d.stim) { d.stim = false; guarded(renderStim); }
+    if (d.robot) { d.robot = false; guarded(renderRobot); }
+    if (d.cal) { d.cal = false; guarded(renderCalibration); }
+    const now = performance.now();
+    let later = false;
+    // Features, fired rules and joints: at most 5 times per second.
+    if (d.features || d.rules || d.joints) {
+      if (now - B.secondaryAt >= SECONDARY_MIN_MS - 8) {
+        B.secondaryAt = now;
+        if (d.features) { d.features = false; guarded(renderFeatures); }
+        if (d.rules) { d.rules = false; guarded(renderRules); }
+        if (d.joints) { d.joints = false; guarded(renderJointsTable); }
+      } else later = true;
+    }
+    if (d.health) {
+      if (d.healthNow || now - B.healthAt >= HEALTH_MIN_MS) {
+        d.health = false; d.healthNow = false; B.healthAt = now;
+        guarded(renderHealth);
+      } else later = true;
+    }
+    guarded(renderLogs);
+    if (withPlots && typeof window.uPlot === 'function') {
+      later = plotDue('emg', now, renderEmgPlots) || later;
+      later = plotDue('kin', now, renderKinPlot) || later;
+      later = plotDue('pain', now, renderPainPlot) || later;
+    } else if (withPlots) {
+      guarded(noPlots);
+    }
+    return later;
+  }
+
+  function guarded(fn) {
+    try { fn(); } catch (e) { console.error('render failed', e); }
+  }
+
+  // A plot's setData when its data changed and it was not drawn within its period.
+  function plotDue(which, now, fn) {
+    const d = B.dirty;
+    if (!d[which]) return false;
+    if (now - B.plotAt[which] < PLOT_MIN_MS[which] - 8) return true;
+    d[which] = false;
+    B.plotAt[which] = now;
+    guarded(fn);
+    return false;
   }
 
   function renderState() {
@@ -1198,8 +1392,9 @@
     const aan = s ? s.aan_state : o && o.aan_state;
     setEnum($('phase'), phase);
     setEnum($('aan-state'), aan);
-    $('phase').dataset.phase = phase || '';
-    document.body.dataset.phase = phase || '';
+    const phaseText = str(phase);
+    setData($('phase'), 'phase', phaseText);
+    setData(document.body, 'phase', phaseText);
     const rep = num(s ? s.repetition : o && o.repetition);
     const tot = num(s ? s.repetitions_total : o && o.repetitions_total);
     setText($('repetition'), `${Number.isFinite(rep) ? rep : '–'}/${Number.isFinite(tot) ? tot : '–'}`);
@@ -1215,7 +1410,8 @@
     const thr = num(s ? s.pain_threshold : o && o.pain_threshold);
     setText($('pain-value'), Number.isFinite(pain) && pain >= 0 ? pain.toFixed(1) : '–');
     setText($('pain-threshold-value'), fmt(thr, 1));
-    setText($('pain-class'), B.pain && B.pain.pain_class ? `· ${String(B.pain.pain_class).replace('PAIN_', '').toLowerCase()}` : '');
+    const pc = B.pain ? str(B.pain.pain_class) : '';
+    setText($('pain-class'), pc ? `· ${pc.replace('PAIN_', '').toLowerCase()}` : '');
     const over = Number.isFinite(pain) && Number.isFinite(thr) && pain >= thr;
     $('pain-cell').classList.toggle('over', over);
     $('pain-cell').classList.toggle('near', !over && Number.isFinite(pain) && Number.isFinite(thr) && pain >= thr * 0.8);
@@ -1223,11 +1419,11 @@
     const est = s ? s.estop_engaged === true : o ? o.estop_engaged === true : null;
     const es = $('estop-state');
     setText(es, est === null ? '–' : est ? 'ENGAGED' : 'clear');
-    es.dataset.engaged = est === null ? 'unknown' : est ? 'true' : 'false';
+    setData(es, 'engaged', est === null ? 'unknown' : est ? 'true' : 'false');
     $('estop-cell').classList.toggle('engaged', est === true);
     document.body.classList.toggle('estop-engaged', est === true);
-    setText($('state-reason'), s && s.reason ? s.reason : '');
-    document.title = `${S.watched || ''} · ${String(phase || '–').replace('PHASE_', '')}${est ? ' · E-STOP' : ''} – Hybrid Rehab console`;
+    setText($('state-reason'), s && s.reason ? str(s.reason) : '');
+    setTitle(`${S.watched || ''} · ${(phaseText || '–').replace('PHASE_', '')}${est ? ' · E-STOP' : ''} – Hybrid Rehab console`);
     if (s) {
       setText($('vt-value'), fmt(s.velocity_threshold_mm_s, 0));
       setText($('tt-value'), fmt(s.wait_limit_s, 1));
@@ -1236,13 +1432,13 @@
         setText($('tt-inforce'), `${fmt(s.wait_limit_s, 1)} s`);
         setText($('emg-scale-inforce'), `× ${fmt(s.emg_threshold_scale, 2)}`);
         setText($('pain-threshold-inforce'), fmt(s.pain_threshold, 1));
-        setText($('stim-mode-inforce'), STIM_LABEL[s.stim_mode] || String(s.stim_mode || '–'));
+        setText($('stim-mode-inforce'), STIM_LABEL[s.stim_mode] || (str(s.stim_mode) || '–'));
         fillInput('vt-input', num(s.velocity_threshold_mm_s));
         fillInput('tt-input', num(s.wait_limit_s));
         fillInput('emg-scale-input', num(s.emg_threshold_scale));
         fillInput('pain-threshold-input', num(s.pain_threshold));
         const sel = $('stim-mode-select');
-        if (sel && !sel.dataset.filled && STIM_LABEL[s.stim_mode] && s.stim_mode !== 'STIM_FES' && document.activeElement !== sel) {
+        if (sel && !sel.dataset.filled && typeof s.stim_mode === 'string' && STIM_LABEL[s.stim_mode] && s.stim_mode !== 'STIM_FES' && document.activeElement !== sel) {
           sel.value = s.stim_mode; sel.dataset.filled = '1';
         }
       }
@@ -1253,74 +1449,100 @@
     const c = B.calibration;
     const el = $('calibration');
     setEnum(el, c ? c.status : 'CALIBRATION_NOT_RUN');
-    el.dataset.status = c ? String(c.status || '') : '';
+    setData(el, 'status', c ? str(c.status) : '');
     const parts = [];
     if (c) {
       if (c.rest_valid) parts.push(`rest ${fmt(c.emg_threshold_uv, 1)} µV`);
       if (num(c.fes_amplitude_ma) > 0) parts.push(`FES ${fmt(c.fes_amplitude_ma, 1)} mA`);
       if (Array.isArray(c.attempts) && c.attempts.length) parts.push(`${c.attempts.length} attempt(s)`);
-      if (c.reason) parts.push(c.reason);
+      if (c.reason) parts.push(str(c.reason));
     } else if (B.restCal) {
-      parts.push(B.restCal.valid === false ? `rest invalid: ${B.restCal.reason || ''}` : `rest ${fmt(B.restCal.threshold_uv, 1)} µV`);
+      parts.push(B.restCal.valid === false ? `rest invalid: ${str(B.restCal.reason)}` : `rest ${fmt(B.restCal.threshold_uv, 1)} µV`);
     }
     setText($('calibration-detail'), parts.join(' · '));
     const thr = emgThreshold();
     setText($('emg-threshold'), Number.isFinite(thr.value) ? `${thr.value.toFixed(1)} (ch ${thr.channel})` : '–');
   }
 
+  const FEATURE_KEYS = [['rms', 'RMS'], ['ssi', 'SSI'], ['v_order', 'V-order'], ['log', 'LOG']];
   function renderFeatures() {
     const f = B.features;
     const box = $('features');
-    const norm = f && Array.isArray(f.normalised) ? f.normalised : [];
+    const norm = f ? list(f.normalised).slice(0, EMG_MAX_CHANNELS) : [];
     setText($('features-calibrated'), f ? (f.calibrated ? 'calibrated' : 'not calibrated yet') : '');
     if (!norm.length) return;
-    const keys = [['rms', 'RMS'], ['ssi', 'SSI'], ['v_order', 'V-order'], ['log', 'LOG']];
-    let table = box.querySelector('table');
-    if (!table || table.dataset.channels !== String(norm.length)) {
+    const keys = FEATURE_KEYS;
+    let t = B.featTable;
+    if (!t || t.n !== norm.length || !box.contains(t.table)) {
       box.textContent = '';
-      table = h('table', { class: 'data-table features-table', 'data-channels': String(norm.length) }, [
+      const cells = [];
+      const table = h('table', { class: 'data-table features-table', 'data-channels': String(norm.length) }, [
         h('thead', null, h('tr', null, [h('th', null, 'Ch')].concat(keys.map(([, l]) => h('th', null, l))).concat([h('th', null, 'RMS µV')]))),
-        h('tbody', null, norm.map((_, c) => h('tr', { 'data-channel': String(c) }, [h('td', null, String(c))]
-          .concat(keys.map(([k]) => h('td', { class: 'feat', 'data-feature': k }, [
-            h('span', { class: 'feat-bar' }, h('i')), h('span', { class: 'feat-val' }, '–')])))
-          .concat([h('td', { class: 'feat-raw' }, '–')])))),
+        h('tbody', null, norm.map((_, c) => {
+          const row = { bars: [], vals: [], raw: h('td', { class: 'feat-raw' }, '–') };
+          cells.push(row);
+          return h('tr', { 'data-channel': String(c) }, [h('td', null, String(c))]
+            .concat(keys.map(([k]) => {
+              const bar = h('i'), val = h('span', { class: 'feat-val' }, '–');
+              row.bars.push(bar); row.vals.push(val);
+              return h('td', { class: 'feat', 'data-feature': k }, [h('span', { class: 'feat-bar' }, bar), val]);
+            }))
+            .concat([row.raw]));
+        })),
       ]);
       box.appendChild(table);
+      t = B.featTable = { table, n: norm.length, cells };
     }
-    const rows = table.tBodies[0].rows;
     norm.forEach((n, c) => {
-      const row = rows[c];
-      if (!row) return;
+      const row = t.cells[c];
+      const o = obj(n);
       keys.forEach(([k], i) => {
-        const cell = row.cells[i + 1];
-        const v = num(n && n[k]);
-        cell.querySelector('i').style.width = `${Number.isFinite(v) ? Math.max(0, Math.min(100, v * 10)) : 0}%`;
-        setText(cell.querySelector('.feat-val'), fmt(v, 1));
+        const v = num(o[k]);
+        setWidth(row.bars[i], pct(Number.isFinite(v) ? v * 10 : 0));
+        setText(row.vals[i], fmt(v, 1));
       });
-      setText(row.cells[keys.length + 1], fmt(B.env[c], 1));
+      setText(row.raw, fmt(B.env[c], 1));
     });
   }
 
   function renderRules() {
     const p = B.pain;
     const ul = $('rules');
-    const rules = p && Array.isArray(p.top_rules) ? p.top_rules.slice() : [];
-    rules.sort((a, b) => num(b.strength) - num(a.strength));
+    const rules = p ? list(p.top_rules).map(obj).slice(0, 32) : [];
+    rules.sort((a, b) => (num(b.strength) || 0) - (num(a.strength) || 0));
     setText($('rules-meta'), p ? `contraction ${fmt(p.contraction, 1)} · torque ${fmt(p.resistive_torque_nm, 2)} N·m · ROM ${fmt(p.range_of_motion_pct, 0)} %` : '');
-    ul.textContent = '';
     if (!rules.length) {
-      ul.appendChild(h('li', { class: 'hint' }, p ? 'No rule fired.' : 'No estimate yet.'));
+      const hint = p ? 'No rule fired.' : 'No estimate yet.';
+      if (B.sig.rules !== hint) {
+        B.sig.rules = hint;
+        ul.textContent = '';
+        ul.appendChild(h('li', { class: 'hint' }, hint));
+      }
       return;
     }
-    for (const r of rules) {
+    // The rows are kept; only their text and bars change.
+    if (B.sig.rules !== 'rows' || ul.childElementCount !== rules.length) {
+      B.sig.rules = 'rows';
+      ul.textContent = '';
+      B.ruleRows = rules.map(() => {
+        const name = h('span', { class: 'rule-name' });
+        const bar = barFill(0);
+        const strength = h('span', { class: 'rule-strength' });
+        const li = h('li', { class: 'rule' }, [name, h('span', { class: 'rule-bar' }, bar), strength]);
+        ul.appendChild(li);
+        return { li, name, bar, strength };
+      });
+    }
+    rules.forEach((r, i) => {
+      const row = B.ruleRows[i];
       const block = num(r.block);
       const st = num(r.strength);
-      ul.appendChild(h('li', { class: 'rule', 'data-block': String(block), 'data-rule': String(num(r.rule)) }, [
-        h('span', { class: 'rule-name' }, `${block === 1 ? 'contraction' : block === 2 ? 'pain' : 'block ' + block} · rule ${num(r.rule)}`),
-        h('span', { class: 'rule-bar' }, barFill(Number.isFinite(st) ? st * 100 : 0)),
-        h('span', { class: 'rule-strength' }, fmt(st, 2)),
-      ]));
-    }
+      setData(row.li, 'block', String(block));
+      setData(row.li, 'rule', String(num(r.rule)));
+      setText(row.name, `${block === 1 ? 'contraction' : block === 2 ? 'pain' : 'block ' + block} · rule ${num(r.rule)}`);
+      setWidth(row.bar, pct(Number.isFinite(st) ? st * 100 : 0));
+      setText(row.strength, fmt(st, 2));
+    });
   }
 
   function renderStim() {
@@ -1328,101 +1550,122 @@
     const body = $('stim-table').tBodies[0];
     if (s) {
       const unit = s.amplitude_unit === 'AMPLITUDE_V' ? 'V' : s.amplitude_unit === 'AMPLITUDE_MA' ? 'mA' : '';
-      const cap = $('stim-summary');
-      cap.textContent = '';
-      cap.appendChild(enumNode(s.mode, 'stim-mode'));
-      if (s.mode === 'STIM_PAIN_RELIEF') cap.appendChild(h('span', { class: 'stim-mode-label' }, ' (pain killer)'));
-      cap.appendChild(document.createTextNode(' '));
-      cap.appendChild(h('span', { class: 'flag ' + (s.armed ? 'flag-on' : 'flag-off') }, s.armed ? 'armed' : 'not armed'));
-      if (s.estop_latched) cap.appendChild(h('span', { class: 'flag flag-bad' }, 'E-stop latched'));
-      if (s.safe_reason) cap.appendChild(h('span', { class: 'safe-reason' }, ` safe: ${s.safe_reason}`));
-      if (s.safe_cause && s.safe_cause !== 'SAFE_NONE') cap.appendChild(enumNode(s.safe_cause, 'safe-cause'));
-      if (num(s.rejected_commands) > 0) cap.appendChild(h('span', { class: 'safe-reason' }, ` rejected ${num(s.rejected_commands)}`));
-      const outs = Array.isArray(s.outputs) ? s.outputs : [];
-      const ceil = Array.isArray(s.amplitude_ceiling) ? s.amplitude_ceiling : [];
+      // The caption is built again only when what it says changes.
+      const rejected = num(s.rejected_commands);
+      const sig = [str(s.mode), !!s.armed, !!s.estop_latched, str(s.safe_reason), str(s.safe_cause), rejected > 0 ? rejected : 0].join('|');
+      if (B.sig.stimCaption !== sig) {
+        B.sig.stimCaption = sig;
+        const cap = $('stim-summary');
+        cap.textContent = '';
+        cap.appendChild(enumNode(s.mode, 'stim-mode'));
+        if (s.mode === 'STIM_PAIN_RELIEF') cap.appendChild(h('span', { class: 'stim-mode-label' }, ' (pain killer)'));
+        cap.appendChild(document.createTextNode(' '));
+        cap.appendChild(h('span', { class: 'flag ' + (s.armed ? 'flag-on' : 'flag-off') }, s.armed ? 'armed' : 'not armed'));
+        if (s.estop_latched) cap.appendChild(h('span', { class: 'flag flag-bad' }, 'E-stop latched'));
+        if (s.safe_reason) cap.appendChild(h('span', { class: 'safe-reason' }, ` safe: ${str(s.safe_reason)}`));
+        if (s.safe_cause && s.safe_cause !== 'SAFE_NONE') cap.appendChild(enumNode(s.safe_cause, 'safe-cause'));
+        if (rejected > 0) cap.appendChild(h('span', { class: 'safe-reason' }, ` rejected ${rejected}`));
+      }
+      const outs = list(s.outputs).slice(0, 64);
+      const ceil = list(s.amplitude_ceiling);
       while (body.rows.length > outs.length) body.deleteRow(-1);
-      outs.forEach((o, i) => {
+      for (let i = 0; i < outs.length; i++) {
+        const o = obj(outs[i]);
         let row = body.rows[i];
         if (!row) { row = body.insertRow(-1); for (let k = 0; k < 5; k++) row.insertCell(-1); }
         const ch = num(o.channel);
-        const c = Number.isFinite(ch) && ch < ceil.length ? ceil[ch] : ceil[i];
+        const c = Number.isInteger(ch) && ch >= 0 && ch < ceil.length ? ceil[ch] : ceil[i];
         const amp = num(o.amplitude);
         row.classList.toggle('active', amp > 0);
-        row.dataset.channel = String(ch);
-        setText(row.cells[0], String(Number.isFinite(ch) ? ch : i));
-        setText(row.cells[1], `${fmt(amp, 1)} ${unit}`);
-        setText(row.cells[2], `${fmt(o.frequency_hz, 0)} Hz`);
-        setText(row.cells[3], `${fmt(o.pulse_width_us, 0)} µs`);
-        setText(row.cells[4], c === undefined ? '–' : `${fmt(c, 1)} ${unit}`);
-      });
+        setData(row, 'channel', String(ch));
+        const cells = row.cells;
+        setText(cells[0], String(Number.isFinite(ch) ? ch : i));
+        setText(cells[1], `${fmt(amp, 1)} ${unit}`);
+        setText(cells[2], `${fmt(o.frequency_hz, 0)} Hz`);
+        setText(cells[3], `${fmt(o.pulse_width_us, 0)} µs`);
+        setText(cells[4], c === undefined ? '–' : `${fmt(c, 1)} ${unit}`);
+      }
     }
     const c = B.stimCommand;
-    setText($('stim-command'), c ? `commanded: ${STIM_LABEL[c.mode] || c.mode} · ${Array.isArray(c.channels) ? c.channels.length : 0} channel(s)${c.arm ? ' · arm' : ''} · rep ${num(c.repetition)}` : '');
+    setText($('stim-command'), c ? `commanded: ${STIM_LABEL[c.mode] || str(c.mode)} · ${Array.isArray(c.channels) ? c.channels.length : 0} channel(s)${c.arm ? ' · arm' : ''} · rep ${num(c.repetition)}` : '');
   }
 
   function renderRobot() {
     const r = B.robot;
     const box = $('robot-state');
     if (r) {
-      box.textContent = '';
-      const kv = (k, v) => h('div', { class: 'kv-row' }, [h('span', { class: 'kv-k' }, k), h('span', { class: 'kv-v' }, v)]);
-      box.appendChild(kv('Mode', enumNode(r.mode, 'robot-mode')));
-      box.appendChild(kv('Armed', h('span', { class: 'flag ' + (r.armed ? 'flag-on' : 'flag-off') }, r.armed ? 'armed' : 'not armed')));
-      box.appendChild(kv('Position', `${r.at_start ? 'at start' : ''}${r.at_start && r.at_target ? ' · ' : ''}${r.at_target ? 'at target' : ''}` || 'moving'));
-      if (r.estop_latched) box.appendChild(kv('E-stop', h('span', { class: 'flag flag-bad' }, 'latched')));
-      if (r.safe_reason || (r.safe_cause && r.safe_cause !== 'SAFE_NONE')) {
-        box.appendChild(kv('Safe', [enumNode(r.safe_cause), ` ${r.safe_reason || ''}`]));
+      const rejected = num(r.rejected_commands);
+      const sig = [str(r.mode), !!r.armed, !!r.at_start, !!r.at_target, !!r.estop_latched, str(r.safe_reason), str(r.safe_cause), rejected > 0 ? rejected : 0].join('|');
+      if (B.sig.robot !== sig) {
+        B.sig.robot = sig;
+        box.textContent = '';
+        const kv = (k, v) => h('div', { class: 'kv-row' }, [h('span', { class: 'kv-k' }, k), h('span', { class: 'kv-v' }, v)]);
+        box.appendChild(kv('Mode', enumNode(r.mode, 'robot-mode')));
+        box.appendChild(kv('Armed', h('span', { class: 'flag ' + (r.armed ? 'flag-on' : 'flag-off') }, r.armed ? 'armed' : 'not armed')));
+        box.appendChild(kv('Position', `${r.at_start ? 'at start' : ''}${r.at_start && r.at_target ? ' · ' : ''}${r.at_target ? 'at target' : ''}` || 'moving'));
+        if (r.estop_latched) box.appendChild(kv('E-stop', h('span', { class: 'flag flag-bad' }, 'latched')));
+        if (r.safe_reason || (r.safe_cause && r.safe_cause !== 'SAFE_NONE')) {
+          box.appendChild(kv('Safe', [enumNode(r.safe_cause), ` ${str(r.safe_reason)}`]));
+        }
+        if (rejected > 0) box.appendChild(kv('Rejected', String(rejected)));
       }
-      if (num(r.rejected_commands) > 0) box.appendChild(kv('Rejected', String(num(r.rejected_commands))));
     }
     const c = B.robotCommand;
-    setText($('robot-command'), c ? `commanded: ${String(c.mode || '').replace('ROBOT_', '')} · speed ${fmt(num(c.speed_fraction) * 100, 0)} % · resistance ${fmt(num(c.resistance_fraction) * 100, 0)} %${c.arm ? ' · arm' : ''}` : '');
+    setText($('robot-command'), c ? `commanded: ${str(c.mode).replace('ROBOT_', '')} · speed ${fmt(num(c.speed_fraction) * 100, 0)} % · resistance ${fmt(num(c.resistance_fraction) * 100, 0)} %${c.arm ? ' · arm' : ''}` : '');
   }
 
   function renderHealth() {
     const body = $('health-table').tBodies[0];
     const now = Date.now();
     const names = Array.from(B.health.keys()).sort();
-    const rows = new Map();
-    for (const row of Array.from(body.rows)) rows.set(row.dataset.service, row);
-    for (const [name, row] of rows) if (!B.health.has(name)) row.remove();
-    names.forEach((name, idx) => {
-      const { data, at } = B.health.get(name);
-      let row = rows.get(name);
-      if (!row) {
-        row = h('tr', { 'data-service': name }, [h('td', null, name), h('td'), h('td'), h('td'), h('td'), h('td')]);
+    const shape = names.join('\n');
+    if (!B.healthRows || B.healthShape !== shape) {
+      // a service came or went: the rows in order (kept rows are moved, not built again)
+      const old = B.healthRows || new Map();
+      const rows = new Map();
+      for (const name of names) {
+        rows.set(name, old.get(name) || h('tr', { 'data-service': name }, [h('td', null, name), h('td'), h('td'), h('td'), h('td'), h('td')]));
       }
-      if (body.rows[idx] !== row) body.insertBefore(row, body.rows[idx] || null);
-      const state = String(data.state || '');
+      for (const [name, row] of old) if (!rows.has(name)) row.remove();
+      names.forEach((name, idx) => { const row = rows.get(name); if (body.rows[idx] !== row) body.insertBefore(row, body.rows[idx] || null); });
+      while (body.rows.length > names.length) body.deleteRow(-1);
+      B.healthRows = rows;
+      B.healthShape = shape;
+    }
+    for (const name of names) {
+      const { data, at } = B.health.get(name);
+      const row = B.healthRows.get(name);
+      const state = str(data.state);
       const age = now - at;
       const silent = age > HEALTH_SILENT_MS;
-      setEnum(row.cells[1], silent ? 'silent' : state);
-      row.className = 'health-' + (silent ? 'silent' : state.replace('HEALTH_', '').toLowerCase());
-      setText(row.cells[2], String(data.detail || ''));
-      setText(row.cells[3], String(num(data.deadline_misses) || 0));
-      setText(row.cells[4], String(num(data.samples_lost) || 0));
-      setText(row.cells[5], ageText(age));
-    });
+      const cells = row.cells;
+      setEnum(cells[1], silent ? 'silent' : state);
+      setClass(row, 'health-' + (silent ? 'silent' : state.replace('HEALTH_', '').toLowerCase()));
+      setText(cells[2], str(data.detail));
+      setText(cells[3], String(num(data.deadline_misses) || 0));
+      setText(cells[4], String(num(data.samples_lost) || 0));
+      setText(cells[5], ageText(age));
+    }
   }
 
   function renderJointsTable() {
     const d = B.joint;
     if (!d) return;
     const body = $('joints-table').tBodies[0];
-    const joints = Array.isArray(d.joints) ? d.joints : [];
-    const rows = joints.map((j) => j || {});
+    const rows = list(d.joints).slice(0, KIN_MAX_JOINTS).map(obj);
     rows.push({ name: 'end effector (path)', position: num(d.end_effector_position_m), velocity: num(d.end_effector_velocity_m_s), linear: true });
     while (body.rows.length > rows.length) body.deleteRow(-1);
     rows.forEach((j, i) => {
       let row = body.rows[i];
       if (!row) { row = body.insertRow(-1); for (let k = 0; k < 5; k++) row.insertCell(-1); }
-      const name = String(j.name || `joint ${i}`);
+      const name = str(j.name) || `joint ${i}`;
       const lin = j.linear || isLinearJoint(name);
-      setText(row.cells[0], name);
-      setText(row.cells[1], `${fmt(lin ? num(j.position) * 1000 : num(j.position) * 180 / Math.PI, 1)} ${lin ? 'mm' : '°'}`);
-      setText(row.cells[2], `${fmt(lin ? num(j.velocity) * 1000 : num(j.velocity) * 180 / Math.PI, 1)} ${lin ? 'mm/s' : '°/s'}`);
-      setText(row.cells[3], j.linear ? '' : `${fmt(j.torque_nm, 2)} ${lin ? 'N' : 'N·m'}`);
-      setText(row.cells[4], j.linear ? '' : `${fmt(j.motor_current_a, 2)} A`);
+      const cells = row.cells;
+      setText(cells[0], name);
+      setText(cells[1], `${fmt(lin ? num(j.position) * 1000 : num(j.position) * 180 / Math.PI, 1)} ${lin ? 'mm' : '°'}`);
+      setText(cells[2], `${fmt(lin ? num(j.velocity) * 1000 : num(j.velocity) * 180 / Math.PI, 1)} ${lin ? 'mm/s' : '°/s'}`);
+      setText(cells[3], j.linear ? '' : `${fmt(j.torque_nm, 2)} ${lin ? 'N' : 'N·m'}`);
+      setText(cells[4], j.linear ? '' : `${fmt(j.motor_current_a, 2)} A`);
     });
     const v = num(d.end_effector_velocity_m_s) * 1000;
     setText($('ee-velocity'), fmt(v, 0));
@@ -1434,19 +1677,25 @@
   const plots = { emg: [], pain: null, kin: null };
   let resizeObserver = null;
 
+  // Read once when a plot is made (never while the render writes elsewhere in a loop).
   function plotWidth(container) {
-    return Math.max(200, Math.floor(container.clientWidth || container.getBoundingClientRect().width || 600));
+    const w = Math.floor(container.clientWidth || container.getBoundingClientRect().width || 600);
+    return Number.isFinite(w) ? Math.max(200, Math.min(8000, w)) : 600;
   }
 
   function observe(container) {
     if (!resizeObserver && typeof ResizeObserver === 'function') {
       resizeObserver = new ResizeObserver((entries) => {
         for (const e of entries) {
-          const w = Math.max(200, Math.floor(e.contentRect.width));
+          const raw = Math.floor(e.contentRect.width);
+          if (!Number.isFinite(raw) || raw <= 0) continue;
+          const w = Math.max(200, Math.min(8000, raw));
           const t = e.target;
-          if (t === $('pain-plot') && plots.pain) plots.pain.setSize({ width: w, height: plots.pain.height });
-          else if (t === $('kinematics-plot') && plots.kin) plots.kin.setSize({ width: w, height: plots.kin.height });
-          else if (t === $('emg-plot')) for (const p of plots.emg) p.u.setSize({ width: w, height: p.u.height });
+          try {
+            if (t === $('pain-plot') && plots.pain) { if (plots.pain.width !== w) plots.pain.setSize({ width: w, height: plots.pain.height }); }
+            else if (t === $('kinematics-plot') && plots.kin) { if (plots.kin.width !== w) plots.kin.setSize({ width: w, height: plots.kin.height }); }
+            else if (t === $('emg-plot')) for (const p of plots.emg) { if (p.u.width !== w) p.u.setSize({ width: w, height: p.u.height }); }
+          } catch (err) { console.error('plot resize failed', err); }
         }
       });
     }
@@ -1454,9 +1703,14 @@
   }
 
   function destroyPlot(which) {
-    if (which === 'kin' && plots.kin) { plots.kin.destroy(); plots.kin = null; $('kinematics-plot').textContent = ''; }
-    if (which === 'pain' && plots.pain) { plots.pain.destroy(); plots.pain = null; $('pain-plot').textContent = ''; }
-    if (which === 'emg') { for (const p of plots.emg) p.u.destroy(); plots.emg = []; $('emg-plot').textContent = ''; }
+    try {
+      if (which === 'kin' && plots.kin) { plots.kin.destroy(); }
+      if (which === 'pain' && plots.pain) { plots.pain.destroy(); }
+      if (which === 'emg') { for (const p of plots.emg) p.u.destroy(); }
+    } catch (e) { console.error('plot destroy failed', e); }
+    if (which === 'kin') { if (plots.kin) $('kinematics-plot').textContent = ''; plots.kin = null; }
+    if (which === 'pain') { if (plots.pain) $('pain-plot').textContent = ''; plots.pain = null; }
+    if (which === 'emg') { if (plots.emg.length) $('emg-plot').textContent = ''; plots.emg = []; }
   }
   function destroyPlots() { destroyPlot('emg'); destroyPlot('pain'); destroyPlot('kin'); }
 
@@ -1470,10 +1724,53 @@
     }
   }
 
-  const AXIS = { stroke: '#37474f', grid: { stroke: '#e3e7eb', width: 1 }, ticks: { stroke: '#cfd8dc', width: 1 }, font: '12px system-ui, sans-serif' };
+  // The scale of an auto-ranged axis: never empty, never narrower than `floor` (units) or a
+  // thousandth of its magnitude, rounded outwards to a 1-2-5 step. (uPlot's own ranging can return
+  // a range of no width for a signal flat up to float noise, e.g. 1 ± 2.4e-7, and its tick loop then
+  // never ends: "Invalid array length" after a frozen page.)
+  function niceStep(x) {
+    if (!(x > 0) || !Number.isFinite(x)) return 1;
+    const p = Math.pow(10, Math.floor(Math.log10(x)));
+    const f = x / p;
+    return (f <= 1 ? 1 : f <= 2 ? 2 : f <= 5 ? 5 : 10) * p;
+  }
+  function safeRange(dmin, dmax, floor) {
+    let lo = Number.isFinite(dmin) ? dmin : NaN, hi = Number.isFinite(dmax) ? dmax : NaN;
+    if (!Number.isFinite(lo) && !Number.isFinite(hi)) return [null, null];   // no data: no axis
+    if (!Number.isFinite(lo)) lo = hi;
+    if (!Number.isFinite(hi)) hi = lo;
+    if (lo > hi) { const t = lo; lo = hi; hi = t; }
+    const span = Math.max(hi - lo, floor, Math.max(Math.abs(lo), Math.abs(hi)) * 1e-3);
+    const mid = (lo + hi) / 2;
+    if (hi - lo < span) { lo = mid - span / 2; hi = mid + span / 2; }
+    const pad = span * 0.05;
+    const step = niceStep((hi - lo + 2 * pad) / 5);
+    let a = Math.floor((lo - pad) / step) * step, b = Math.ceil((hi + pad) / step) * step;
+    if (lo >= 0 && a < 0) a = 0;           // a non-negative signal keeps 0 as its floor
+    if (!(b > a) || !Number.isFinite(a) || !Number.isFinite(b)) return [0, floor];
+    return [a, b];
+  }
+  // Ticks of an axis, at most 100, whatever the range and the increment.
+  function safeSplits(u, axisIdx, min, max, incr) {
+    if (!(incr > 0) || !Number.isFinite(incr) || !Number.isFinite(min) || !Number.isFinite(max) || !(max >= min)) return [];
+    if ((max - min) / incr > 100) return [min, max];
+    const dec = Math.max(0, Math.min(15, 1 - Math.floor(Math.log10(incr))));
+    const out = [];
+    const first = Math.ceil(min / incr - 1e-9);
+    for (let i = 0; i <= 100; i++) {
+      const v = (first + i) * incr;
+      if (v > max + incr * 1e-9) break;
+      const r = Number(v.toFixed(dec));
+      out.push(Object.is(r, -0) ? 0 : r);
+    }
+    return out;
+  }
+
+  const AXIS = { stroke: '#37474f', grid: { stroke: '#e3e7eb', width: 1 }, ticks: { stroke: '#cfd8dc', width: 1 }, font: '12px system-ui, sans-serif', splits: safeSplits };
   function relAxis() {
     return Object.assign({}, AXIS, { values: (u, splits) => splits.map((v) => (Math.abs(v) < 1e-9 ? 'now' : `${v.toFixed(Math.abs(v) < 10 && v % 1 !== 0 ? 1 : 0)} s`)) });
   }
+  const autoScale = (floor) => ({ auto: true, range: (u, dmin, dmax) => safeRange(dmin, dmax, floor) });
 
   // Right edge of a plot: the page's estimate of the server's clock, unless the stream's own
   // timestamps are far from it (another clock), then its latest timestamp.
@@ -1491,7 +1788,7 @@
       width, height: 140,
       legend: { show: false },
       cursor: { show: false },
-      scales: { x: { time: false, range: () => [-EMG_WINDOW_S, 0] }, y: { auto: true } },
+      scales: { x: { time: false, range: () => [-EMG_WINDOW_S, 0] }, y: autoScale(1) },
       axes: [Object.assign(relAxis(), { size: 28 }), Object.assign({}, AXIS, { size: 56, space: 22, label: 'µV', labelSize: 14 })],
       series: [
         {},
@@ -1506,20 +1803,21 @@
   }
 
   function drawTriggers(u, c) {
-    if (!B || !u._x0) return;
+    if (!B || !Number.isFinite(u._x0) || !B.triggers.length) return;
     const ctx = u.ctx;
     const top = u.bbox.top, height = u.bbox.height;
+    const k = window.devicePixelRatio || 1;
     ctx.save();
     ctx.strokeStyle = '#e65100';
     ctx.fillStyle = '#e65100';
-    ctx.lineWidth = 2 * (window.devicePixelRatio || 1);
+    ctx.lineWidth = 2 * k;
     for (const tr of B.triggers) {
       const ch = tr.channel < plots.emg.length ? tr.channel : 0;
       if (ch !== c) continue;
       const x = tr.t - u._x0;
-      if (x < -EMG_WINDOW_S || x > 0.5) continue;
+      if (!(x >= -EMG_WINDOW_S && x <= 0.5)) continue;
       const px = u.valToPos(x, 'x', true);
-      const k = window.devicePixelRatio || 1;
+      if (!Number.isFinite(px)) continue;
       ctx.beginPath();
       ctx.moveTo(px, top);
       ctx.lineTo(px, top + height);
@@ -1536,7 +1834,7 @@
 
   function renderEmgPlots() {
     const container = $('emg-plot');
-    if (!B.emg.length) return;
+    if (!B.emg.length) { if (plots.emg.length) destroyPlot('emg'); return; }
     if (plots.emg.length !== B.emg.length) {
       destroyPlot('emg');
       const w = plotWidth(container);
@@ -1576,6 +1874,7 @@
   function renderKinPlot() {
     const container = $('kinematics-plot');
     if (!B.kinRing) return;
+    if (B.kinRebuild) { B.kinRebuild = false; destroyPlot('kin'); }
     if (!plots.kin) {
       container.textContent = '';
       const series = [
@@ -1596,7 +1895,7 @@
       plots.kin = new window.uPlot({
         width: plotWidth(container), height: 150,
         legend: { show: false }, cursor: { show: false },
-        scales: { x: { time: false, range: () => [-KIN_WINDOW_S, 0] }, v: { auto: true }, p: { auto: true } },
+        scales: { x: { time: false, range: () => [-KIN_WINDOW_S, 0] }, v: autoScale(1), p: autoScale(1) },
         axes: [relAxis(),
           Object.assign({}, AXIS, { scale: 'v', size: 56, space: 22, label: 'mm/s', labelSize: 14 }),
           Object.assign({}, AXIS, { scale: 'p', side: 1, size: 56, space: 22, grid: { show: false }, label: '° / mm', labelSize: 14 })],
@@ -1617,13 +1916,14 @@
     for (const [, p] of S.pending) {
       if (!p.li.classList.contains('slow') && now - p.sentAt > PENDING_SLOW_MS) {
         p.li.classList.add('slow');
-        p.li.querySelector('.cmd-status').textContent = 'pending… (no answer yet)';
+        const st = p.li.querySelector('.cmd-status');
+        if (st) st.textContent = 'pending… (no answer yet)';
       }
     }
     if (B) {
       B.dirty.health = true;
       B.dirty.emg = true; B.dirty.pain = true; B.dirty.kin = B.kinRing !== null;
-      requestRender();
+      scheduleRender();
     }
   }, 1000);
 
