@@ -43,7 +43,7 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
               std::string("0"));
   args.option("--cpus", "LIST", "run on these CPUs only, e.g. 0 or 0,2-3 (default: any); the\n"
               "DDS threads inherit it. For cores set aside for real-time work: on a shared 2-core host,\n"
-              "pinning the EMG path to one core made its tail worse (README \"Latency\")");
+              "pinning the EMG path to one core made its tail worse (docs/latency.md)");
   args.flag("--restart-after-freeze",
             "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
             "with status 75 to be restarted (the launcher gives it to services it restarts)");

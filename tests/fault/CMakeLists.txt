@@ -5,7 +5,7 @@ target_link_libraries(fault_observer PRIVATE rehab_common rehab_warnings)
 
 find_program(REHAB_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 set(_fault_driver ${CMAKE_CURRENT_SOURCE_DIR}/bridge_failsafe_test.py)
-# Three runs each here; the full matrix (--runs 20) is one command in README.md.
+# Three runs each here; the full matrix (--runs 20) is one command in tests/fault/README.md.
 add_test(NAME fault.coordinator_kill
          COMMAND ${REHAB_PYTHON3} ${_fault_driver} --bin ${CMAKE_BINARY_DIR}/bin --src ${CMAKE_SOURCE_DIR}
                  --fault kill --runs 3)

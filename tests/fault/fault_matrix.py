@@ -37,7 +37,7 @@ that remove a valid command stream (every fault of the coordinator; kill, SIGSTO
 fault of a bridge for its own actuator), and stimulator at 0 within the bound for kill, SIGSTOP and
 crash of a service behind a decision input (sensor gateway, feature service, fuzzy inference: the
 coordinator's input watch, input_timeout_ms); no unsafe output in any cell; no recorded message from
-before the fault lost (except what a killed recorder still held in memory: reported, see README);
+before the fault lost (except what a killed recorder still held in memory: reported, see tests/fault/README.md);
 a session resumed after every crash (the launcher restarts the service; a restarted coordinator
 continues from its checkpoint).
 Measured from source timestamps (one host, CLOCK_REALTIME).

@@ -2,7 +2,7 @@
 """Integration test (not timed): in the recording of a short real session, every message of every
 topic carries a non-zero source timestamp and a sequence number, strictly increasing per writer,
 so latency can always be measured from a recording; and `rehab report` computes every per-hop
-latency figure of a session (README "Latency") from it."""
+latency figure of a session (docs/latency.md) from it."""
 import json
 import os
 import subprocess

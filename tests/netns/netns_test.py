@@ -72,7 +72,7 @@ class TcpPairFlake(LoadArtefact):
     """Fast DDS 2.9 now and then never delivers over a TCP pair that is connected: the remote
     station's connection to the relay is established, the relay forwards the bed's samples, and
     none arrives at the remote monitor. The run is repeated; every attempt failing fails the test
-    (README "Remote monitoring over TCP")."""
+    (docs/deployment.md, "Remote monitoring over TCP")."""
 
 
 def spontaneous_failsafe(outs):

@@ -168,7 +168,7 @@ class Attacker {
     fdds::TypeSupport type(new typename TypeSupportOf<T>::type());
     type.register_type(participant_);
     auto* topic = topic_for(topic_name, type.get_type_name());
-    // The topic's QoS contract as the README documents it, so the bed's readers would match.
+    // The topic's QoS contract as docs/architecture.md documents it, so the bed's readers would match.
     fdds::DataWriterQos qos = dds::writer_qos(topics::find_topic(topic_name)->qos);
     MatchCounter listener;
     auto* writer = topic ? publisher_->create_datawriter(topic, qos, &listener) : nullptr;

@@ -5,7 +5,7 @@
 // readers; the remote side (profile --remote-profile, TCP only) holds only writers. A remote
 // participant therefore finds no reader it could reach: the clinic's own participants have no
 // transport in common with it, and the relay's TCP side reads nothing. That is the read-only
-// guarantee (README "Remote monitoring over TCP").
+// guarantee (docs/deployment.md, "Remote monitoring over TCP").
 #include <atomic>
 #include <chrono>
 #include <cstdio>

@@ -87,8 +87,8 @@ int run(int argc, char** argv) {
   // the physics advanced), on the odd ones, half an update later, the drive reports its encoders.
   // Written back to back, the encoder reading woke the robot bridge (SCHED_FIFO 20) just as the
   // gateway (15) woke for the chunk, and the bridge took the gateway's CPU: 70 µs more at p50 on
-  // plant->gateway for the chunks an encoder write followed, measured in one bench run (README
-  // "Latency"). Real devices have clocks of their own; only a simulation lines them up.
+  // plant->gateway for the chunks an encoder write followed, measured in one bench run (docs/latency.md).
+  // Real devices have clocks of their own; only a simulation lines them up.
   const auto update = std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9));
   node::PeriodicLoop loop(update / 2);
   const auto first_deadline = loop.next_deadline();  // wake-up 1 (odd: the encoders)

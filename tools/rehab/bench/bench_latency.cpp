@@ -11,7 +11,7 @@
 //     host's CLOCK_REALTIME. The baseline's one-way is measured the same way (ping write -> the
 //     echo's reply write), so a hop's ratio to it is what our code adds to the middleware.
 //  3. End to end: EMG sample -> stimulation command, and emergency stop -> stimulator at zero.
-// What links the samples of each hop is printed in the help and written in README "Latency".
+// What links the samples of each hop is printed in the help and written in docs/latency.md.
 #include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>

@@ -1,5 +1,5 @@
 // The latency section of `rehab report`: per-hop figures from any recording, computed from
-// causally linked messages (see README "Latency"):
+// causally linked messages (see docs/latency.md):
 //   gateway->feature    EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns
 //   feature->fuzzy      PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns
 //   fuzzy->coordinator  StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns
@@ -172,7 +172,7 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
 }
 
 void write_latency_section(const json& hops, std::ostream& md) {
-  md << "## Latency\n\nPer hop, from causally linked messages (README \"Latency\" says what links "
+  md << "## Latency\n\nPer hop, from causally linked messages (docs/latency.md says what links "
         "them), publish time to publish time, in µs.\n\n| hop | n | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|\n";
   char buf[256];
   for (const auto& h : hops) {
