@@ -293,6 +293,8 @@ def make_clinic_deployment(src, folder, script, session_file, beds, base="clinic
     dep["dds_profiles"] = os.path.join(deploy, "dds", profiles)
     template = [h for h in dep["hosts"] if h["name"] == "bed1"][0]
     hosts = [h for h in dep["hosts"] if h["name"] in keep]
+    for h in hosts:  # the station's console (tests/console tests it) is not part of these runs
+        h["services"] = [s for s in h["services"] if s["name"] != "console"]
     sim = load("sim/knee_extension_patient.json")
     sim["script"] = script
     json.dump(sim, open(os.path.join(folder, "sim.json"), "w"))
