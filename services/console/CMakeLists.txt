@@ -4,7 +4,7 @@
 find_package(Boost 1.74 REQUIRED)
 find_package(OpenSSL REQUIRED)
 
-add_library(rehab_console STATIC src/credentials.cpp src/outbox.cpp src/protocol.cpp)
+add_library(rehab_console STATIC src/audit.cpp src/credentials.cpp src/outbox.cpp src/protocol.cpp)
 target_include_directories(rehab_console PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rehab_console PUBLIC rehab_idl nlohmann_json::nlohmann_json
                       PRIVATE rehab_config OpenSSL::Crypto rehab_warnings)

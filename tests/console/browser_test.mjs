@@ -87,6 +87,7 @@ function probe() {
           } else if (m.topic === 'rehab/session/state') {
             e.phase = d.phase; e.aan = d.aan_state; e.rep = d.repetition; e.total = d.repetitions_total;
             e.pain_threshold = d.pain_threshold; e.estop = d.estop_engaged; e.reason = d.reason;
+            e.stim_activation = d.stim_activation;
           } else {
             e.engaged = d.engaged; e.issuer = d.issuer;
           }
@@ -316,10 +317,31 @@ async function painThreshold(p) {
   } catch (e) { failed('pain threshold: ' + e.message); }
 }
 
+// The stimulation activation (the upper-limb paper's automatic/manual switch) from the page, and back.
+async function stimActivation(p) {
+  const { page } = p;
+  result.activation = [];
+  for (const [want, shown] of [['STIM_ACTIVATION_MANUAL', 'manual'], ['STIM_ACTIVATION_AUTOMATIC', 'automatic']]) {
+    await page.selectOption('#stim-activation-select', want);
+    const { sent, answer } = await viaButton(page, '#stim-activation-apply', 'set_stim_activation');
+    result.activation.push({ sent, answer });
+    if (sent.activation !== want) failed(`stimulation activation: the page sent ${JSON.stringify(sent)}, expected activation ${want}`);
+    if (answer.accepted !== true || answer.by !== 'coordinator') {
+      failed(`stimulation activation ${shown}: answer ${JSON.stringify(answer)}: expected accepted true by coordinator`);
+      return;
+    }
+    const s = await waitState(page, `SessionState.stim_activation ${want} in force`, 5000, (x) => x.stim_activation === want);
+    await until(`#stim-activation-inforce to show '${shown}'`, 3000, async () => (await text(page, '#stim-activation-inforce')) === shown);
+    ok(`stimulation activation: ${want} from #stim-activation-select/#stim-activation-apply; answer '${answer.text}'; ` +
+      `SessionState.stim_activation ${s.stim_activation}, #stim-activation-inforce '${await text(page, '#stim-activation-inforce')}'`);
+  }
+}
+
 // --- 4. the observer -------------------------------------------------------------------------------
 const COMMAND_SELECTORS = ['#controls', '#cmd-start', '#cmd-pause', '#cmd-resume', '#cmd-stop', '#cmd-calibrate', '#cmd-reset',
   '#cmd-release-estop', '#vt-input', '#tt-input', '#emg-scale-input', '#pain-threshold-input', '#vt-apply', '#tt-apply',
-  '#emg-scale-apply', '#pain-threshold-apply', '#stim-mode-select', '#stim-mode-apply', '#estop-button'];
+  '#emg-scale-apply', '#pain-threshold-apply', '#stim-mode-select', '#stim-mode-apply',
+  '#stim-activation-select', '#stim-activation-apply', '#estop-button'];
 
 async function observer(browser, therapistPage) {
   const p = await openPage(browser, 'observer');
@@ -640,7 +662,28 @@ async function estops(p) {
   };
   let broken = false;
   for (let i = 1; i <= CLICKS; i++) {
-    const { f, stop } = await cycle(`E-stop click ${i}`, () => page.click('#estop-button'));
+    // REHAB_CONSOLE_CLICK=dom: the button's click() from the page's own script instead of a
+    // pointer press through the browser's input path (a diagnostic of where the time goes).
+    // REHAB_CONSOLE_TRACE=FILE: a Chromium performance trace of clicks 3 to 5 (a diagnostic).
+    const trace = process.env.REHAB_CONSOLE_TRACE && (i === 3 || i === 5) ? await page.context().newCDPSession(page) : null;
+    let traceDone = null;
+    if (trace && i === 3) {
+      globalThis.__traceSession = trace;
+      await trace.send('Tracing.start', { categories: 'devtools.timeline,disabled-by-default-devtools.timeline,toplevel,v8.execute,blink.user_timing', transferMode: 'ReturnAsStream' });
+    }
+    const { f, stop } = await cycle(`E-stop click ${i}`, () => process.env.REHAB_CONSOLE_CLICK === 'dom'
+      ? page.evaluate(() => document.getElementById('estop-button').click()) : page.click('#estop-button'));
+    if (trace && i === 5 && globalThis.__traceSession) {
+      const ts = globalThis.__traceSession;
+      traceDone = new Promise((res) => ts.once('Tracing.tracingComplete', res));
+      await ts.send('Tracing.end');
+      const { stream } = await traceDone;
+      let data = '';
+      for (;;) { const r = await ts.send('IO.read', { handle: stream }); data += r.base64Encoded ? Buffer.from(r.data, 'base64').toString() : r.data; if (r.eof) break; }
+      await ts.send('IO.close', { handle: stream });
+      (await import('node:fs')).writeFileSync(process.env.REHAB_CONSOLE_TRACE, data);
+      note(`trace of E-stop clicks 3 to 5 in ${process.env.REHAB_CONSOLE_TRACE}`);
+    }
     if (f) {
       e.clicks.push(f);
       console.log(`  click ${String(i).padStart(2)}: safe at the page ${fmt(f.safe_ms)} ms (stimulator 0 ${fmt(f.stim_ms)}, robot SAFE ${fmt(f.robot_ms)}; ` +
@@ -713,6 +756,7 @@ try {
   therapist = await openPage(browser, 'therapist');
   try { await liveData(therapist); } catch (e) { failed('live data: ' + e.message.split('\n')[0]); throw new Failure(e.message); }
   try { await painThreshold(therapist); } catch (e) { failed('pain threshold: ' + e.message); }
+  try { await stimActivation(therapist); } catch (e) { failed('stimulation activation: ' + e.message); }
   await observer(browser, therapist.page);
   try { await estops(therapist); } catch (e) { failed('E-stop: ' + e.message); }
   const shot = path.join(OUT, 'therapist_end.png');

@@ -179,6 +179,47 @@ def add_user(users, name, role, password, bed):
     print("ok: console --add-user %s --role %s" % (name, role))
 
 
+def check_audit(path, result):
+    """The console's audit file: the therapist's threshold change with the coordinator's answer, and
+    the observer's forged command and emergency stop with the console's refusal, by user and role."""
+    failures = []
+    try:
+        lines = open(path).read().splitlines()
+        records = [json.loads(l) for l in lines]
+    except (OSError, ValueError) as e:
+        return ["audit file %s: %s" % (path, e)]
+
+    def find(user, event, rid, **want):
+        for r in records:
+            if r.get("user") == user and r.get("event") == event and r.get("id") == rid and \
+                    all(r.get(k) == v for k, v in want.items()):
+                return r
+        return None
+
+    checks = []
+    pain = result.get("pain") or {}
+    if pain.get("sent"):
+        rid = pain["sent"]["id"]
+        checks.append(("the therapist's set_pain_threshold request", find(THERAPIST, "request", rid, role="therapist",
+                                                                       command="set_pain_threshold", value=pain["sent"]["value"])))
+        checks.append(("its answer accepted by the coordinator", find(THERAPIST, "answer", rid, accepted=True, by="coordinator")))
+    obs = result.get("observer") or {}
+    for what, key, command in (("forged set_pain_threshold", "answer", "set_pain_threshold"), ("forged estop", "estop_answer", "estop")):
+        a = obs.get(key)
+        if not a:
+            continue
+        checks.append(("the observer's %s request" % what, find(OBSERVER, "request", a["id"], role="observer", command=command)))
+        checks.append(("its refusal by the console", find(OBSERVER, "answer", a["id"], role="observer", accepted=False, by="console")))
+    if not checks:
+        return ["audit file: nothing to check (the page's steps did not run)"]
+    for what, r in checks:
+        if r is None:
+            failures.append("audit file %s: no record of %s (%d records)" % (path, what, len(records)))
+        else:
+            print("ok: audit file: %s: %s" % (what, json.dumps(r, sort_keys=True)[:300]))
+    return failures
+
+
 def check_recording(recording, bed, result, therapist_identity):
     """The session's audit trail in the recording: who changed the pain threshold, the coordinator's
     answer, the threshold in force, and nothing of the observer's."""
@@ -338,8 +379,11 @@ def main():
         passwords = {THERAPIST: secrets.token_urlsafe(12), OBSERVER: secrets.token_urlsafe(12)}
         add_user(users, THERAPIST, "therapist", passwords[THERAPIST], bed)
         add_user(users, OBSERVER, "observer", passwords[OBSERVER], bed)
+        audit_file = os.path.join(OUT, "console_audit.jsonl")
+        if os.path.exists(audit_file):
+            os.unlink(audit_file)
         console = subprocess.Popen([CONSOLE, "--bed", bed, "--domain", str(domain), "--security", store,
-                                    "--role", "therapist", "--users", users, "--port", "0"],
+                                    "--role", "therapist", "--users", users, "--port", "0", "--audit", audit_file],
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
                                    start_new_session=True)
         cout = Output(console, os.path.join(OUT, "console.log"))
@@ -412,6 +456,7 @@ def main():
     else:
         print("recording: %s" % recording)
         failures += check_recording(recording, bed, result, "therapist." + bed)
+        failures += check_audit(audit_file, result)
         faults = result.get("faults") or []
         if faults:
             stall = it.host_stall_ms(recording)

@@ -98,6 +98,10 @@ msg::StimMode to_msg(session::StimMode m) {
   return msg::STIM_OFF;
 }
 
+msg::StimActivation to_msg(session::StimActivation a) {
+  return a == session::StimActivation::kManual ? msg::STIM_ACTIVATION_MANUAL : msg::STIM_ACTIVATION_AUTOMATIC;
+}
+
 session::StimMode from_msg(msg::StimMode m) {
   switch (m) {
     case msg::STIM_FES: return session::StimMode::kFes;
@@ -171,6 +175,10 @@ std::optional<session::Command> to_command(const msg::SessionControl& c) {
     case msg::CMD_SET_PAIN_THRESHOLD: return Command::set_pain_threshold(c.value());
     case msg::CMD_SET_MANUAL_STIM_MODE: return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
     case msg::CMD_CALIBRATE: return Command::calibrate();
+    case msg::CMD_SET_STIM_ACTIVATION:
+      return Command::set_stim_activation(c.stim_activation() == msg::STIM_ACTIVATION_MANUAL
+                                              ? session::StimActivation::kManual
+                                              : session::StimActivation::kAutomatic);
     case msg::CMD_RELEASE_ESTOP: return std::nullopt;  // the node's own (it holds the bed's latched stop)
   }
   return std::nullopt;
@@ -191,6 +199,7 @@ msg::ControlCommand to_msg(session::CommandKind k) {
     case K::kSetPainThreshold: return msg::CMD_SET_PAIN_THRESHOLD;
     case K::kSetManualStimMode: return msg::CMD_SET_MANUAL_STIM_MODE;
     case K::kCalibrate: return msg::CMD_CALIBRATE;
+    case K::kSetStimActivation: return msg::CMD_SET_STIM_ACTIVATION;
   }
   return msg::CMD_START;
 }
@@ -300,6 +309,7 @@ nlohmann::json checkpoint_json(const session::SessionProgress& p, const std::str
                       {"emg_threshold_scale", finite_or_null(p.emg_threshold_scale)},
                       {"pain_threshold", finite_or_null(p.pain_threshold)},
                       {"manual_mode", stim_mode_name(p.manual_mode)},
+                      {"stim_activation", p.activation ? nlohmann::json(session::to_string(*p.activation)) : nlohmann::json()},
                       {"calibrated", p.calibrated}};
   if (p.calibrated) {
     const auto& c = p.calibration;
@@ -372,6 +382,13 @@ session::SessionProgress progress_from(const nlohmann::json& j, const std::strin
   const auto mode = stim_mode_from(text(j, "manual_mode"));
   if (!mode) throw std::runtime_error(file + ": checkpoint manual_mode '" + text(j, "manual_mode") + "' unknown");
   p.manual_mode = *mode;
+  // (absent from checkpoints written before the therapist could switch it: the configuration's)
+  if (j.contains("stim_activation") && !j.at("stim_activation").is_null()) {
+    const auto a = text(j, "stim_activation");
+    if (a == "manual") p.activation = session::StimActivation::kManual;
+    else if (a == "automatic") p.activation = session::StimActivation::kAutomatic;
+    else throw std::runtime_error(file + ": checkpoint stim_activation '" + a + "' is not manual or automatic");
+  }
   p.calibrated = boolean(j, "calibrated");
   if (p.calibrated) {
     const auto& c = need(j, "calibration");
@@ -407,7 +424,7 @@ bool same_progress(const session::SessionProgress& a, const session::SessionProg
   return a.completed == b.completed && a.in_progress == b.in_progress &&
          same(a.velocity_threshold_m_s, b.velocity_threshold_m_s) && same(a.wait_limit_s, b.wait_limit_s) &&
          same(a.emg_threshold_scale, b.emg_threshold_scale) && same(a.pain_threshold, b.pain_threshold) &&
-         a.manual_mode == b.manual_mode && a.calibrated == b.calibrated &&
+         a.manual_mode == b.manual_mode && a.activation == b.activation && a.calibrated == b.calibrated &&
          a.calibration.revision == b.calibration.revision;
 }
 
@@ -1127,6 +1144,8 @@ int run(int argc, char** argv) {
       st.wait_limit_s(out.wait_limit_s);
       st.pain_threshold(out.pain_threshold);
       st.estop_engaged(out.phase == session::Phase::kEstopped || inputs.external_estop);
+      st.stim_activation(to_msg(sess.stim_activation()));
+      st.manual_stim_mode(to_msg(sess.manual_stim_mode()));
       state_writer->write(st);
     }
   }

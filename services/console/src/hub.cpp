@@ -28,10 +28,11 @@ const PagePolicy kPage[] = {
     {"rehab/session/outcome", false, true},        {"rehab/session/calibration", false, true},
     {"rehab/emg/features", true, false},           {"rehab/emg/triggers", false, true},
     {"rehab/emg/rest_calibration", false, true},   {"rehab/pain/estimate", true, false},
-    // The actuators' statuses are not thinned: what the therapist sees after an emergency stop
-    // must not wait for a display slot.
-    {"rehab/robot/joint_state", true, false},      {"rehab/robot/status", false, false},
-    {"rehab/stim/status", false, false},           {"rehab/stim/command", true, false},
+    // The actuators' statuses are thinned like the rest, except a status whose safe-state fields
+    // (armed, latched, every channel at 0, robot mode) changed: that one is sent at once, so what
+    // the therapist sees after an emergency stop never waits for a display slot.
+    {"rehab/robot/joint_state", true, false},      {"rehab/robot/status", true, false},
+    {"rehab/stim/status", true, false},            {"rehab/stim/command", true, false},
     {"rehab/robot/command", true, false},          {"rehab/safety/events", false, true},
     {"rehab/safety/estop", false, true},           {"rehab/health/heartbeat", false, false},
 };
@@ -50,6 +51,7 @@ struct Hub::TopicInfo {
 
 Hub::Hub(HubOptions options, std::shared_ptr<spdlog::logger> log) : options_(std::move(options)), log_(std::move(log)) {
   session_id_ = std::to_string(now_ns());
+  if (!options_.audit_file.empty()) audit_ = std::make_unique<AuditLog>(options_.audit_file);
   latencies_ns_.assign(4096, 0);
   participant_ = std::make_unique<dds::Participant>(options_.dds);
   own_prefix_ = dds::to_hex(participant_->guid_prefix());
@@ -175,7 +177,24 @@ void Hub::add_reader(const topics::TopicSpec& spec) {
         st->payload.length = 0;
         st->payload.pos = 0;
         if (!st->type.serialize(sample, &st->payload)) return;
-        on_cdr(*info->spec, *info, s.bed_id(), st->payload.data, st->payload.length, s.source_timestamp_ns(), received);
+        bool urgent = false;
+        if constexpr (std::is_same_v<T, msg::StimulatorStatus> || std::is_same_v<T, msg::RobotStatus>) {
+          std::uint32_t sig = 0;
+          if constexpr (std::is_same_v<T, msg::StimulatorStatus>) {
+            bool zero = true;
+            for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0;
+            sig = (s.armed() ? 1u : 0u) | (s.estop_latched() ? 2u : 0u) | (zero ? 4u : 0u) |
+                  (static_cast<std::uint32_t>(s.mode()) << 3);
+          } else {
+            sig = (s.armed() ? 1u : 0u) | (s.estop_latched() ? 2u : 0u) | (static_cast<std::uint32_t>(s.mode()) << 2);
+          }
+          std::lock_guard<std::mutex> lock(mutex_);
+          auto [it, fresh] = safety_signature_.try_emplace(s.bed_id() + "|" + info->spec->name, sig);
+          urgent = fresh || it->second != sig;
+          it->second = sig;
+        }
+        on_cdr(*info->spec, *info, s.bed_id(), st->payload.data, st->payload.length, s.source_timestamp_ns(), received,
+               urgent);
       }},
       options_.all_beds);
   readers_.push_back(std::shared_ptr<dds::Reader<T>>(std::move(reader)));
@@ -199,7 +218,7 @@ std::uint32_t Hub::channel_for(const std::string& bed, TopicInfo& info) {
 }
 
 void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed, const std::uint8_t* data,
-                 std::size_t size, std::int64_t t_ns, std::int64_t received_ns) {
+                 std::size_t size, std::int64_t t_ns, std::int64_t received_ns, bool urgent) {
   std::vector<std::shared_ptr<Client>> foxglove;
   bool watched = false;
   std::uint32_t channel = 0;
@@ -217,7 +236,10 @@ void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::stri
     }
     if (watched && info.thin) {
       const auto key = bed + "|" + spec.name;
-      if (!thinner_.offer(key, std::chrono::steady_clock::now())) {
+      if (urgent) {
+        thinned_.erase(key);  // this one is newer than a pending one, and goes now
+        thinner_.sent(key, std::chrono::steady_clock::now());
+      } else if (!thinner_.offer(key, std::chrono::steady_clock::now())) {
         auto& slot = thinned_[key];
         slot.first = &info;
         slot.second.assign(data, data + size);
@@ -370,8 +392,26 @@ void Hub::greet(const std::shared_ptr<Client>& c) {
   push(*c, {std::make_shared<const std::string>(hello.dump()), false, true, 0});
 }
 
+void Hub::audit(const Client& c, AuditRecord r) {
+  if (!audit_) return;
+  r.wall_ns = now_ns();
+  r.user = c.viewer.user;
+  r.role = role_name(c.viewer.role);
+  r.remote = c.remote;
+  if (!audit_->append(r)) log_->error("audit file: {} (record: {} {} of user {})", audit_->error(), r.event, r.command, r.user);
+}
+
 void Hub::answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted, const std::string& text,
                  const std::string& by) {
+  {
+    AuditRecord r;
+    r.event = "answer";
+    r.id = id;
+    r.accepted = accepted;
+    r.by = by;
+    r.text = text;
+    audit(*c, std::move(r));
+  }
   push(*c, {std::make_shared<const std::string>(answer_json(id, accepted, text, by).dump(-1, ' ', false,
                                                                                           nlohmann::json::error_handler_t::replace)),
             false, true, 0});
@@ -382,6 +422,12 @@ void Hub::on_console_frame(const std::shared_ptr<Client>& c, const std::string& 
   switch (m.kind) {
     case ClientMessage::Kind::kInvalid:
       if (m.id != 0) {
+        AuditRecord r;
+        r.event = "request";
+        r.id = m.id;
+        r.command = "(invalid)";
+        r.text = m.error;
+        audit(*c, std::move(r));
         answer(c, m.id, false, "refused: " + m.error, "console");
       } else {
         push(*c, {std::make_shared<const std::string>(nlohmann::json{{"type", "error"}, {"text", m.error}}.dump()), false, true, 0});
@@ -404,6 +450,18 @@ void Hub::on_console_frame(const std::shared_ptr<Client>& c, const std::string& 
 }
 
 void Hub::command(const std::shared_ptr<Client>& c, const CommandRequest& r) {
+  {
+    AuditRecord a;
+    a.event = "request";
+    a.id = r.id;
+    a.bed = r.bed;
+    a.command = r.name;
+    if (command_has_value(r.command)) a.value = r.value;
+    if (r.command == msg::CMD_SET_MANUAL_STIM_MODE) a.detail = manual_mode_name(r.mode);
+    if (r.command == msg::CMD_SET_STIM_ACTIVATION)
+      a.detail = r.activation == msg::STIM_ACTIVATION_MANUAL ? "STIM_ACTIVATION_MANUAL" : "STIM_ACTIVATION_AUTOMATIC";
+    audit(*c, std::move(a));
+  }
   if (const auto why = refuse_command(c->viewer, r.bed, r.command, r.value, options_.may_command && !options_.all_beds,
                                       options_.dds.bed_id)) {
     log_->warn("command {} for bed {} from user {} ({}): {}", r.name, r.bed, c->viewer.user, role_name(c->viewer.role), *why);
@@ -414,6 +472,7 @@ void Hub::command(const std::shared_ptr<Client>& c, const CommandRequest& r) {
   s.command(r.command);
   s.value(r.value);
   s.stim_mode(r.mode);
+  s.stim_activation(r.activation);
   s.issuer(issuer(c->viewer));
   bool ok = false;
   {
@@ -433,9 +492,18 @@ void Hub::command(const std::shared_ptr<Client>& c, const CommandRequest& r) {
 }
 
 void Hub::estop(const std::shared_ptr<Client>& c, const EstopRequest& r) {
+  const auto record = [&] {
+    AuditRecord a;
+    a.event = "request";
+    a.id = r.id;
+    a.bed = r.bed;
+    a.command = "estop";
+    audit(*c, std::move(a));
+  };
   if (const auto why = refuse_command(c->viewer, r.bed, msg::CMD_ESTOP, 0, options_.may_command && !options_.all_beds,
                                       options_.dds.bed_id)) {
     log_->warn("emergency stop for bed {} from user {}: {}", r.bed, c->viewer.user, *why);
+    record();
     answer(c, r.id, false, *why, "console");
     return;
   }
@@ -452,6 +520,8 @@ void Hub::estop(const std::shared_ptr<Client>& c, const EstopRequest& r) {
                                              std::chrono::steady_clock::now() + std::chrono::seconds(3)});
     }
   }
+  // Recorded after the stop is written: the disk never delays an emergency stop.
+  record();
   log_->warn("EMERGENCY STOP for bed {} by user {} ({} readers matched)", r.bed, c->viewer.user,
              estop_writer_->counters().matched.load());
   if (!ok) answer(c, r.id, false, "the emergency stop could not be written", "console");

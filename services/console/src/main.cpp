@@ -44,10 +44,12 @@ struct ConsoleConfig {
   bool all_beds = false;
   std::string tls_cert, tls_key;
   bool any_port_if_taken = false;
+  std::string audit;  // "": no audit file
 };
 
 // deploy/console.json: {"bind", "port", "users", "role", "foxglove", "all_beds", "tls_cert",
-// "tls_key"}; all optional (defaults above); paths relative to the file.
+// "tls_key", "port_taken", "audit"}; all optional (defaults above); paths relative to the file;
+// "{bed}" in "audit" is the bed's id.
 ConsoleConfig load_config(const std::string& file) {
   ConsoleConfig c;
   if (file.empty()) return c;
@@ -61,6 +63,7 @@ ConsoleConfig load_config(const std::string& file) {
   if (auto v = o.optional_boolean("all_beds")) c.all_beds = *v;
   if (auto v = o.optional_string("tls_cert")) c.tls_cert = config::resolve_relative(file, *v);
   if (auto v = o.optional_string("tls_key")) c.tls_key = config::resolve_relative(file, *v);
+  if (auto v = o.optional_string("audit")) c.audit = config::resolve_relative(file, *v);
   // "any": when the port is taken (a second bed's console on the same host), any free one; the
   // console prints the address it took.
   if (o.has("port_taken")) c.any_port_if_taken = o.choice("port_taken", {"fail", "any"}) == "any";
@@ -98,6 +101,8 @@ int run(int argc, char** argv) {
   args.flag("--foxglove", "also serve the Foxglove WebSocket protocol at /foxglove (read-only)");
   args.option("--tls-cert", "FILE", "HTTPS: certificate chain (PEM), e.g. from `rehab security console-cert`");
   args.option("--tls-key", "FILE", "HTTPS: private key (PEM)");
+  args.option("--audit", "FILE", "append every command, emergency stop and answer (refusals included) to FILE,\n"
+                                 "one JSON line each, fsynced ({bed}: the bed's id)");
   args.option("--web-root", "DIR", "the page's files (default: the checkout's services/console/web)");
   args.option("--add-user", "FILE", "add or replace user NAME in the credentials FILE and exit");
   args.option("--beds", "LIST", "with --add-user: the beds the user holds (default: every bed)", std::string(""));
@@ -115,6 +120,7 @@ int run(int argc, char** argv) {
   if (args.get_flag("--all-beds")) cfg.all_beds = true;
   if (args.has("--tls-cert")) cfg.tls_cert = args.get("--tls-cert");
   if (args.has("--tls-key")) cfg.tls_key = args.get("--tls-key");
+  if (args.has("--audit")) cfg.audit = args.get("--audit");
   const auto role = console::role_from(cfg.role);
   if (!role) throw cli::UsageError("--role must be therapist or observer, not '" + cfg.role + "'");
   if (cfg.users.empty()) throw cli::UsageError("--users FILE is required (create it with console --add-user)");
@@ -156,6 +162,15 @@ int run(int argc, char** argv) {
   char host[128] = {0};
   ::gethostname(host, sizeof(host) - 1);
   ho.host_name = host;
+  if (!cfg.audit.empty()) {
+    for (std::size_t at; (at = cfg.audit.find("{bed}")) != std::string::npos;)
+      cfg.audit.replace(at, 5, cfg.all_beds ? std::string("all-beds") : ho.dds.bed_id);
+    const auto parent = std::filesystem::path(cfg.audit).parent_path();
+    std::error_code ec;
+    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+    if (ec) throw std::runtime_error("audit file " + cfg.audit + ": cannot create " + parent.string() + ": " + ec.message());
+    ho.audit_file = cfg.audit;
+  }
   console::Hub hub(ho, log);
   console::Authenticator auth(std::move(users));
   console::ServerOptions so;
@@ -183,6 +198,7 @@ int run(int argc, char** argv) {
   std::fflush(stdout);
   log->info("{} users; DDS identity {}{}", auth.user_count(), ho.dds.insecure ? "(none: insecure)" : ho.dds.identity,
             ho.may_command ? ", may command" : ", read-only");
+  if (!ho.audit_file.empty()) log->info("audit file {}", ho.audit_file);
   // No heartbeat of its own: a therapist station's or an observer's DDS permissions allow it no
   // writer but its commands. Its health is GET /api/health.
   while (!node::shutdown_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(100));

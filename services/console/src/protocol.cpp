@@ -42,6 +42,7 @@ const CommandName kCommands[] = {
     {"set_emg_threshold_scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true},
     {"set_pain_threshold", msg::CMD_SET_PAIN_THRESHOLD, true},
     {"set_stim_mode", msg::CMD_SET_MANUAL_STIM_MODE, false},
+    {"set_stim_activation", msg::CMD_SET_STIM_ACTIVATION, false},
 };
 
 std::int64_t id_of(const nlohmann::json& j) {
@@ -51,6 +52,24 @@ std::int64_t id_of(const nlohmann::json& j) {
 }
 
 }  // namespace
+
+bool command_has_value(msg::ControlCommand command) {
+  for (const auto& c : kCommands) {
+    if (c.command == command) return c.has_value;
+  }
+  return false;
+}
+
+const char* manual_mode_name(msg::StimMode m) {
+  switch (m) {
+    case msg::STIM_OFF: return "STIM_OFF";
+    case msg::STIM_RELAX: return "STIM_RELAX";
+    case msg::STIM_MASSAGE: return "STIM_MASSAGE";
+    case msg::STIM_PAIN_RELIEF: return "STIM_PAIN_RELIEF";
+    case msg::STIM_FES: return "STIM_FES";
+  }
+  return "?";
+}
 
 std::optional<msg::ControlCommand> command_from_name(const std::string& name) {
   for (const auto& c : kCommands) {
@@ -157,6 +176,17 @@ ClientMessage parse_client_message(const std::string& text) {
         return m;
       }
       c.mode = *mode;
+    }
+    if (c.command == msg::CMD_SET_STIM_ACTIVATION) {
+      const std::string a = j.contains("activation") && j["activation"].is_string() ? j["activation"].get<std::string>() : "";
+      if (a == "STIM_ACTIVATION_AUTOMATIC") {
+        c.activation = msg::STIM_ACTIVATION_AUTOMATIC;
+      } else if (a == "STIM_ACTIVATION_MANUAL") {
+        c.activation = msg::STIM_ACTIVATION_MANUAL;
+      } else {
+        m.error = "command set_stim_activation: 'activation' must be STIM_ACTIVATION_AUTOMATIC or STIM_ACTIVATION_MANUAL";
+        return m;
+      }
     }
     m.kind = ClientMessage::Kind::kCommand;
     return m;
@@ -306,6 +336,12 @@ bool Thinner::offer(const std::string& key, Clock::time_point now) {
   }
   s.pending = true;
   return false;
+}
+
+void Thinner::sent(const std::string& key, Clock::time_point now) {
+  auto& s = slots_[key];
+  s.last = now;
+  s.pending = false;
 }
 
 std::vector<std::string> Thinner::due(Clock::time_point now) {

@@ -410,6 +410,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     auto client = std::make_shared<Client>();
     client->kind = foxglove ? Client::Kind::kFoxglove : Client::Kind::kConsole;
     client->viewer = Viewer{session->user, session->role, session->beds};
+    {
+      beast::error_code ep_ec;
+      const auto ep = beast::get_lowest_layer(stream_).socket().remote_endpoint(ep_ec);
+      if (!ep_ec) client->remote = ep.address().to_string() + ":" + std::to_string(ep.port());
+    }
     s_.log->info("{} viewer {} ({}) connected", foxglove ? "Foxglove" : "console", session->user, role_name(session->role));
     beast::get_lowest_layer(stream_).expires_never();
     std::make_shared<WsSession<Stream>>(std::move(stream_), s_, std::move(client), proto)->run(std::move(req));

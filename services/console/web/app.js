@@ -50,7 +50,7 @@
     reset: 'Reset E-stop latch', release_estop: 'Release E-stop',
     set_velocity_threshold_mm_s: 'Set V_T', set_wait_limit_s: 'Set t_T',
     set_emg_threshold_scale: 'Set EMG scale', set_pain_threshold: 'Set pain threshold',
-    set_stim_mode: 'Set stimulation mode', estop: 'EMERGENCY STOP',
+    set_stim_mode: 'Set stimulation mode', set_stim_activation: 'Set stimulation activation', estop: 'EMERGENCY STOP',
   };
 
   const SERIES_COLORS = ['#1565c0', '#6a1b9a', '#00838f', '#ef6c00', '#2e7d32', '#ad1457', '#4e342e', '#37474f'];
@@ -628,8 +628,18 @@
     lastSample[topic] = d;
     const dirty = B.dirty;
     switch (topic) {
-      case 'rehab/stim/status': B.stim = d; dirty.stim = true; break;
-      case 'rehab/robot/status': B.robot = d; dirty.robot = true; break;
+      case 'rehab/stim/status': {
+        const prev = B.stim;
+        B.stim = d; dirty.stim = true;
+        if (!prev || prev.armed !== d.armed || prev.estop_latched !== d.estop_latched || stimZero(prev) !== stimZero(d)) renderSafetyNow();
+        break;
+      }
+      case 'rehab/robot/status': {
+        const prev = B.robot;
+        B.robot = d; dirty.robot = true;
+        if (!prev || prev.mode !== d.mode || prev.armed !== d.armed || prev.estop_latched !== d.estop_latched) renderSafetyNow();
+        break;
+      }
       case 'rehab/health/heartbeat': {
         const svc = str(d.service) || '?';
         const prev = B.health.get(svc);
@@ -639,7 +649,12 @@
         dirty.health = true;
         break;
       }
-      case 'rehab/session/state': B.state = d; B.stateAt = Date.now(); dirty.state = true; dirty.cal = true; break;
+      case 'rehab/session/state': {
+        const prev = B.state;
+        B.state = d; B.stateAt = Date.now(); dirty.state = true; dirty.cal = true;
+        if (!prev || prev.estop_engaged !== d.estop_engaged || prev.phase !== d.phase) renderSafetyNow();
+        break;
+      }
       case 'rehab/robot/joint_state': onJointState(d); break;
       case 'rehab/stim/command': B.stimCommand = d; dirty.stim = true; break;
       case 'rehab/robot/command': B.robotCommand = d; dirty.robot = true; break;
@@ -1038,6 +1053,7 @@
     let s = COMMAND_LABEL[cmd.command || cmd.type] || cmd.command || cmd.type;
     if (cmd.value !== undefined) s += ` = ${cmd.value}`;
     if (cmd.mode !== undefined) s += ` = ${STIM_LABEL[cmd.mode] || cmd.mode}`;
+    if (cmd.activation !== undefined) s += ` = ${cmd.activation === 'STIM_ACTIVATION_MANUAL' ? 'manual' : 'automatic'}`;
     return `${s} (${cmd.bed})`;
   }
 
@@ -1223,6 +1239,11 @@
       STIM_MODES.map(([v, l]) => h('option', { value: v }, l)));
     const stimApply = h('button', { type: 'button', id: 'stim-mode-apply', class: 'btn' }, 'Apply');
     stimApply.addEventListener('click', () => command('set_stim_mode', { mode: select.value }));
+    // Who chooses the mode: the pain estimate (automatic) or the therapist (manual, the mode above).
+    const activation = h('select', { id: 'stim-activation-select' },
+      [['STIM_ACTIVATION_AUTOMATIC', 'Automatic (pain estimate)'], ['STIM_ACTIVATION_MANUAL', 'Manual']].map(([v, l]) => h('option', { value: v }, l)));
+    const activationApply = h('button', { type: 'button', id: 'stim-activation-apply', class: 'btn' }, 'Apply');
+    activationApply.addEventListener('click', () => command('set_stim_activation', { activation: activation.value }));
 
     return h('div', { id: 'controls', class: 'card controls' }, [
       h('div', { class: 'card-head' }, [h('h3', null, 'Session controls')]),
@@ -1243,6 +1264,11 @@
         param('t_T', 's', 'tt-input', 'tt-apply', 'set_wait_limit_s', '0.1', '0', null, 'tt-inforce'),
         param('EMG scale', '×', 'emg-scale-input', 'emg-scale-apply', 'set_emg_threshold_scale', '0.05', '0', null, 'emg-scale-inforce'),
         param('Pain threshold', '0–10', 'pain-threshold-input', 'pain-threshold-apply', 'set_pain_threshold', '0.1', '0', '10', 'pain-threshold-inforce'),
+        h('div', { class: 'param-row' }, [
+          h('label', { for: 'stim-activation-select' }, 'Stimulation activation'),
+          activation, activationApply,
+          h('span', { class: 'inforce' }, ['in force ', h('strong', { id: 'stim-activation-inforce' }, '–')]),
+        ]),
         h('div', { class: 'param-row' }, [
           h('label', { for: 'stim-mode-select' }, 'Stimulation (manual)'),
           select, stimApply,
@@ -1304,6 +1330,23 @@
   // ---------------------------------------------------------------------------------------------
   // Rendering: one render at a time, in an animation frame, at most 10 per second
   // ---------------------------------------------------------------------------------------------
+  // A change of the actuators' safe state (armed, every channel at 0, robot mode, a latch) or of
+  // the session's E-stop latch or phase is drawn in the next frame, not at the next throttled render.
+  function stimZero(d) { return list(d.outputs).every((o) => num(obj(o).amplitude) === 0); }
+  let safetyQueued = false;
+  function renderSafetyNow() {
+    if (safetyQueued || document.hidden) { scheduleRender(); return; }
+    safetyQueued = true;
+    requestAnimationFrame(() => {
+      safetyQueued = false;
+      if (!B) return;
+      const d = B.dirty;
+      if (d.state) { d.state = false; guarded(renderState); }
+      if (d.stim) { d.stim = false; guarded(renderStim); }
+      if (d.robot) { d.robot = false; guarded(renderRobot); }
+    });
+    scheduleRender();
+  }
   let renderQueued = false;
   let lastRender = -1e9;
   function scheduleRender() {
@@ -1361,9 +1404,25 @@
     }
     guarded(renderLogs);
     if (withPlots && typeof window.uPlot === 'function') {
-      later = plotDue('emg', now, renderEmgPlots) || later;
-      later = plotDue('kin', now, renderKinPlot) || later;
-      later = plotDue('pain', now, renderPainPlot) || later;
+      // Each plot in a task of its own after this one: a frame that arrives meanwhile (a safe
+      // status after an E-stop) is handled between two plots, not after all of them.
+      const due = [];
+      for (const [which, fn] of [['emg', renderEmgPlots], ['kin', renderKinPlot], ['pain', renderPainPlot]]) {
+        const d = B.dirty;
+        if (!d[which]) continue;
+        if (now - B.plotAt[which] < PLOT_MIN_MS[which] - 8) { later = true; continue; }
+        d[which] = false;
+        B.plotAt[which] = now;
+        due.push(fn);
+      }
+      const bed = B;
+      const next = () => {
+        const fn = due.shift();
+        if (!fn) return;
+        if (B === bed) guarded(fn);   // not for a bed no longer shown
+        if (due.length) setTimeout(next, 0);
+      };
+      if (due.length) setTimeout(next, 0);
     } else if (withPlots) {
       guarded(noPlots);
     }
@@ -1374,16 +1433,6 @@
     try { fn(); } catch (e) { console.error('render failed', e); }
   }
 
-  // A plot's setData when its data changed and it was not drawn within its period.
-  function plotDue(which, now, fn) {
-    const d = B.dirty;
-    if (!d[which]) return false;
-    if (now - B.plotAt[which] < PLOT_MIN_MS[which] - 8) return true;
-    d[which] = false;
-    B.plotAt[which] = now;
-    guarded(fn);
-    return false;
-  }
 
   function renderState() {
     const s = B.state;
@@ -1432,14 +1481,19 @@
         setText($('tt-inforce'), `${fmt(s.wait_limit_s, 1)} s`);
         setText($('emg-scale-inforce'), `× ${fmt(s.emg_threshold_scale, 2)}`);
         setText($('pain-threshold-inforce'), fmt(s.pain_threshold, 1));
-        setText($('stim-mode-inforce'), STIM_LABEL[s.stim_mode] || (str(s.stim_mode) || '–'));
+        setText($('stim-mode-inforce'), STIM_LABEL[s.manual_stim_mode] || (str(s.manual_stim_mode) || '–'));
+        setText($('stim-activation-inforce'), s.stim_activation === 'STIM_ACTIVATION_MANUAL' ? 'manual' : s.stim_activation === 'STIM_ACTIVATION_AUTOMATIC' ? 'automatic' : '–');
+        const act = $('stim-activation-select');
+        if (act && !act.dataset.filled && typeof s.stim_activation === 'string' && document.activeElement !== act) {
+          act.value = s.stim_activation; act.dataset.filled = '1';
+        }
         fillInput('vt-input', num(s.velocity_threshold_mm_s));
         fillInput('tt-input', num(s.wait_limit_s));
         fillInput('emg-scale-input', num(s.emg_threshold_scale));
         fillInput('pain-threshold-input', num(s.pain_threshold));
         const sel = $('stim-mode-select');
-        if (sel && !sel.dataset.filled && typeof s.stim_mode === 'string' && STIM_LABEL[s.stim_mode] && s.stim_mode !== 'STIM_FES' && document.activeElement !== sel) {
-          sel.value = s.stim_mode; sel.dataset.filled = '1';
+        if (sel && !sel.dataset.filled && typeof s.manual_stim_mode === 'string' && STIM_LABEL[s.manual_stim_mode] && s.manual_stim_mode !== 'STIM_FES' && document.activeElement !== sel) {
+          sel.value = s.manual_stim_mode; sel.dataset.filled = '1';
         }
       }
     }

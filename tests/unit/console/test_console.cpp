@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "rehab/console/audit.hpp"
 #include "rehab/console/credentials.hpp"
 #include "rehab/console/outbox.hpp"
 #include "rehab/console/protocol.hpp"
@@ -106,7 +107,8 @@ TEST(ConsoleCredentials, LoginSessionsAndLockOut) {
   EXPECT_EQ(s.token.size(), 64u);
   ASSERT_TRUE(auth.session(s.token, t0).has_value());
   EXPECT_FALSE(auth.session(s.token, t0 + std::chrono::hours(13)).has_value());  // expired
-  EXPECT_FALSE(auth.session("0" + s.token.substr(1), t0).has_value());
+  // Another token of the same length (its first digit changed, whatever it was).
+  EXPECT_FALSE(auth.session(std::string(1, s.token[0] == '0' ? '1' : '0') + s.token.substr(1), t0).has_value());
   auth.logout(s.token);
   EXPECT_FALSE(auth.session(s.token, t0).has_value());
   for (int i = 0; i < Authenticator::kMaxFailures; ++i) {
@@ -154,12 +156,20 @@ TEST(ConsoleProtocol, ParsesCommandsAndNamesWhatIsWrong) {
   m = parse_client_message(R"({"type":"command","id":5,"bed":"bed1","command":"set_stim_mode","mode":"STIM_PAIN_RELIEF"})");
   ASSERT_EQ(m.kind, ClientMessage::Kind::kCommand);
   EXPECT_EQ(m.command.mode, msg::STIM_PAIN_RELIEF);
+  m = parse_client_message(R"({"type":"command","id":6,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_MANUAL"})");
+  ASSERT_EQ(m.kind, ClientMessage::Kind::kCommand);
+  EXPECT_EQ(m.command.command, msg::CMD_SET_STIM_ACTIVATION);
+  EXPECT_EQ(m.command.activation, msg::STIM_ACTIVATION_MANUAL);
+  m = parse_client_message(R"({"type":"command","id":7,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_AUTOMATIC"})");
+  EXPECT_EQ(m.command.activation, msg::STIM_ACTIVATION_AUTOMATIC);
   const auto error = [](const std::string& t) { return parse_client_message(t).error; };
   EXPECT_EQ(error("nope"), "not JSON");
   EXPECT_EQ(error("[1]"), "not a JSON object");
   EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"launch_missiles"})").find("unknown command"), std::string::npos);
   EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_pain_threshold"})").find("'value'"), std::string::npos);
   EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_mode","mode":"STIM_FES"})").find("'mode'"), std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation"})").find("'activation'"), std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation","activation":"manual"})").find("'activation'"), std::string::npos);
   EXPECT_NE(error(R"({"type":"command","id":1,"bed":"*","command":"pause"})").find("bed"), std::string::npos);
   EXPECT_NE(error(R"({"type":"command","id":"x","bed":"bed1","command":"pause"})").find("'id'"), std::string::npos);
   EXPECT_NE(error(R"({"type":"shutdown"})").find("unknown type"), std::string::npos);
@@ -239,6 +249,14 @@ TEST(ConsoleProtocol, ThinnerSendsAtMostOncePerPeriodAndTheLatestWhenDue) {
   EXPECT_EQ(t.due(t0 + std::chrono::milliseconds(34)), std::vector<std::string>{"k"});
   EXPECT_TRUE(t.due(t0 + std::chrono::milliseconds(80)).empty());  // once
   EXPECT_TRUE(t.offer("other", t0 + std::chrono::milliseconds(5)));
+  // A sample sent outside the thinning (a safe-state change) cancels what was pending and starts
+  // the period again.
+  EXPECT_TRUE(t.offer("s", t0));
+  EXPECT_FALSE(t.offer("s", t0 + std::chrono::milliseconds(10)));
+  t.sent("s", t0 + std::chrono::milliseconds(12));
+  EXPECT_TRUE(t.due(t0 + std::chrono::milliseconds(40)).empty());
+  EXPECT_FALSE(t.offer("s", t0 + std::chrono::milliseconds(40)));
+  EXPECT_TRUE(t.offer("s", t0 + std::chrono::milliseconds(46)));
 }
 
 TEST(ConsoleFoxglove, MessageFrameLayoutAndRequests) {
@@ -260,4 +278,61 @@ TEST(ConsoleFoxglove, MessageFrameLayoutAndRequests) {
   const auto adv = foxglove_advertise({{1, "/bed1/rehab/session/state", "rehab::msg::SessionState", "struct X {};"}});
   EXPECT_EQ(adv["channels"][0]["encoding"], "cdr");
   EXPECT_EQ(adv["channels"][0]["schemaEncoding"], "omgidl");
+}
+
+TEST(ConsoleAudit, AppendsOneJsonLinePerRecordAndKeepsWhatWasThere) {
+  const auto file = temp_file();
+  {
+    AuditLog log(file);
+    AuditRecord r;
+    r.wall_ns = 1;
+    r.event = "request";
+    r.user = "bob";
+    r.role = "observer";
+    r.id = 7;
+    r.bed = "bed1";
+    r.command = "set_pain_threshold";
+    r.value = 9.0;
+    ASSERT_TRUE(log.append(r)) << log.error();
+    AuditRecord a;
+    a.event = "answer";
+    a.user = "bob";
+    a.id = 7;
+    a.accepted = false;
+    a.by = "console";
+    a.text = std::string("refused: \xff not UTF-8");  // a viewer's bytes never break the file
+    ASSERT_TRUE(log.append(a)) << log.error();
+    EXPECT_EQ(log.written(), 2u);
+  }
+  {
+    AuditLog again(file);  // appends
+    AuditRecord r;
+    r.event = "request";
+    r.command = "estop";
+    ASSERT_TRUE(again.append(r));
+  }
+  std::ifstream in(file);
+  std::string line;
+  std::vector<nlohmann::json> records;
+  while (std::getline(in, line)) records.push_back(nlohmann::json::parse(line));
+  ASSERT_EQ(records.size(), 3u);
+  EXPECT_EQ(records[0]["user"], "bob");
+  EXPECT_EQ(records[0]["role"], "observer");
+  EXPECT_DOUBLE_EQ(records[0]["value"].get<double>(), 9.0);
+  EXPECT_FALSE(records[0].contains("accepted"));
+  EXPECT_EQ(records[1]["accepted"], false);
+  EXPECT_EQ(records[1]["by"], "console");
+  EXPECT_NE(records[1]["text"].get<std::string>().find("not UTF-8"), std::string::npos);
+  EXPECT_EQ(records[2]["command"], "estop");
+  EXPECT_FALSE(records[2].contains("value"));
+  ::unlink(file.c_str());
+}
+
+TEST(ConsoleAudit, AFileThatCannotBeOpenedIsNamed) {
+  try {
+    AuditLog log("/nonexistent-dir/audit.jsonl");
+    FAIL() << "opened";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/audit.jsonl"), std::string::npos) << e.what();
+  }
 }

@@ -103,6 +103,51 @@ TEST(SessionOscs, ManualModeRunsTheTherapistsChoice) {
   EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kRelax);
 }
 
+TEST(SessionOscs, TheTherapistSwitchesBetweenAutomaticAndManualActivation) {
+  SessionConfig c = oscs_config();
+  c.pain.manual_mode = StimMode::kMassage;
+  c.repetitions = 3;
+  Session s(c);
+  PathLoop loop(s);
+  loop.path_exercise = false;
+  loop.joints_rad = {20.0 * kRad, 0.0};
+  s.command(0.0, Command::start());
+  ASSERT_EQ(s.stim_activation(), StimActivation::kAutomatic);
+  loop.pain = fresh_pain(8.0, 0.0);
+  loop.step();
+  ASSERT_EQ(s.outputs().phase, Phase::kRunning);
+  EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kPainRelief);  // pain 8 >= 6: the pain mode
+  // Manual: the therapist's mode at once, whatever the pain.
+  const auto manual = s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kManual));
+  ASSERT_TRUE(manual.accepted) << manual.reason;
+  EXPECT_NE(manual.reason.find("automatic -> manual"), std::string::npos) << manual.reason;
+  EXPECT_EQ(s.stim_activation(), StimActivation::kManual);
+  EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kMassage);
+  loop.pain = fresh_pain(9.0, loop.now_s());
+  loop.step();
+  EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kMassage);
+  EXPECT_EQ(s.progress().activation, StimActivation::kManual);  // the checkpoint keeps it
+  // Automatic again, pain low: the next estimate releases the pain mode (below 6 - hysteresis).
+  ASSERT_TRUE(s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kAutomatic)).accepted);
+  loop.pain = fresh_pain(1.0, loop.now_s());
+  loop.step();
+  EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kOff);
+  EXPECT_TRUE(test::has_event(s, EventKind::kParameterChanged, "therapist changed the stimulation activation"));
+  // A restored session keeps the activation the therapist chose.
+  SessionProgress p = s.progress();
+  p.activation = StimActivation::kManual;
+  Session r(c);
+  ASSERT_TRUE(r.restore(0.0, p).accepted);
+  EXPECT_EQ(r.stim_activation(), StimActivation::kManual);
+}
+
+TEST(SessionAan, HasNoStimulationActivation) {
+  Session s(test::knee_config());
+  const auto r = s.command(0.0, Command::set_stim_activation(StimActivation::kManual));
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.reason.find("no stimulation activation"), std::string::npos) << r.reason;
+}
+
 SessionConfig hybrid_config(PainRobotAction action) {
   SessionConfig c = test::without_calibration(test::load_example("main_hybrid.json"));
   // The expectations below are for a 0.30 m path and a 60 s relax phase, whatever the demo uses.

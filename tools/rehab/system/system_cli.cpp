@@ -674,7 +674,8 @@ int cmd_session(int argc, char** argv) {
                       "Send a therapist command to a bed's coordinator and print its answer (from the\n"
                       "audit trail). Exit 0 when accepted, 1 when rejected or unanswered.\n"
                       "ACTION: start | pause | resume | stop | reset | calibrate | set-vt MM_S | set-tt S |\n"
-                      "        set-emg-scale X | set-pain-threshold P | set-stim-mode off|pain_relief|massage|relax");
+                      "        set-emg-scale X | set-pain-threshold P | set-stim-mode off|pain_relief|massage|relax |\n"
+                      "        set-stim-activation automatic|manual");
   args.positional("ACTION", "what to do");
   args.positional("VALUE", "value for the set-* actions", false);
   add_target_options(args);
@@ -692,11 +693,13 @@ int cmd_session(int argc, char** argv) {
                          {"set-tt", msg::CMD_SET_WAIT_LIMIT_S, true},
                          {"set-emg-scale", msg::CMD_SET_EMG_THRESHOLD_SCALE, true},
                          {"set-pain-threshold", msg::CMD_SET_PAIN_THRESHOLD, true},
-                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true}};
+                         {"set-stim-mode", msg::CMD_SET_MANUAL_STIM_MODE, true},
+                         {"set-stim-activation", msg::CMD_SET_STIM_ACTIVATION, true}};
   for (const auto& e : table) {
     if (action != e.name) continue;
     double value = 0;
     msg::StimMode mode = msg::STIM_OFF;
+    msg::StimActivation activation = msg::STIM_ACTIVATION_AUTOMATIC;
     if (e.needs_value) {
       if (!args.has("VALUE")) throw cli::UsageError(action + " needs a VALUE");
       if (e.cmd == msg::CMD_SET_MANUAL_STIM_MODE) {
@@ -706,12 +709,17 @@ int cmd_session(int argc, char** argv) {
         else if (v == "massage") mode = msg::STIM_MASSAGE;
         else if (v == "relax") mode = msg::STIM_RELAX;
         else throw cli::UsageError("set-stim-mode: '" + v + "' is not one of off, pain_relief, massage, relax");
+      } else if (e.cmd == msg::CMD_SET_STIM_ACTIVATION) {
+        const auto v = args.get("VALUE");
+        if (v == "automatic") activation = msg::STIM_ACTIVATION_AUTOMATIC;
+        else if (v == "manual") activation = msg::STIM_ACTIVATION_MANUAL;
+        else throw cli::UsageError("set-stim-activation: '" + v + "' is not automatic or manual");
       } else {
         value = args.get_double("VALUE", -1e9, 1e9);
       }
     }
     launch::SessionWatcher w(target_options(args, "rehab-session", "therapist"), false, false);
-    const auto answer = w.send_confirmed(e.cmd, value, mode, 3, std::chrono::seconds(3));
+    const auto answer = w.send_confirmed(e.cmd, value, mode, 3, std::chrono::seconds(3), activation);
     if (!answer.answered) {
       std::fprintf(stderr, "rehab session: %s: no answer from a coordinator of bed %s on domain %s (sent 3 times, 3 s apart)\n",
                    action.c_str(), args.get("--bed").c_str(), args.get("--domain").c_str());

@@ -199,7 +199,8 @@ void SessionWatcher::close() {
   participant_.reset();
 }
 
-std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode) {
+std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode,
+                                   msg::StimActivation activation) {
   if (!participant_) return 0;  // closed
   if (!control_writer_) control_writer_ = participant_->make_writer<msg::SessionControl>(topics::kSessionControl);
   wait_for_discovery(*control_writer_);
@@ -207,6 +208,7 @@ std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, ms
   c.command(command);
   c.value(value);
   c.stim_mode(mode);
+  c.stim_activation(activation);
   char host[128] = {0};
   gethostname(host, sizeof(host) - 1);
   c.issuer(std::string("rehab-cli@") + host);
@@ -217,11 +219,12 @@ std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, ms
 
 SessionWatcher::CommandAnswer SessionWatcher::send_confirmed(msg::ControlCommand command, double value,
                                                              msg::StimMode mode, int attempts,
-                                                             std::chrono::milliseconds wait) {
+                                                             std::chrono::milliseconds wait,
+                                                             msg::StimActivation activation) {
   const std::string me = dds::to_hex(participant_->guid_prefix());
   std::set<std::uint64_t> written;  // every write of this command: the answer may be to any of them
   for (int attempt = 0; attempt < attempts; ++attempt) {
-    if (const auto seq = send(command, value, mode)) written.insert(seq);
+    if (const auto seq = send(command, value, mode, activation)) written.insert(seq);
     const auto end = SteadyClock::now() + wait;
     while (SteadyClock::now() < end) {
       {

@@ -205,6 +205,8 @@ const char* to_string(CommandKind k) {
       return "set_manual_stim_mode";
     case CommandKind::kCalibrate:
       return "calibrate";
+    case CommandKind::kSetStimActivation:
+      return "set_stim_activation";
   }
   return "?";
 }

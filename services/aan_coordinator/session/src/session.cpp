@@ -35,6 +35,7 @@ Session::Session(SessionConfig config) : config_(std::move(config)), calibration
   emg_threshold_scale_ = aan_like ? config_.emg_trigger.threshold_scale : 1.0;
   pain_threshold_ = config_.pain.threshold;
   manual_mode_ = config_.pain.manual_mode;
+  activation_ = config_.pain.activation;
   outcomes_.reserve(static_cast<std::size_t>(config_.repetitions) * 2 + 16);
   events_.reserve(256);
   compute_outputs(0.0);
@@ -254,7 +255,7 @@ void Session::update_pain(const SessionInputs& in) {
   pain_level_ = pain_fresh_ ? p.level : kNoTime;
   const bool supervised = config_.protocol == Protocol::kHybrid ||
                           (config_.protocol == Protocol::kOscs &&
-                           config_.pain.activation == StimActivation::kAutomatic);
+                           activation_ == StimActivation::kAutomatic);
   if (!supervised) return;
   if (pain_fresh_) {
     pain_stale_reported_ = false;
@@ -607,7 +608,7 @@ CommandResult Session::command(double t_s, const Command& c) {
                              aan_.wait_limit_s)
                     : format("protocol oscs, exercise %s, %d iterations, stimulation %s",
                              config_.exercise_name.c_str(), config_.repetitions,
-                             to_string(config_.pain.activation)));
+                             to_string(activation_)));
       if (calibration_enabled()) {
         begin_calibration(t);
       } else {
@@ -788,11 +789,29 @@ CommandResult Session::command(double t_s, const Command& c) {
       const StimMode old = manual_mode_;
       manual_mode_ = c.mode;
       accept(format("manual stimulation mode %s -> %s at once%s", to_string(old), to_string(c.mode),
-                    config_.pain.activation == StimActivation::kManual
+                    activation_ == StimActivation::kManual
                         ? ""
                         : " (used when the activation mode is manual)"));
       emit(t, EventKind::kParameterChanged, to_string(old), to_string(c.mode),
            "therapist changed the manual stimulation mode");
+      break;
+    }
+    case CommandKind::kSetStimActivation: {
+      if (!config_.uses_pain) {
+        reject("protocol aan has no stimulation activation mode");
+        break;
+      }
+      const StimActivation old = activation_;
+      activation_ = c.activation;
+      // oscs supervises pain only while automatic: back to automatic, the next estimate moves the
+      // last decision through the threshold and its hysteresis as usual (a pain pause is never
+      // ended by the switch itself; hybrid supervises pain all along).
+      accept(format("stimulation activation %s -> %s at once (%s)", to_string(old), to_string(activation_),
+                    activation_ == StimActivation::kManual
+                        ? (std::string("manual mode ") + to_string(manual_mode_)).c_str()
+                        : "the pain estimate chooses the mode"));
+      emit(t, EventKind::kParameterChanged, format("activation %s", to_string(old)),
+           format("activation %s", to_string(activation_)), "therapist changed the stimulation activation");
       break;
     }
   }
@@ -819,6 +838,7 @@ SessionProgress Session::progress() const {
   if (config_.uses_pain) {
     p.pain_threshold = pain_threshold_;
     p.manual_mode = manual_mode_;
+    p.activation = activation_;
   }
   p.calibrated = calibration_enabled() && calibration_.succeeded();
   if (p.calibrated) p.calibration = calibration_.record();
@@ -876,6 +896,7 @@ CommandResult Session::restore(double t_s, const SessionProgress& p) {
   if (config_.uses_pain) {
     pain_threshold_ = p.pain_threshold;
     manual_mode_ = p.manual_mode;
+    if (p.activation) activation_ = *p.activation;
   }
   completed_ = p.completed;
   repetition_ = completed_ + 1;
@@ -1014,7 +1035,7 @@ void Session::compute_outputs(double t_s) {
   o.robot = r;
 
   // Stimulation.
-  const bool automatic = config_.uses_pain && config_.pain.activation == StimActivation::kAutomatic;
+  const bool automatic = config_.uses_pain && activation_ == StimActivation::kAutomatic;
   const StimMode base = !config_.uses_pain ? StimMode::kOff
                         : automatic ? (pain_active_ ? config_.pain.pain_mode : StimMode::kOff)
                                     : manual_mode_;

@@ -21,6 +21,7 @@
 #include <spdlog/spdlog.h>
 
 #include "rehab/common/dds.hpp"
+#include "rehab/console/audit.hpp"
 #include "rehab/console/outbox.hpp"
 #include "rehab/console/protocol.hpp"
 
@@ -30,6 +31,7 @@ struct Client {
   enum class Kind { kConsole, kFoxglove };
   Kind kind = Kind::kConsole;
   Viewer viewer;
+  std::string remote;  // the viewer's address and port (for the audit file)
   Outbox outbox;
   // Set by the connection: wakes its sender (called from any thread, must not block).
   std::function<void()> wake;
@@ -44,6 +46,7 @@ struct HubOptions {
   bool may_command = false;  // its DDS identity may write SessionControl and EmergencyStop
   bool foxglove = false;
   std::string host_name;     // for the issuer of commands
+  std::string audit_file;    // every command, estop and answer, one JSON line each ("": none)
 };
 
 struct HubStats {
@@ -83,7 +86,7 @@ class Hub {
   template <class T>
   void add_reader(const topics::TopicSpec& spec);
   void on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed, const std::uint8_t* data,
-              std::size_t size, std::int64_t t_ns, std::int64_t received_ns);
+              std::size_t size, std::int64_t t_ns, std::int64_t received_ns, bool urgent = false);
   void send_page_sample(TopicInfo& info, const std::string& bed, const std::vector<std::uint8_t>& cdr, std::int64_t t_ns,
                         std::int64_t received_ns);
   void to_watchers(const std::string& bed, const std::shared_ptr<const std::string>& text, bool critical,
@@ -95,6 +98,7 @@ class Hub {
   void confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool stimulator);
   void answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted, const std::string& text,
               const std::string& by);
+  void audit(const Client& c, AuditRecord r);
   void command(const std::shared_ptr<Client>& c, const CommandRequest& r);
   void estop(const std::shared_ptr<Client>& c, const EstopRequest& r);
   void tick();
@@ -103,6 +107,7 @@ class Hub {
 
   HubOptions options_;
   std::shared_ptr<spdlog::logger> log_;
+  std::unique_ptr<AuditLog> audit_;
   std::unique_ptr<dds::Participant> participant_;
   std::vector<std::shared_ptr<void>> readers_;
   std::unique_ptr<dds::Writer<msg::SessionControl>> control_writer_;
@@ -114,6 +119,7 @@ class Hub {
   std::map<std::string, std::unique_ptr<TopicInfo>> topics_;  // by topic name
   ClinicView view_;
   Thinner thinner_{std::chrono::milliseconds(33)};
+  std::map<std::string, std::uint32_t> safety_signature_;  // bed|topic → the actuator's last safe-state fields
   std::map<std::string, std::pair<TopicInfo*, std::vector<std::uint8_t>>> thinned_;  // key → latest sample
   std::map<std::string, std::int64_t> thinned_t_;
   std::map<std::string, EmgDecimator> emg_;

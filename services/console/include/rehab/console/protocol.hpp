@@ -30,6 +30,7 @@ struct CommandRequest {
   msg::ControlCommand command = msg::CMD_PAUSE;
   double value = 0;
   msg::StimMode mode = msg::STIM_OFF;
+  msg::StimActivation activation = msg::STIM_ACTIVATION_AUTOMATIC;  // set_stim_activation
   std::string name;  // as the viewer named it
 };
 struct EstopRequest {
@@ -51,6 +52,9 @@ ClientMessage parse_client_message(const std::string& text);
 // What the command names map to ("pause" → CMD_PAUSE, …); nullopt when unknown.
 std::optional<msg::ControlCommand> command_from_name(const std::string& name);
 std::optional<msg::StimMode> manual_mode_from_name(const std::string& name);
+const char* manual_mode_name(msg::StimMode m);
+// Whether the command carries a value (set_*).
+bool command_has_value(msg::ControlCommand command);
 // The console's own check of a command before it is written: the role, the user's beds, the
 // console's own DDS permission, the value's range. nullopt: it may be written.
 struct Viewer {
@@ -123,6 +127,9 @@ class Thinner {
   explicit Thinner(std::chrono::milliseconds period) : period_(period) {}
   // True: send now. False: kept as the key's pending sample (replacing an older one).
   bool offer(const std::string& key, Clock::time_point now);
+  // A sample of `key` sent now outside the thinning (a change that must not wait): the period
+  // starts again and nothing older is pending.
+  void sent(const std::string& key, Clock::time_point now);
   // Keys whose pending sample is now due (each returned once).
   std::vector<std::string> due(Clock::time_point now);
 

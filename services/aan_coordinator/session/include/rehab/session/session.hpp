@@ -72,6 +72,7 @@ struct SessionProgress {
   double emg_threshold_scale = kNoTime;     // (aan, hybrid)
   double pain_threshold = kNoTime;          // (oscs, hybrid)
   StimMode manual_mode = StimMode::kOff;    // (oscs, hybrid)
+  std::optional<StimActivation> activation;  // (oscs, hybrid; none: the configuration's)
   bool calibrated = false;                  // the calibration succeeded: `calibration` holds it
   CalibrationRecord calibration;
 };
@@ -114,6 +115,9 @@ class Session {
   // FES amplitude of the FES channels in the repetitions: the calibrated one when calibration is
   // enabled (repetitions start only after it succeeded), else the configured one (NaN).
   double calibrated_fes_amplitude_ma() const { return calibrated_amplitude_ma_; }
+  // Who chooses the stimulation mode now, and the therapist's manual mode (oscs, hybrid).
+  StimActivation stim_activation() const { return activation_; }
+  StimMode manual_stim_mode() const { return manual_mode_; }
 
  private:
   enum class PauseCause { kTherapist, kPain, kAfterReset };
@@ -151,6 +155,7 @@ class Session {
   double emg_threshold_scale_ = 1.0;
   double pain_threshold_ = 0.0;
   StimMode manual_mode_ = StimMode::kOff;
+  StimActivation activation_ = StimActivation::kAutomatic;  // in force (the therapist may switch it)
 
   // state
   Phase phase_ = Phase::kIdle;

@@ -233,6 +233,7 @@ enum class CommandKind {
   kSetPainThreshold,      // value: 0–10
   kSetManualStimMode,     // mode
   kCalibrate,             // run the calibration again (after a failure or from a therapist pause)
+  kSetStimActivation,     // activation: automatic (the pain estimate chooses) or manual (manual mode)
 };
 const char* to_string(CommandKind k);
 
@@ -240,6 +241,7 @@ struct Command {
   CommandKind kind = CommandKind::kStart;
   double value = 0.0;  // SI units as listed on CommandKind
   StimMode mode = StimMode::kOff;
+  StimActivation activation = StimActivation::kAutomatic;  // for kSetStimActivation
   // Who sent it, as the sender identifies it (opaque here): copied into the answer's Event.
   std::uint64_t sequence = 0;
   std::string origin;
@@ -276,6 +278,11 @@ struct Command {
     return make(CommandKind::kSetManualStimMode, 0.0, m);
   }
   static Command calibrate() { return make(CommandKind::kCalibrate, 0.0, StimMode::kOff); }
+  static Command set_stim_activation(StimActivation a) {
+    Command c = make(CommandKind::kSetStimActivation, 0.0, StimMode::kOff);
+    c.activation = a;
+    return c;
+  }
 };
 
 struct CommandResult {
