@@ -47,6 +47,7 @@ def run_once(args, run):
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=30)
         if p.returncode != 0:
             raise ft.TestFailure("rehab estop failed: " + p.stdout)
+        print("run %d: %s" % (run, (p.stdout.strip().splitlines() or [""])[-1]))
         time.sleep(2.0)
         subprocess.run([rehab, "estop", "--reset", "--bed", bed, "--domain", str(domain)],
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=30)

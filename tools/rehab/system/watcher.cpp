@@ -346,9 +346,23 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
     report = std::to_string(estop_writer_->counters().matched.load()) + " readers acknowledged the reset";
     return ok && estop_writer_->counters().matched.load() > 0;
   }
+  // Until both bridges confirm, the same stop is written again 25, 50, 100, ... ms later: a bridge
+  // whose secure handshake with this fresh writer has not finished on its side drops the first
+  // sample, and the reliable protocol would repair it only at the writer's next heartbeat (about a
+  // second later). The stop is latched, so taking it twice changes nothing. (This process's own
+  // status readers may confirm late for the same reason: hence the backing off.)
   const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
+  auto gap = std::chrono::milliseconds(25);
+  auto next_write = SteadyClock::now() + gap;
+  int writes = 1;
   while (SteadyClock::now() < give_up && !(stim_safe && robot_safe)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    if (SteadyClock::now() >= next_write && !(stim_safe && robot_safe)) {
+      estop_writer_->write(e);
+      ++writes;
+      gap *= 2;
+      next_write = SteadyClock::now() + gap;
+    }
   }
   // The stop was written as soon as the bridges matched; before leaving, let every other reader
   // (the coordinator, the recorder, a monitoring station) discover this writer and take the
@@ -372,7 +386,8 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
   wait_for_discovery(*estop_writer_);
   estop_writer_->wait_for_acks(std::chrono::seconds(1));
   report = std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
-           (robot_safe ? "SAFE (confirmed)" : "NOT confirmed");
+           (robot_safe ? "SAFE (confirmed)" : "NOT confirmed") +
+           (writes > 1 ? " (written " + std::to_string(writes) + " times before both confirmed)" : "");
   return ok && stim_safe && robot_safe;
 }
 
