@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The recorder loses nothing while the host is busy and participants come and go.
 
-A 4-repetition session runs with two CPU-bound processes at normal priority beside it (bounded:
+A 6-repetition session runs with two CPU-bound processes at normal priority beside it (bounded:
 killed when the session ends, at most 300 s) and a `rehab monitor` joining and leaving the domain 6
 times while it runs (each a new participant that every writer matches). The recording must then
 hold every message of every single-writer stream, by sequence number. Before two changes — writer
@@ -53,7 +53,9 @@ def main():
     hog_count = int(sys.argv[3]) if len(sys.argv) > 3 else 2
     join_count = int(sys.argv[4]) if len(sys.argv) > 4 else 6
     pause_ms = int(sys.argv[5]) if len(sys.argv) > 5 else 300
-    tmp, dep = it.make_deployment(["voluntary", "relaxed", "voluntary", "weak"])
+    # Six repetitions: long enough for the joins and pauses below on a loaded host (with four, a CI
+    # run's session finished, and its recorder exited, before the last pause).
+    tmp, dep = it.make_deployment(["voluntary", "relaxed", "voluntary", "weak", "voluntary", "relaxed"])
     domain, bed = it.unique_domain_and_bed(70)
     hogs = [subprocess.Popen(["/usr/bin/python3", "-c", "import time\nend = time.time() + 300\nwhile time.time() < end: pass"])
             for _ in range(hog_count)]
@@ -62,16 +64,28 @@ def main():
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         time.sleep(12)  # the session runs
         recorder = recorder_pid(launch.pid)
+        pauses = 0
         for _ in range(join_count):
             subprocess.run([it.REHAB, "monitor", "--domain", str(domain), "--bed", bed, "--duration", "1"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60)
+            if launch.poll() is not None:
+                break  # the session ended (its recorder with it): what was recorded is checked below
             if pause_ms > 0:
-                os.kill(recorder, signal.SIGSTOP)
+                try:
+                    os.kill(recorder, signal.SIGSTOP)
+                except ProcessLookupError:
+                    break  # the recorder finished between the check and the pause
                 try:
                     time.sleep(pause_ms / 1000.0)
                 finally:
-                    os.kill(recorder, signal.SIGCONT)
+                    try:
+                        os.kill(recorder, signal.SIGCONT)
+                    except ProcessLookupError:
+                        pass
+                pauses += 1
             time.sleep(0.5)
+        if pause_ms > 0 and pauses < join_count:
+            print("note: the session ended after %d of %d recorder pauses" % (pauses, join_count))
         out = launch.communicate(timeout=300)[0]
     finally:
         for h in hogs:
@@ -104,7 +118,7 @@ def main():
         it.fail("the recording misses messages (by sequence number): %s" % lost)
     print("ok: %d messages of %d streams recorded without a gap, under %d CPU hogs, %d participants joining "
           "and the recorder paused %d times for %d ms" % (total, len(TOPICS), hog_count, join_count,
-                                                      join_count if pause_ms else 0, pause_ms))
+                                                      pauses, pause_ms))
     print("PASS")
 
 
