@@ -202,14 +202,16 @@ def check_audit(path, result):
         rid = pain["sent"]["id"]
         checks.append(("the therapist's set_pain_threshold request", find(THERAPIST, "request", rid, role="therapist",
                                                                        command="set_pain_threshold", value=pain["sent"]["value"])))
-        checks.append(("its answer accepted by the coordinator", find(THERAPIST, "answer", rid, accepted=True, by="coordinator")))
+        checks.append(("its answer accepted by the coordinator", find(THERAPIST, "answer", rid, accepted=True, by="coordinator",
+                                                                           command="set_pain_threshold")))
     obs = result.get("observer") or {}
     for what, key, command in (("forged set_pain_threshold", "answer", "set_pain_threshold"), ("forged estop", "estop_answer", "estop")):
         a = obs.get(key)
         if not a:
             continue
         checks.append(("the observer's %s request" % what, find(OBSERVER, "request", a["id"], role="observer", command=command)))
-        checks.append(("its refusal by the console", find(OBSERVER, "answer", a["id"], role="observer", accepted=False, by="console")))
+        checks.append(("its refusal by the console", find(OBSERVER, "answer", a["id"], role="observer", accepted=False,
+                                                                         by="console", command=command)))
     if not checks:
         return ["audit file: nothing to check (the page's steps did not run)"]
     for what, r in checks:

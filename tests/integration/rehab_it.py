@@ -213,3 +213,34 @@ def pid_alive(pid):
             return f.read().split(")")[-1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def stop_observer(proc, folder=None, timeout_s=15):
+    """Stops a fault_observer (SIGTERM, then SIGKILL after `timeout_s`). The observer's log is
+    already complete when it is asked to stop, so an observer slow to tear its participant down does
+    not change what a test measured: such an observer is killed, and, so the hang can be studied,
+    every thread's stack goes to `folder`/observer-stack.txt and the blocked frames are printed.
+    Returns True when it exited by itself."""
+    if proc.poll() is None:
+        proc.terminate()
+    try:
+        proc.wait(timeout=timeout_s)
+        return True
+    except subprocess.TimeoutExpired:
+        pass
+    stack = ""
+    try:
+        r = subprocess.run(["gdb", "-p", str(proc.pid), "-batch", "-nx", "-ex", "thread apply all bt 12"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=60)
+        stack = r.stdout
+    except (OSError, subprocess.TimeoutExpired) as e:
+        stack = "no stack: %s" % e
+    if folder:
+        with open(os.path.join(folder, "observer-stack.txt"), "w") as f:
+            f.write(stack)
+    frames = [l for l in stack.splitlines() if l.startswith("#") and ("rehab" in l or "eprosima" in l)][:8]
+    print("note: the observer had not exited %d s after SIGTERM; killed (its log was complete). Frames:\n  %s" %
+          (timeout_s, "\n  ".join(frames) or "(none)"), flush=True)
+    proc.kill()
+    proc.wait()
+    return False

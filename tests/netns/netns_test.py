@@ -332,8 +332,7 @@ def link_cut_once(args, attempt, rng):
         result.update(failsafe.analyse(log, fargs, t_fault, None, t_term, outs["board"].text().splitlines()))
         result["coordinator_saw"] = [l for l in outs["pc"].text().splitlines() if "safety" in l or "faulted" in l][:5]
         stop_all(outs)
-        observer.terminate()
-        observer.wait(timeout=15)
+        rehab_it.stop_observer(observer, folder)
     finally:
         net.remove()
     return result
@@ -508,8 +507,7 @@ def remote_tcp_once(args, attempt):
         wait_for(lambda: outs[bed].proc.poll() is not None, 300, "the bed's session to finish",
                  [outs["station"], outs["remote"]])
         rcs = stop_all(outs)
-        observer.terminate()
-        observer.wait(timeout=15)
+        rehab_it.stop_observer(observer, folder)
         udp_after = udp_received(net, "remote")
         text = outs[bed].text()
         _, finals = check_bed_ran(outs[bed], rcs[bed], bed, SECURE_SCRIPT)
@@ -612,8 +610,7 @@ def security_once(args, attempt):
             results[name] = last_json(o)
         wait_for(lambda: outs["pc"].proc.poll() is not None, 300, "the secure session to finish", [outs["board"]])
         rcs = stop_all(outs)
-        observer.terminate()
-        observer.wait(timeout=15)
+        rehab_it.stop_observer(observer, folder)
         check_session_result(outs, rcs, SECURE_SCRIPT, bed)
         print("ok: the session ran across the hosts with DDS Security on (every participant authenticated)")
         check_security(args, results, obs_file, bed, outs)

@@ -324,11 +324,21 @@ void Hub::tick() {
     }
     for (auto it = pending_estops_.begin(); it != pending_estops_.end();) {
       if (now < it->deadline) {
+        // Not confirmed yet: the same latched stop (its first stamp) again 25, 50, 100, ... ms
+        // later. A bridge that dropped the first sample (a secure handshake with a rematched
+        // writer not finished on its side) would otherwise get it only at the writer's next
+        // heartbeat, about a second later; a second copy of a latched stop changes nothing.
+        if (now >= it->next_write && estop_writer_) {
+          estop_writer_->write(it->sample);
+          ++it->writes;
+          it->gap *= 2;
+          it->next_write = now + it->gap;
+        }
         ++it;
         continue;
       }
       answers.emplace_back(it->client, it->id, false,
-                           std::string("emergency stop written; not confirmed within 3 s: ") +
+                           "emergency stop written " + std::to_string(it->writes) + " times; not confirmed within 3 s: " +
                                (it->stim_safe ? "" : "no stimulator status at 0 ") + (it->robot_safe ? "" : "no robot status SAFE"),
                            "console");
       it = pending_estops_.erase(it);
@@ -392,8 +402,22 @@ void Hub::greet(const std::shared_ptr<Client>& c) {
   push(*c, {std::make_shared<const std::string>(hello.dump()), false, true, 0});
 }
 
-void Hub::audit(const Client& c, AuditRecord r) {
+void Hub::audit(Client& c, AuditRecord r) {
   if (!audit_) return;
+  {
+    std::lock_guard<std::mutex> lock(c.asked_mutex);
+    if (r.event == "request") {
+      c.asked[r.id] = {r.bed, r.command};
+      if (c.asked.size() > 256) c.asked.erase(c.asked.begin());
+    } else if (r.event == "answer") {
+      const auto it = c.asked.find(r.id);
+      if (it != c.asked.end()) {
+        if (r.bed.empty()) r.bed = it->second.first;
+        if (r.command.empty()) r.command = it->second.second;
+        c.asked.erase(it);
+      }
+    }
+  }
   r.wall_ns = now_ns();
   r.user = c.viewer.user;
   r.role = role_name(c.viewer.role);
@@ -516,8 +540,10 @@ void Hub::estop(const std::shared_ptr<Client>& c, const EstopRequest& r) {
     std::lock_guard<std::mutex> lock(pending_mutex_);
     ok = estop_writer_->write(e);
     if (ok) {
-      pending_estops_.push_back(PendingEstop{c, r.id, r.bed, e.source_timestamp_ns(),
-                                             std::chrono::steady_clock::now() + std::chrono::seconds(3)});
+      const auto now = std::chrono::steady_clock::now();
+      PendingEstop p{c, r.id, r.bed, e.source_timestamp_ns(), now + std::chrono::seconds(3), e, {}};
+      p.next_write = now + p.gap;
+      pending_estops_.push_back(std::move(p));
     }
   }
   // Recorded after the stop is written: the disk never delays an emergency stop.
@@ -553,22 +579,25 @@ void Hub::on_robot_status(const msg::RobotStatus& s) {
 }
 
 void Hub::confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool stimulator) {
-  std::vector<std::tuple<std::shared_ptr<Client>, std::int64_t, std::int64_t>> done;
+  std::vector<std::tuple<std::shared_ptr<Client>, std::int64_t, std::int64_t, int>> done;
   {
     std::lock_guard<std::mutex> lock(pending_mutex_);
     for (auto it = pending_estops_.begin(); it != pending_estops_.end();) {
       // Only a status stamped after the stop was written confirms it.
       if (it->bed == bed && stamped_ns >= it->written_ns) (stimulator ? it->stim_safe : it->robot_safe) = true;
       if (it->stim_safe && it->robot_safe) {
-        if (auto c = it->client.lock()) done.emplace_back(c, it->id, now_ns() - it->written_ns);
+        if (auto c = it->client.lock()) done.emplace_back(c, it->id, now_ns() - it->written_ns, it->writes);
         it = pending_estops_.erase(it);
       } else {
         ++it;
       }
     }
   }
-  for (auto& [c, id, ns] : done) {
-    answer(c, id, true, "emergency stop: stimulator at 0 and robot SAFE (" + std::to_string(ns / 1000000) + " ms)", "bridges");
+  for (auto& [c, id, ns, writes] : done) {
+    answer(c, id, true,
+           "emergency stop: stimulator at 0 and robot SAFE (" + std::to_string(ns / 1000000) + " ms" +
+               (writes > 1 ? ", written " + std::to_string(writes) + " times" : "") + ")",
+           "bridges");
   }
 }
 

@@ -38,6 +38,10 @@ struct Client {
   std::mutex mutex;
   std::optional<std::string> watched;             // kConsole
   std::map<std::uint32_t, std::uint32_t> subscriptions;  // kFoxglove: channel id → subscription id
+  // The audit file's requests awaiting their answer: id → (bed, command), so that an answer's record
+  // names them too (at most the 256 newest).
+  std::mutex asked_mutex;
+  std::map<std::int64_t, std::pair<std::string, std::string>> asked;
 };
 
 struct HubOptions {
@@ -98,7 +102,7 @@ class Hub {
   void confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool stimulator);
   void answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted, const std::string& text,
               const std::string& by);
-  void audit(const Client& c, AuditRecord r);
+  void audit(Client& c, AuditRecord r);
   void command(const std::shared_ptr<Client>& c, const CommandRequest& r);
   void estop(const std::shared_ptr<Client>& c, const EstopRequest& r);
   void tick();
@@ -137,6 +141,10 @@ class Hub {
     std::string bed;
     std::int64_t written_ns;
     std::chrono::steady_clock::time_point deadline;
+    msg::EmergencyStop sample;  // written again (same stamp) until both bridges confirm
+    std::chrono::steady_clock::time_point next_write;
+    std::chrono::milliseconds gap{25};
+    int writes = 1;
     bool stim_safe = false;
     bool robot_safe = false;
   };
