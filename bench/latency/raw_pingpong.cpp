@@ -10,11 +10,29 @@
 //
 // Per sample the ping process records:
 //   rtt       ping write call -> pong received by the ping's listener
-//   one_way   DDS source timestamp of the ping (taken inside write()) -> DDS source timestamp of the
+//   one_way   DDS source timestamp of the ping (taken inside write()) -> DDS source timestamp of
+//   the
 //             pong the echo wrote from its listener. This is a hop measured exactly as `rehab bench
 //             latency` measures our hops: upstream write -> downstream write it caused, in another
 //             process, on one host clock (CLOCK_REALTIME).
 // Prints a table and writes JSON (--json). Never fails on time; exit 1 only when samples are lost.
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <cstring>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -27,23 +45,6 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
-#include <sched.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <algorithm>
-#include <atomic>
-#include <chrono>
-#include <cerrno>
-#include <cmath>
-#include <condition_variable>
-#include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <memory>
 #include <mutex>
@@ -126,7 +127,8 @@ struct TopicSpec {
 };
 
 // "name:bytes:depth[:writer_depth[:period_us]],..."
-std::vector<TopicSpec> parse_topics(const std::string& text, const std::string& option = "--topics") {
+std::vector<TopicSpec> parse_topics(const std::string& text,
+                                    const std::string& option = "--topics") {
   std::vector<TopicSpec> out;
   std::stringstream ss(text);
   std::string item;
@@ -135,7 +137,8 @@ std::vector<TopicSpec> parse_topics(const std::string& text, const std::string& 
     std::stringstream fs(item);
     for (std::string x; std::getline(fs, x, ':');) f.push_back(x);
     if (f.size() < 3 || f.size() > 5)
-      throw rehab::cli::UsageError(option + ": '" + item + "' is not name:bytes:depth[:writer_depth[:period_us]]");
+      throw rehab::cli::UsageError(option + ": '" + item +
+                                   "' is not name:bytes:depth[:writer_depth[:period_us]]");
     TopicSpec t;
     t.name = f[0];
     const auto number = [&](const std::string& x) {
@@ -158,9 +161,10 @@ std::vector<TopicSpec> parse_topics(const std::string& text, const std::string& 
       t.writer_depth = static_cast<int>(writer_depth);
       t.period_us = period_us;
     } catch (const std::exception&) {
-      throw rehab::cli::UsageError(option + ": '" + item +
-                                   "': bytes must be 16..1048576, depth 1..1000, writer_depth depth..1000 and "
-                                   "period_us 0..1000000");
+      throw rehab::cli::UsageError(
+          option + ": '" + item +
+          "': bytes must be 16..1048576, depth 1..1000, writer_depth depth..1000 and "
+          "period_us 0..1000000");
     }
     if (t.name.empty()) throw rehab::cli::UsageError(option + ": '" + item + "' has no name");
     out.push_back(t);
@@ -177,7 +181,7 @@ struct Options {
   bool async_publish = false;
   int depth_override = 0;  // 0: each topic's own depth
   int heartbeat_ms = 0;    // writers' heartbeat period (0: Fast DDS's default)
-  int fanout = 0;          // extra reader processes on every ping topic (like our recorder and monitors)
+  int fanout = 0;  // extra reader processes on every ping topic (like our recorder and monitors)
 };
 
 fdds::DomainParticipant* make_participant(const Options& o, const std::string& name) {
@@ -204,15 +208,16 @@ fdds::DomainParticipant* make_participant(const Options& o, const std::string& n
   }
   pqos.name(name);
   auto* p = factory->create_participant(o.domain, pqos);
-  if (p == nullptr) throw std::runtime_error("cannot create a participant on domain " + std::to_string(o.domain));
+  if (p == nullptr)
+    throw std::runtime_error("cannot create a participant on domain " + std::to_string(o.domain));
   return p;
 }
 
 fdds::DataWriterQos writer_qos(const Options& o, int depth) {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
   if (o.heartbeat_ms > 0)
-    q.reliable_writer_qos().times.heartbeatPeriod =
-        eprosima::fastrtps::Duration_t(o.heartbeat_ms / 1000, static_cast<std::uint32_t>(o.heartbeat_ms % 1000) * 1000000u);
+    q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(
+        o.heartbeat_ms / 1000, static_cast<std::uint32_t>(o.heartbeat_ms % 1000) * 1000000u);
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
@@ -221,7 +226,8 @@ fdds::DataWriterQos writer_qos(const Options& o, int depth) {
   q.resource_limits().max_samples_per_instance = depth;
   q.resource_limits().max_instances = 32;
   q.resource_limits().max_samples = 32 * depth;
-  q.publish_mode().kind = o.async_publish ? fdds::ASYNCHRONOUS_PUBLISH_MODE : fdds::SYNCHRONOUS_PUBLISH_MODE;
+  q.publish_mode().kind =
+      o.async_publish ? fdds::ASYNCHRONOUS_PUBLISH_MODE : fdds::SYNCHRONOUS_PUBLISH_MODE;
   if (o.data_sharing)
     q.data_sharing().automatic();
   else
@@ -260,8 +266,8 @@ struct MatchCounter : public fdds::DataWriterListener {
 class Endpoint : public fdds::DataReaderListener {
  public:
   using OnSample = std::function<void(const RawSample&, const fdds::SampleInfo&)>;
-  Endpoint(fdds::DomainParticipant* p, const Options& o, const TopicSpec& t, const std::string& out_name,
-           const std::string& in_name, OnSample on_sample)
+  Endpoint(fdds::DomainParticipant* p, const Options& o, const TopicSpec& t,
+           const std::string& out_name, const std::string& in_name, OnSample on_sample)
       : on_sample_(std::move(on_sample)), participant_(p) {
     const int depth = o.depth_override > 0 ? o.depth_override : t.depth;
     const int w_depth = o.depth_override > 0 ? o.depth_override : std::max(t.depth, t.writer_depth);
@@ -273,10 +279,12 @@ class Endpoint : public fdds::DataReaderListener {
     auto* in_topic = in_topic_;
     pub_ = p->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
     sub_ = p->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
-    if (!out_topic || !in_topic || !pub_ || !sub_) throw std::runtime_error("cannot create topics for " + t.name);
+    if (!out_topic || !in_topic || !pub_ || !sub_)
+      throw std::runtime_error("cannot create topics for " + t.name);
     writer_ = pub_->create_datawriter(out_topic, writer_qos(o, w_depth), &writer_matches_);
     reader_ = sub_->create_datareader(in_topic, reader_qos(o, depth), this);
-    if (!writer_ || !reader_) throw std::runtime_error("cannot create the writer/reader of " + t.name);
+    if (!writer_ || !reader_)
+      throw std::runtime_error("cannot create the writer/reader of " + t.name);
     sample_.bytes.resize(t.size);
   }
   void on_data_available(fdds::DataReader* r) override {
@@ -285,7 +293,8 @@ class Endpoint : public fdds::DataReaderListener {
       if (info.valid_data) on_sample_(sample_, info);
     }
   }
-  void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& s) override {
+  void on_subscription_matched(fdds::DataReader*,
+                               const fdds::SubscriptionMatchedStatus& s) override {
     reader_matched = s.current_count;
   }
   // The entities go before their listener does.
@@ -301,7 +310,9 @@ class Endpoint : public fdds::DataReaderListener {
   Endpoint& operator=(const Endpoint&) = delete;
   bool write(RawSample& s) { return writer_->write(&s); }
   // The writer has `readers` matched readers and the reader a matched writer.
-  bool matched(int readers) const { return writer_matched() >= readers && reader_matched.load() > 0; }
+  bool matched(int readers) const {
+    return writer_matched() >= readers && reader_matched.load() > 0;
+  }
   int writer_matched() const { return writer_matches_.matched.load(); }
   std::atomic<int> reader_matched{0};
 
@@ -319,7 +330,8 @@ class Endpoint : public fdds::DataReaderListener {
 };
 
 // The echo replies to every ping; a listener (--listen) only reads them, as our recorder does.
-int run_echo(const Options& o, const std::vector<TopicSpec>& topics, int max_seconds, bool listen_only) {
+int run_echo(const Options& o, const std::vector<TopicSpec>& topics, int max_seconds,
+             bool listen_only) {
   ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // never outlive the ping process
   signal(SIGTERM, on_signal);
   signal(SIGINT, on_signal);
@@ -330,8 +342,8 @@ int run_echo(const Options& o, const std::vector<TopicSpec>& topics, int max_sec
   for (std::size_t k = 0; k < topics.size(); ++k) {
     outs[k].bytes.resize(topics[k].size);
     eps.push_back(std::make_unique<Endpoint>(
-        p, o, topics[k], (listen_only ? "unused_" : "pong_") + topics[k].name, "ping_" + topics[k].name,
-        [&, k](const RawSample& s, const fdds::SampleInfo& info) {
+        p, o, topics[k], (listen_only ? "unused_" : "pong_") + topics[k].name,
+        "ping_" + topics[k].name, [&, k](const RawSample& s, const fdds::SampleInfo& info) {
           Endpoint* ep = listen_only ? nullptr : self[k].load();
           if (ep == nullptr) return;  // not constructed yet: the ping counts it lost
           auto& out = outs[k];
@@ -376,15 +388,16 @@ Stats stats_of(std::vector<std::int64_t> ns) {
 }
 
 nlohmann::json to_json(const Stats& s) {
-  return {{"count", s.count}, {"p50_us", s.p50}, {"p99_us", s.p99}, {"p99_9_us", s.p999},
-          {"max_us", s.max},  {"mean_us", s.mean}};
+  return {{"count", s.count},   {"p50_us", s.p50}, {"p99_us", s.p99},
+          {"p99_9_us", s.p999}, {"max_us", s.max}, {"mean_us", s.mean}};
 }
 
 // One topic's ping side. Every topic's endpoints are created (and matched) before the first is
 // measured, so no discovery traffic of ours runs during a measurement.
 class TopicRun {
  public:
-  TopicRun(fdds::DomainParticipant* p, const Options& o, const TopicSpec& t, std::size_t warmup, std::size_t samples)
+  TopicRun(fdds::DomainParticipant* p, const Options& o, const TopicSpec& t, std::size_t warmup,
+           std::size_t samples)
       : o_(o),
         t_(t),
         warmup_(warmup),
@@ -398,7 +411,8 @@ class TopicRun {
   void wait_matched(std::chrono::steady_clock::time_point end) const {
     while (!ep_.matched(1 + o_.fanout)) {
       if (std::chrono::steady_clock::now() > end)
-        throw std::runtime_error("topic " + t_.name + ": the echo and listeners did not match within 20 s (domain " +
+        throw std::runtime_error("topic " + t_.name +
+                                 ": the echo and listeners did not match within 20 s (domain " +
                                  std::to_string(o_.domain) + ")");
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
@@ -431,7 +445,8 @@ class TopicRun {
     return {{"topic", t_.name},
             {"bytes", t_.size},
             {"depth", o_.depth_override > 0 ? o_.depth_override : t_.depth},
-            {"writer_depth", o_.depth_override > 0 ? o_.depth_override : std::max(t_.depth, t_.writer_depth)},
+            {"writer_depth",
+             o_.depth_override > 0 ? o_.depth_override : std::max(t_.depth, t_.writer_depth)},
             {"period_us", period.count()},
             {"lost", lost},
             {"rtt", to_json(stats_of(r))},
@@ -468,11 +483,14 @@ class TopicRun {
 
 // The command line of a process this one starts (this executable again, same options): `role`
 // first, so that the caller can replace it (and the value after it) per process.
-std::vector<std::string> child_args(const Options& o, const std::string& role, const std::string& list_option,
-                                    const std::string& list) {
-  std::vector<std::string> a = {"/proc/self/exe", role, "--domain", std::to_string(o.domain), list_option, list,
-                                "--transport", o.transport, "--dds-profiles", o.profiles_file, "--dds-profile",
-                                o.profile};
+std::vector<std::string> child_args(const Options& o, const std::string& role,
+                                    const std::string& list_option, const std::string& list) {
+  std::vector<std::string> a = {"/proc/self/exe", role,
+                                "--domain",       std::to_string(o.domain),
+                                list_option,      list,
+                                "--transport",    o.transport,
+                                "--dds-profiles", o.profiles_file,
+                                "--dds-profile",  o.profile};
   if (o.data_sharing) a.push_back("--data-sharing");
   if (o.async_publish) a.push_back("--async");
   if (o.depth_override > 0) {
@@ -487,8 +505,8 @@ std::vector<std::string> child_args(const Options& o, const std::string& role, c
 }
 
 int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::string& topics_arg,
-             std::size_t warmup, std::size_t samples, std::chrono::microseconds period, const std::string& json_file,
-             nlohmann::json* result_out = nullptr) {
+             std::size_t warmup, std::size_t samples, std::chrono::microseconds period,
+             const std::string& json_file, nlohmann::json* result_out = nullptr) {
   // Start the echo: this executable again, in its own process, with the same options.
   auto a = child_args(o, "--echo", "--topics", topics_arg);
   std::vector<char*> argv;
@@ -519,7 +537,8 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
     nlohmann::json rows = nlohmann::json::array();
     {
       std::vector<std::unique_ptr<TopicRun>> runs;
-      for (const auto& t : topics) runs.push_back(std::make_unique<TopicRun>(p, o, t, warmup, samples));
+      for (const auto& t : topics)
+        runs.push_back(std::make_unique<TopicRun>(p, o, t, warmup, samples));
       const auto match_end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
       for (const auto& r : runs) r->wait_matched(match_end);
       std::this_thread::sleep_for(std::chrono::milliseconds(200));  // both directions settled
@@ -546,17 +565,20 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
   int status = 0;
   ::waitpid(echo, &status, 0);
   stop_children();
-  std::printf("raw Fast DDS ping-pong (%s%s, %s publish, data-sharing %s, %d extra readers), %zu samples per topic\n",
-              o.transport.c_str(), o.transport == "profile" ? (" " + o.profile).c_str() : "",
-              o.async_publish ? "async" : "sync", o.data_sharing ? "auto" : "off", o.fanout, samples);
-  std::printf("  %-16s %7s %5s | %9s %9s %9s %9s | %9s %9s\n", "topic", "bytes", "depth", "1way p50",
-              "p99", "p99.9", "max", "RTT p50", "RTT p99");
+  std::printf(
+      "raw Fast DDS ping-pong (%s%s, %s publish, data-sharing %s, %d extra readers), %zu samples "
+      "per topic\n",
+      o.transport.c_str(), o.transport == "profile" ? (" " + o.profile).c_str() : "",
+      o.async_publish ? "async" : "sync", o.data_sharing ? "auto" : "off", o.fanout, samples);
+  std::printf("  %-16s %7s %5s | %9s %9s %9s %9s | %9s %9s\n", "topic", "bytes", "depth",
+              "1way p50", "p99", "p99.9", "max", "RTT p50", "RTT p99");
   for (const auto& r : result["topics"]) {
     const auto& w = r["one_way"];
     std::printf("  %-16s %7u %5d | %9.1f %9.1f %9.1f %9.1f | %9.1f %9.1f%s\n",
-                r["topic"].get<std::string>().c_str(), r["bytes"].get<unsigned>(), r["depth"].get<int>(),
-                w["p50_us"].get<double>(), w["p99_us"].get<double>(), w["p99_9_us"].get<double>(),
-                w["max_us"].get<double>(), r["rtt"]["p50_us"].get<double>(), r["rtt"]["p99_us"].get<double>(),
+                r["topic"].get<std::string>().c_str(), r["bytes"].get<unsigned>(),
+                r["depth"].get<int>(), w["p50_us"].get<double>(), w["p99_us"].get<double>(),
+                w["p99_9_us"].get<double>(), w["max_us"].get<double>(),
+                r["rtt"]["p50_us"].get<double>(), r["rtt"]["p99_us"].get<double>(),
                 r["lost"].get<std::size_t>() ? "  (samples lost)" : "");
     if (r["lost"].get<std::size_t>() > 0) rc = 1;
   }
@@ -577,36 +599,44 @@ int run_ping(const Options& o, const std::vector<TopicSpec>& topics, const std::
 // Stage 0 is written by the ping process at its deadlines, every period_0 (the acquisition of a
 // chunk's newest sample); relay j (1..K) reads stage j-1 and writes stage j once it has received
 // period_j / period_0 source samples' worth (our feature window completes on every 10th frame),
-// from its listener, synchronously. Bytes 0..7 of every stage: the stage-0 index; 8..15: its deadline
-// (wall clock ns); 16..23: stage 0's DDS source timestamp (set by relay 1). The ping process reads
-// the last stage: end to end = its DDS source timestamp - the deadline, or - stage 0's write.
+// from its listener, synchronously. Bytes 0..7 of every stage: the stage-0 index; 8..15: its
+// deadline (wall clock ns); 16..23: stage 0's DDS source timestamp (set by relay 1). The ping
+// process reads the last stage: end to end = its DDS source timestamp - the deadline, or - stage
+// 0's write.
 struct ChainSpec {
   std::vector<TopicSpec> stages;
-  std::vector<long> every;  // stage j is written for the source samples i with (i + 1) % every[j] == 0
+  std::vector<long>
+      every;  // stage j is written for the source samples i with (i + 1) % every[j] == 0
 };
 
 ChainSpec parse_chain(const std::string& text) {
   ChainSpec c;
   c.stages = parse_topics(text, "--chain");
-  if (c.stages.size() < 2) throw rehab::cli::UsageError("--chain: '" + text + "': at least a source and one relay");
+  if (c.stages.size() < 2)
+    throw rehab::cli::UsageError("--chain: '" + text + "': at least a source and one relay");
   const long p0 = c.stages[0].period_us;
   for (const auto& t : c.stages) {
     if (t.period_us <= 0 || t.period_us % (p0 > 0 ? p0 : 1) != 0 || p0 <= 0 || t.size < 24)
-      throw rehab::cli::UsageError("--chain: '" + t.name + "': every stage needs bytes >= 24 and a period_us, a multiple "
+      throw rehab::cli::UsageError("--chain: '" + t.name +
+                                   "': every stage needs bytes >= 24 and a period_us, a multiple "
                                    "of the source's (name:bytes:depth:writer_depth:period_us)");
     c.every.push_back(t.period_us / p0);
   }
   for (std::size_t j = 1; j < c.every.size(); ++j) {
     if (c.every[j] % c.every[j - 1] != 0)
-      throw rehab::cli::UsageError("--chain: '" + c.stages[j].name + "': its period must be a multiple of the stage before");
+      throw rehab::cli::UsageError("--chain: '" + c.stages[j].name +
+                                   "': its period must be a multiple of the stage before");
   }
   return c;
 }
 
 std::string chain_topic(const TopicSpec& t) { return "chain_" + t.name; }
-std::string unused_topic(const TopicSpec& t) { return "unused_" + std::to_string(::getpid()) + "_" + t.name; }
+std::string unused_topic(const TopicSpec& t) {
+  return "unused_" + std::to_string(::getpid()) + "_" + t.name;
+}
 
-// A relay (--relay J) or, with --listen, a reader of every stage (as our recorder and observer are).
+// A relay (--relay J) or, with --listen, a reader of every stage (as our recorder and observer
+// are).
 int run_chain_member(const Options& o, const ChainSpec& c, int relay, int max_seconds) {
   ::prctl(PR_SET_PDEATHSIG, SIGTERM);
   signal(SIGTERM, on_signal);
@@ -615,11 +645,13 @@ int run_chain_member(const Options& o, const ChainSpec& c, int relay, int max_se
   std::vector<std::unique_ptr<Endpoint>> eps;
   if (relay > 0) {
     const auto j = static_cast<std::size_t>(relay);
-    if (j >= c.stages.size()) throw rehab::cli::UsageError("--relay: " + std::to_string(relay) + " has no stage");
+    if (j >= c.stages.size())
+      throw rehab::cli::UsageError("--relay: " + std::to_string(relay) + " has no stage");
     RawSample out;
     out.bytes.assign(c.stages[j].size, 0x5a);
     std::atomic<Endpoint*> writer{nullptr};
-    eps.push_back(std::make_unique<Endpoint>(p, o, c.stages[j], chain_topic(c.stages[j]), unused_topic(c.stages[j]),
+    eps.push_back(std::make_unique<Endpoint>(p, o, c.stages[j], chain_topic(c.stages[j]),
+                                             unused_topic(c.stages[j]),
                                              [](const RawSample&, const fdds::SampleInfo&) {}));
     writer = eps.back().get();
     const long every = c.every[j];
@@ -637,14 +669,16 @@ int run_chain_member(const Options& o, const ChainSpec& c, int relay, int max_se
           writer.load()->write(out);
         }));
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(max_seconds);
-    while (!g_stop && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    while (!g_stop && std::chrono::steady_clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     eps.clear();
   } else {
     for (const auto& t : c.stages)
       eps.push_back(std::make_unique<Endpoint>(p, o, t, unused_topic(t), chain_topic(t),
                                                [](const RawSample&, const fdds::SampleInfo&) {}));
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(max_seconds);
-    while (!g_stop && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    while (!g_stop && std::chrono::steady_clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     eps.clear();
   }
   p->delete_contained_entities();
@@ -653,8 +687,8 @@ int run_chain_member(const Options& o, const ChainSpec& c, int relay, int max_se
 }
 
 // `chains` end-to-end chains measured (after `warmup` of them), printed, returned as JSON.
-nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string& chain_arg, std::size_t warmup,
-                         std::size_t chains) {
+nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string& chain_arg,
+                         std::size_t warmup, std::size_t chains) {
   auto a = child_args(o, "--relay", "--chain", chain_arg);
   a.insert(a.begin() + 2, "0");  // the relay number, set per process below
   std::vector<pid_t> children;
@@ -728,17 +762,21 @@ nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string
       s.bytes.assign(c.stages[0].size, 0x5a);
       const auto period = std::chrono::microseconds(c.stages[0].period_us);
       const auto steady0 = std::chrono::steady_clock::now() + period;
-      const std::int64_t wall0 =
-          wall_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(steady0 - std::chrono::steady_clock::now()).count();
+      const std::int64_t wall0 = wall_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                 steady0 - std::chrono::steady_clock::now())
+                                                 .count();
       for (std::uint64_t i = 0; i < total && !g_stop; ++i) {
         const auto deadline = steady0 + i * period;
         std::this_thread::sleep_until(deadline);
         const auto woke = std::chrono::steady_clock::now();
-        const std::int64_t deadline_wall = wall0 + std::chrono::duration_cast<std::chrono::nanoseconds>(i * period).count();
+        const std::int64_t deadline_wall =
+            wall0 + std::chrono::duration_cast<std::chrono::nanoseconds>(i * period).count();
         std::memcpy(s.bytes.data(), &i, 8);
         std::memcpy(s.bytes.data() + 8, &deadline_wall, 8);
         source.write(s);
-        if (i + 1 > warmup * every_end) lateness.push_back(std::chrono::duration_cast<std::chrono::nanoseconds>(woke - deadline).count());
+        if (i + 1 > warmup * every_end)
+          lateness.push_back(
+              std::chrono::duration_cast<std::chrono::nanoseconds>(woke - deadline).count());
       }
       std::unique_lock<std::mutex> l(m);
       cv.wait_for(l, std::chrono::seconds(2), [&] { return newest_end >= total; });
@@ -754,7 +792,9 @@ nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string
   const std::size_t lost = (warmup + chains) > received ? warmup + chains - received : 0;
   nlohmann::json stages = nlohmann::json::array();
   for (std::size_t j = 0; j < c.stages.size(); ++j)
-    stages.push_back({{"topic", c.stages[j].name}, {"bytes", c.stages[j].size}, {"depth", c.stages[j].depth},
+    stages.push_back({{"topic", c.stages[j].name},
+                      {"bytes", c.stages[j].size},
+                      {"depth", c.stages[j].depth},
                       {"writer_depth", std::max(c.stages[j].depth, c.stages[j].writer_depth)},
                       {"period_us", c.stages[j].period_us}});
   result = {{"relays", last},
@@ -766,20 +806,24 @@ nlohmann::json run_chain(const Options& o, const ChainSpec& c, const std::string
             {"from_first_write", to_json(stats_of(from_first))},
             {"source_write_after_deadline", to_json(stats_of(first_write))},
             {"timer_lateness", to_json(stats_of(lateness))}};
-  std::printf("raw Fast DDS chain: a source every %ld us and %zu relays (%d extra readers per stage), %zu chains\n",
-              c.stages[0].period_us, last, o.fanout, chains);
+  std::printf(
+      "raw Fast DDS chain: a source every %ld us and %zu relays (%d extra readers per stage), %zu "
+      "chains\n",
+      c.stages[0].period_us, last, o.fanout, chains);
   std::printf("  %-34s %9s %9s %9s %9s\n", "", "p50", "p99", "p99.9", "max");
-  for (const char* k : {"from_deadline", "from_first_write", "source_write_after_deadline", "timer_lateness"}) {
+  for (const char* k :
+       {"from_deadline", "from_first_write", "source_write_after_deadline", "timer_lateness"}) {
     const auto& w = result[k];
-    std::printf("  %-34s %9.1f %9.1f %9.1f %9.1f\n", k, w["p50_us"].get<double>(), w["p99_us"].get<double>(),
-                w["p99_9_us"].get<double>(), w["max_us"].get<double>());
+    std::printf("  %-34s %9.1f %9.1f %9.1f %9.1f\n", k, w["p50_us"].get<double>(),
+                w["p99_us"].get<double>(), w["p99_9_us"].get<double>(), w["max_us"].get<double>());
   }
   if (lost > 0) std::printf("  (%zu chains lost)\n", lost);
   return result;
 }
 
-int run_variants(const Options& base, const std::vector<TopicSpec>& topics, const std::string& topics_arg,
-                 std::size_t warmup, std::size_t samples, std::chrono::microseconds period, const std::string& json_file) {
+int run_variants(const Options& base, const std::vector<TopicSpec>& topics,
+                 const std::string& topics_arg, std::size_t warmup, std::size_t samples,
+                 std::chrono::microseconds period, const std::string& json_file) {
   struct Variant {
     const char* name;
     std::function<void(Options&)> set;
@@ -809,7 +853,8 @@ int run_variants(const Options& base, const std::vector<TopicSpec>& topics, cons
   for (const auto& r : all) {
     std::printf("  %-30s", r["variant"].get<std::string>().c_str());
     for (const auto& t : r["topics"])
-      std::printf(" %8.1f/%8.1f", t["one_way"]["p50_us"].get<double>(), t["one_way"]["p99_us"].get<double>());
+      std::printf(" %8.1f/%8.1f", t["one_way"]["p50_us"].get<double>(),
+                  t["one_way"]["p99_us"].get<double>());
     std::printf("\n");
   }
   if (!json_file.empty()) {
@@ -825,19 +870,26 @@ int main_body(int argc, char** argv) {
       "bench_raw_pingpong",
       "Raw Fast DDS ping-pong between this process and an echo process it starts: opaque payloads\n"
       "of the given sizes, reliable, volatile, keep-last, synchronous publishing. Per topic: the\n"
-      "one-way hop (ping's DDS write timestamp -> the echo's DDS write timestamp of the reply) and\n"
+      "one-way hop (ping's DDS write timestamp -> the echo's DDS write timestamp of the reply) "
+      "and\n"
       "the round trip. Prints figures, writes JSON; never fails on time.");
-  args.option("--topics", "LIST", "name:bytes:depth[:writer_depth[:period_us]],... (one ping-pong per\n"
-              "topic, one topic after the other; a writer may keep a deeper history than its readers;\n"
-              "period_us: that topic's interval between pings, as often as the stream it mirrors is\n"
-              "written, since a process woken after a longer sleep answers more slowly)",
-              std::string("emg_frame:128:32,features:352:16,pain:232:8,stim_command:72:1,robot_command:72:1,estop:64:1"));
+  args.option(
+      "--topics", "LIST",
+      "name:bytes:depth[:writer_depth[:period_us]],... (one ping-pong per\n"
+      "topic, one topic after the other; a writer may keep a deeper history than its readers;\n"
+      "period_us: that topic's interval between pings, as often as the stream it mirrors is\n"
+      "written, since a process woken after a longer sleep answers more slowly)",
+      std::string("emg_frame:128:32,features:352:16,pain:232:8,stim_command:72:1,robot_command:72:"
+                  "1,estop:64:1"));
   args.option("--samples", "N", "measured exchanges per topic", std::string("2000"));
   args.option("--warmup", "N", "exchanges first, not measured", std::string("200"));
-  args.option("--period-us", "US", "interval between pings of a topic without its own period, and of\n"
-              "every warm-up exchange", std::string("1000"));
+  args.option("--period-us", "US",
+              "interval between pings of a topic without its own period, and of\n"
+              "every warm-up exchange",
+              std::string("1000"));
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
-  args.option("--transport", "KIND", "profile (the XML profile), shm (shared memory), udp (UDPv4 only)",
+  args.option("--transport", "KIND",
+              "profile (the XML profile), shm (shared memory), udp (UDPv4 only)",
               std::string("profile"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles for --transport profile",
               std::string(RAW_PINGPONG_DEFAULT_PROFILES));
@@ -847,18 +899,24 @@ int main_body(int argc, char** argv) {
   args.option("--depth", "N", "history depth for every topic instead of each topic's own");
   args.option("--heartbeat-ms", "MS", "reliable writers' heartbeat period (default: Fast DDS's)");
   args.option("--json", "FILE", "write the figures as JSON");
-  args.flag("--variants", "measure the Fast DDS options one after the other (transports, data-sharing,\n"
+  args.flag("--variants",
+            "measure the Fast DDS options one after the other (transports, data-sharing,\n"
             "async publishing, depth 1) and print them side by side");
-  args.option("--fanout", "K", "extra reader processes on every ping topic (our writers also feed the\n"
-              "recorder and monitors)", std::string("0"));
-  args.option("--rt-priority", "N", "SCHED_FIFO priority of every process of the baseline (0: normal)",
+  args.option("--fanout", "K",
+              "extra reader processes on every ping topic (our writers also feed the\n"
+              "recorder and monitors)",
               std::string("0"));
-  args.option("--cpus", "LIST", "CPUs of every process of the baseline, e.g. 0 (default: any; `rehab bench\n"
+  args.option("--rt-priority", "N",
+              "SCHED_FIFO priority of every process of the baseline (0: normal)", std::string("0"));
+  args.option("--cpus", "LIST",
+              "CPUs of every process of the baseline, e.g. 0 (default: any; `rehab bench\n"
               "latency` gives the CPUs of our EMG chain)");
-  args.option("--chain", "LIST", "also measure a chain, name:bytes:depth:writer_depth:period_us,...: the\n"
-              "first stage written on a timer by this process, each later one relayed by a process of\n"
-              "its own once per its period (a multiple of the one before), as our EMG chain is; end to\n"
-              "end from the timer's deadline to the last relay's write");
+  args.option(
+      "--chain", "LIST",
+      "also measure a chain, name:bytes:depth:writer_depth:period_us,...: the\n"
+      "first stage written on a timer by this process, each later one relayed by a process of\n"
+      "its own once per its period (a multiple of the one before), as our EMG chain is; end to\n"
+      "end from the timer's deadline to the last relay's write");
   args.option("--chains", "N", "measured chains for --chain (default: --samples)");
   args.option("--relay", "J", "run as relay J of --chain (started by the ping process)");
   args.flag("--echo", "run as the echo process (started by the ping process)");
@@ -866,7 +924,8 @@ int main_body(int argc, char** argv) {
   args.option("--max-seconds", "S", "echo: exit after this long at the latest", std::string("900"));
   if (!args.parse(argc, argv)) return 0;
   Options o;
-  o.domain = args.has("--domain") ? args.get_int("--domain", 0, 232) : 100 + static_cast<int>(::getpid() % 100);
+  o.domain = args.has("--domain") ? args.get_int("--domain", 0, 232)
+                                  : 100 + static_cast<int>(::getpid() % 100);
   o.transport = args.get("--transport");
   if (o.transport != "profile" && o.transport != "shm" && o.transport != "udp")
     throw rehab::cli::UsageError("--transport: '" + o.transport + "' is not profile, shm or udp");
@@ -884,21 +943,25 @@ int main_body(int argc, char** argv) {
     sched_param sp{};
     sp.sched_priority = prio;
     if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
-      std::fprintf(stderr, "bench_raw_pingpong: SCHED_FIFO %d not set: %s\n", prio, std::strerror(errno));
+      std::fprintf(stderr, "bench_raw_pingpong: SCHED_FIFO %d not set: %s\n", prio,
+                   std::strerror(errno));
   }
   if (const auto cpus = args.get("--cpus"); !cpus.empty()) {
     // Inherited, like the priority, by the echo and listener processes.
     if (const auto why = rehab::node::set_cpu_affinity(cpus); !why.empty())
-      std::fprintf(stderr, "bench_raw_pingpong: --cpus %s not set: %s\n", cpus.c_str(), why.c_str());
+      std::fprintf(stderr, "bench_raw_pingpong: --cpus %s not set: %s\n", cpus.c_str(),
+                   why.c_str());
   }
   const auto chain_arg = args.get("--chain");
   if (!chain_arg.empty() && (args.has("--relay") || args.get_flag("--listen")))
-    return run_chain_member(o, parse_chain(chain_arg), args.has("--relay") ? args.get_int("--relay", 1, 64) : 0,
+    return run_chain_member(o, parse_chain(chain_arg),
+                            args.has("--relay") ? args.get_int("--relay", 1, 64) : 0,
                             args.get_int("--max-seconds", 1, 86400));
   if (args.get_flag("--echo") || args.get_flag("--listen"))
     return run_echo(o, topics, args.get_int("--max-seconds", 1, 86400), args.get_flag("--listen"));
   if (args.get_flag("--variants"))
-    return run_variants(o, topics, topics_arg, static_cast<std::size_t>(args.get_int("--warmup", 0, 100000)),
+    return run_variants(o, topics, topics_arg,
+                        static_cast<std::size_t>(args.get_int("--warmup", 0, 100000)),
                         static_cast<std::size_t>(args.get_int("--samples", 10, 1000000)),
                         std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)),
                         args.has("--json") ? args.get("--json") : std::string());
@@ -906,13 +969,16 @@ int main_body(int argc, char** argv) {
   const auto samples = static_cast<std::size_t>(args.get_int("--samples", 10, 1000000));
   const auto json_file = args.has("--json") ? args.get("--json") : std::string();
   if (chain_arg.empty())
-    return run_ping(o, topics, topics_arg, warmup, samples, std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)),
-                    json_file);
+    return run_ping(o, topics, topics_arg, warmup, samples,
+                    std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)), json_file);
   const auto chain = parse_chain(chain_arg);  // before anything runs: a bad list stops it at once
   nlohmann::json result;
-  const int rc = run_ping(o, topics, topics_arg, warmup, samples,
-                          std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)), "", &result);
-  const auto chains = args.has("--chains") ? static_cast<std::size_t>(args.get_int("--chains", 10, 1000000)) : samples;
+  const int rc =
+      run_ping(o, topics, topics_arg, warmup, samples,
+               std::chrono::microseconds(args.get_int("--period-us", 50, 1000000)), "", &result);
+  const auto chains = args.has("--chains")
+                          ? static_cast<std::size_t>(args.get_int("--chains", 10, 1000000))
+                          : samples;
   result["chain"] = run_chain(o, chain, chain_arg, std::min<std::size_t>(warmup, 20), chains);
   if (!json_file.empty()) {
     std::ofstream out(json_file);

@@ -117,10 +117,13 @@ bool ArgParser::parse(int argc, char** argv) {
     }
   }
   for (std::size_t i = next_positional; i < positional_specs_.size(); ++i) {
-    if (positional_required_[i]) throw UsageError("missing argument " + positional_specs_[i].first + " (see '" + program_ + " --help')");
+    if (positional_required_[i])
+      throw UsageError("missing argument " + positional_specs_[i].first + " (see '" + program_ +
+                       " --help')");
   }
   for (const auto& [name, s] : specs_) {
-    if (s.required && values_.count(name) == 0) throw UsageError("missing required option " + name + " " + s.value_name);
+    if (s.required && values_.count(name) == 0)
+      throw UsageError("missing required option " + name + " " + s.value_name);
     if (s.default_value && values_.count(name) == 0) values_[name] = *s.default_value;
   }
   return true;
@@ -145,8 +148,8 @@ int ArgParser::get_int(const std::string& name, int min, int max) const {
     used = 0;
   }
   if (used == 0 || used != v.size() || parsed < min || parsed > max) {
-    throw UsageError("option " + name + ": '" + v + "' is not an integer in [" + std::to_string(min) +
-                     ", " + std::to_string(max) + "]");
+    throw UsageError("option " + name + ": '" + v + "' is not an integer in [" +
+                     std::to_string(min) + ", " + std::to_string(max) + "]");
   }
   return static_cast<int>(parsed);
 }
@@ -177,11 +180,13 @@ std::string bed_id_problem(const std::string& bed) {
   if (bed.size() > 64) return "is longer than 64 characters";
   if (bed.front() == '.' || bed.front() == '-') return "must not start with '.' or '-'";
   for (const char c : bed) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
-                    c == '-' || c == '.';
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '_' || c == '-' || c == '.';
     if (!ok) {
-      const std::string what = static_cast<unsigned char>(c) < 0x20 ? "a control character" : "'" + std::string(1, c) + "'";
-      return "contains " + what + ": a bed id is 1-64 letters, digits, '_', '-' or '.' (no wildcard, path or quote)";
+      const std::string what = static_cast<unsigned char>(c) < 0x20 ? "a control character"
+                                                                    : "'" + std::string(1, c) + "'";
+      return "contains " + what +
+             ": a bed id is 1-64 letters, digits, '_', '-' or '.' (no wildcard, path or quote)";
     }
   }
   if (bed.find("..") != std::string::npos) return "must not contain '..'";

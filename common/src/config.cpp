@@ -9,8 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
-#include <vector>
 #include <sstream>
+#include <vector>
 
 namespace rehab::config {
 namespace {
@@ -37,8 +37,8 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& origi
   // Where the parser is (the keys down to the current value), and the keys of every object being
   // read, so that a duplicate key or a number out of range is named where it is.
   std::vector<std::set<std::string>> keys;  // per open object
-  std::vector<std::string> path;            // names of the open containers ("[]": an array's element)
-  std::vector<bool> pushed, in_array;       // per open container: added to path; is an array
+  std::vector<std::string> path;       // names of the open containers ("[]": an array's element)
+  std::vector<bool> pushed, in_array;  // per open container: added to path; is an array
   std::string last_key;
   const auto where = [&](const std::string& key) {
     std::string w;
@@ -74,8 +74,9 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& origi
       case E::key: {
         const auto k = parsed.get<std::string>();
         if (!keys.empty() && !keys.back().insert(k).second) {
-          throw ConfigError(origin + ": at " + where(k) + ": duplicate key '" + k +
-                            "' (each key once per object: a second one would silently replace the first)");
+          throw ConfigError(
+              origin + ": at " + where(k) + ": duplicate key '" + k +
+              "' (each key once per object: a second one would silently replace the first)");
         }
         last_key = k;
         break;
@@ -114,12 +115,14 @@ std::string read_text_file(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
   const auto status = fs::status(path, ec);
-  if (ec || !fs::exists(status)) throw ConfigError(path + ": cannot open file (missing or unreadable)");
+  if (ec || !fs::exists(status))
+    throw ConfigError(path + ": cannot open file (missing or unreadable)");
   // A device or a FIFO would be read without end; a configuration is a small regular file.
   if (!fs::is_regular_file(status)) throw ConfigError(path + ": not a regular file");
   const auto size = fs::file_size(path, ec);
   if (!ec && size > kMaxTextFileBytes) {
-    throw ConfigError(path + ": " + std::to_string(size) + " bytes, larger than a configuration may be (" +
+    throw ConfigError(path + ": " + std::to_string(size) +
+                      " bytes, larger than a configuration may be (" +
                       std::to_string(kMaxTextFileBytes) + ")");
   }
   std::ifstream in(path, std::ios::binary);
@@ -135,7 +138,8 @@ std::string writable_folder_problem(const std::string& folder) {
   fs::path existing = fs::absolute(folder, ec);
   if (ec) return folder + ": " + ec.message();
   const std::string wanted = existing.string();
-  while (!fs::exists(existing, ec) && existing.has_parent_path() && existing != existing.parent_path()) {
+  while (!fs::exists(existing, ec) && existing.has_parent_path() &&
+         existing != existing.parent_path()) {
     existing = existing.parent_path();
   }
   if (!fs::is_directory(existing, ec)) {
@@ -146,8 +150,9 @@ std::string writable_folder_problem(const std::string& folder) {
   const int fd = ::mkstemp(probe.data());
   if (fd < 0) {
     const std::string why = std::strerror(errno);
-    return existing.string() == wanted ? "cannot write in " + wanted + ": " + why
-                                       : "cannot create " + wanted + " in " + existing.string() + ": " + why;
+    return existing.string() == wanted
+               ? "cannot write in " + wanted + ": " + why
+               : "cannot create " + wanted + " in " + existing.string() + ": " + why;
   }
   ::close(fd);
   ::unlink(probe.c_str());
@@ -160,7 +165,9 @@ std::string resolve_relative(const std::string& config_file, const std::string& 
   return (fs::absolute(fs::path(config_file)).parent_path() / path).lexically_normal().string();
 }
 
-nlohmann::json load_json_file(const std::string& path) { return parse_json_text(read_text_file(path), path); }
+nlohmann::json load_json_file(const std::string& path) {
+  return parse_json_text(read_text_file(path), path);
+}
 
 JsonObject::JsonObject(const nlohmann::json& value, std::string file, std::string path)
     : value_(&value), file_(std::move(file)), path_(std::move(path)) {
@@ -183,13 +190,15 @@ bool JsonObject::has(const std::string& key) const { return value_->contains(key
 const nlohmann::json& JsonObject::get(const std::string& key, const char* expected) {
   used_.insert(key);
   auto it = value_->find(key);
-  if (it == value_->end()) fail(key, std::string("missing required key (expected ") + expected + ")");
+  if (it == value_->end())
+    fail(key, std::string("missing required key (expected ") + expected + ")");
   return *it;
 }
 
 double JsonObject::number(const std::string& key, double min, double max) {
   const auto& v = get(key, ("a number in " + range_text(min, max)).c_str());
-  if (!v.is_number()) fail(key, "expected a number in " + range_text(min, max) + ", found " + describe(v));
+  if (!v.is_number())
+    fail(key, "expected a number in " + range_text(min, max) + ", found " + describe(v));
   const double d = v.get<double>();
   if (!std::isfinite(d) || d < min || d > max) {
     fail(key, "value " + v.dump() + " is out of range; allowed " + range_text(min, max));
@@ -199,8 +208,8 @@ double JsonObject::number(const std::string& key, double min, double max) {
 
 std::int64_t JsonObject::integer(const std::string& key, std::int64_t min, std::int64_t max) {
   const auto& v = get(key, "an integer");
-  const std::string allowed = "allowed integers in " + range_text(static_cast<double>(min),
-                                                                  static_cast<double>(max));
+  const std::string allowed =
+      "allowed integers in " + range_text(static_cast<double>(min), static_cast<double>(max));
   // Checked as integers, not through double: beyond 2^53 a double cannot tell neighbouring
   // values apart, so a bound such as 2^53 would let 2^53 + 1 through.
   const auto checked = [&](std::int64_t i) {
@@ -300,7 +309,8 @@ std::vector<std::string> JsonObject::strings(const std::string& key, std::size_t
   }
   std::vector<std::string> out;
   for (std::size_t i = 0; i < v.size(); ++i) {
-    if (!v[i].is_string()) fail(key + "[" + std::to_string(i) + "]", "expected a string, found " + describe(v[i]));
+    if (!v[i].is_string())
+      fail(key + "[" + std::to_string(i) + "]", "expected a string, found " + describe(v[i]));
     out.push_back(v[i].get<std::string>());
   }
   return out;
@@ -347,8 +357,8 @@ void JsonObject::finish() const {
     if (used_.count(it.key()) == 0) {
       std::string list;
       for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
-      throw ConfigError(where(it.key()) + ": unknown key; allowed keys here: " +
-                        (list.empty() ? "(none)" : list));
+      throw ConfigError(where(it.key()) +
+                        ": unknown key; allowed keys here: " + (list.empty() ? "(none)" : list));
     }
   }
 }

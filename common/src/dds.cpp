@@ -1,12 +1,12 @@
 #include "rehab/common/dds.hpp"
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <filesystem>
 
 #include "rehab/common/cli.hpp"
@@ -44,7 +44,9 @@ void apply_contract(Qos& qos, const topics::QosContract& c) {
 
 // The partition of one bed; a station watching every bed subscribes to "bed:*". A replayed
 // recording is published in "replay:<bed>", which no live bed's process joins.
-std::string bed_partition(const std::string& kind, const std::string& bed) { return kind + ":" + bed; }
+std::string bed_partition(const std::string& kind, const std::string& bed) {
+  return kind + ":" + bed;
+}
 
 // Under DDS Security a lease that expires during the handshakes of a loaded host is not always
 // recovered by Fast DDS 2.9; safety never rests on it (command deadline 50 ms, liveliness 100 ms).
@@ -56,11 +58,13 @@ std::string g_profiles_loaded;
 }  // namespace
 
 std::string default_profiles_file() {
-  if (const char* env = std::getenv("REHAB_DDS_PROFILES"); env != nullptr && *env != '\0') return env;
+  if (const char* env = std::getenv("REHAB_DDS_PROFILES"); env != nullptr && *env != '\0')
+    return env;
   std::error_code ec;
   const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
   if (!ec) {
-    const auto candidate = exe.parent_path().parent_path().parent_path() / "deploy/dds/profiles.xml";
+    const auto candidate =
+        exe.parent_path().parent_path().parent_path() / "deploy/dds/profiles.xml";
     if (std::filesystem::exists(candidate)) return candidate.string();
   }
   return "deploy/dds/profiles.xml";
@@ -131,7 +135,8 @@ fdds::DataReaderQos archive_reader_qos(const topics::QosContract& c, bool all_be
 
 Participant::Participant(const ParticipantOptions& options) : options_(options) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
-  const std::string file = options_.profiles_file.empty() ? default_profiles_file() : options_.profiles_file;
+  const std::string file =
+      options_.profiles_file.empty() ? default_profiles_file() : options_.profiles_file;
   if (!std::filesystem::exists(file)) {
     throw DdsError("DDS profiles file not found: " + file +
                    " (set --dds-profiles or REHAB_DDS_PROFILES)");
@@ -143,7 +148,8 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
   });
   if (load_failed) throw DdsError("cannot load DDS profiles from " + file + " (malformed XML?)");
   fdds::DomainParticipantQos pqos;
-  if (factory->get_participant_qos_from_profile(options_.profile, pqos) != ReturnCode_t::RETCODE_OK) {
+  if (factory->get_participant_qos_from_profile(options_.profile, pqos) !=
+      ReturnCode_t::RETCODE_OK) {
     throw DdsError("participant profile '" + options_.profile + "' not found in " + file);
   }
   if (!options_.name.empty()) pqos.name(options_.name);
@@ -155,7 +161,8 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
   }
   if (options_.insecure) {
     if (security::has_security(pqos)) {
-      throw DdsError("--insecure, but profile '" + options_.profile + "' of " + file + " enables DDS Security");
+      throw DdsError("--insecure, but profile '" + options_.profile + "' of " + file +
+                     " enables DDS Security");
     }
     security::restrict_to_this_host(pqos);
   } else if (security::has_security(pqos)) {
@@ -163,7 +170,8 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
   } else if (options_.unsecured_network_benchmark) {
     // dds.hpp: a transport benchmark's plain baseline, never a participant of the system.
   } else {
-    const auto dir = options_.security_dir.empty() ? security::default_store() : options_.security_dir;
+    const auto dir =
+        options_.security_dir.empty() ? security::default_store() : options_.security_dir;
     const auto files = security::locate(dir, options_.identity);
     security::apply(pqos, files);
     secure_ = true;
@@ -181,26 +189,31 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
     auto& t = pqos.transport();
     auto& user = t.user_transports;
     const auto is_shm = [](const auto& d) {
-      return std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(d) != nullptr;
+      return std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(d) !=
+             nullptr;
     };
     const bool had_shm = t.use_builtin_transports || std::any_of(user.begin(), user.end(), is_shm);
     if (had_shm) {
       user.erase(std::remove_if(user.begin(), user.end(), is_shm), user.end());
       t.use_builtin_transports = false;
       const bool has_udp = std::any_of(user.begin(), user.end(), [](const auto& d) {
-        return std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(d) != nullptr;
+        return std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(d) !=
+               nullptr;
       });
-      if (!has_udp) user.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
+      if (!has_udp)
+        user.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
     }
   }
   // Only the security callbacks: every entity keeps its own listener for its own events.
-  participant_ = factory->create_participant(options_.domain_id, pqos, &listener_, fdds::StatusMask::none());
+  participant_ =
+      factory->create_participant(options_.domain_id, pqos, &listener_, fdds::StatusMask::none());
   if (participant_ == nullptr) {
-    throw DdsError("cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +
-                   " with profile '" + options_.profile + "'" +
-                   (secure_ ? " (DDS Security refused it: the identity's certificate, key, permissions or "
-                              "governance do not verify against the CA; Fast DDS's log above says which)"
-                            : ""));
+    throw DdsError(
+        "cannot create a DDS participant on domain " + std::to_string(options_.domain_id) +
+        " with profile '" + options_.profile + "'" +
+        (secure_ ? " (DDS Security refused it: the identity's certificate, key, permissions or "
+                   "governance do not verify against the CA; Fast DDS's log above says which)"
+                 : ""));
   }
   prefix_ = participant_->guid().guidPrefix;
   const auto partition = bed_partition(options_.partition_kind, options_.bed_id);
@@ -210,7 +223,8 @@ Participant::Participant(const ParticipantOptions& options) : options_(options) 
   sub_qos.partition().push_back(partition.c_str());
   publisher_ = participant_->create_publisher(pub_qos);
   subscriber_ = participant_->create_subscriber(sub_qos);
-  if (publisher_ == nullptr || subscriber_ == nullptr) throw DdsError("cannot create publisher/subscriber");
+  if (publisher_ == nullptr || subscriber_ == nullptr)
+    throw DdsError("cannot create publisher/subscriber");
 }
 
 Participant::~Participant() {
@@ -244,7 +258,8 @@ void Participant::remove_reader(fdds::DataReader* r, const StreamCounters* c) {
   std::unique_lock<std::mutex> lock(mutex_);
   // Through its own subscriber: an every-bed reader belongs to all_subscriber_, and deleting it
   // through the bed's subscriber fails, leaving a reader whose listener is gone.
-  const bool every_bed = std::find(all_readers_.begin(), all_readers_.end(), r) != all_readers_.end();
+  const bool every_bed =
+      std::find(all_readers_.begin(), all_readers_.end(), r) != all_readers_.end();
   all_readers_.erase(std::remove(all_readers_.begin(), all_readers_.end(), r), all_readers_.end());
   lock.unlock();
   (every_bed ? all_subscriber_ : subscriber_)->delete_datareader(r);
@@ -262,13 +277,15 @@ void Participant::retire(const StreamCounters* c) {
 
 std::chrono::milliseconds Participant::participant_lease() const {
   const auto d = participant_->get_qos().wire_protocol().builtin.discovery_config.leaseDuration;
-  return std::chrono::milliseconds(static_cast<std::int64_t>(d.seconds) * 1000 + d.nanosec / 1000000);
+  return std::chrono::milliseconds(static_cast<std::int64_t>(d.seconds) * 1000 +
+                                   d.nanosec / 1000000);
 }
 
 void Participant::reannounce_endpoints() {
   // A topic of its own (type Heartbeat), so the probe matches nothing of the system.
-  static const topics::TopicSpec kProbe{"rehab/internal/discovery_probe", "rehab::msg::Heartbeat", "safety",
-                                        topics::kHeartbeat.qos, "discovery probe after a freeze"};
+  static const topics::TopicSpec kProbe{"rehab/internal/discovery_probe", "rehab::msg::Heartbeat",
+                                        "safety", topics::kHeartbeat.qos,
+                                        "discovery probe after a freeze"};
   auto* topic = topic_for<msg::Heartbeat>(kProbe);
   auto* w = publisher_->create_datawriter(topic, writer_qos(kProbe.qos));
   auto* r = subscriber_->create_datareader(topic, reader_qos(kProbe.qos));
@@ -325,7 +342,8 @@ void Participant::on_security_refusal(std::function<void(const Refusal&)> callba
   on_refusal_ = std::move(callback);
 }
 
-std::vector<Participant::PendingPeer> Participant::unauthenticated_peers(std::chrono::milliseconds older_than) const {
+std::vector<Participant::PendingPeer> Participant::unauthenticated_peers(
+    std::chrono::milliseconds older_than) const {
   std::lock_guard<std::mutex> lock(security_mutex_);
   std::vector<PendingPeer> out;
   const auto now = SteadyClock::now();
@@ -352,8 +370,8 @@ std::vector<Participant::EndpointState> Participant::endpoints() const {
   return out;
 }
 
-void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
-                                                     eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) {
+void Participant::Listener::on_participant_discovery(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) {
   using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERY_STATUS;
   const auto prefix = info.info.m_guid.guidPrefix;
   std::lock_guard<std::mutex> lock(p_->security_mutex_);
@@ -365,7 +383,8 @@ void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
   }
   // Fast DDS reports a discovery before its handshake ends (PDPListener), and the handshake's
   // answer may come first: a peer already authorised is not pending.
-  if (p_->secure_ && info.status == Status::DISCOVERED_PARTICIPANT && p_->authorised_.count(prefix) == 0) {
+  if (p_->secure_ && info.status == Status::DISCOVERED_PARTICIPANT &&
+      p_->authorised_.count(prefix) == 0) {
     p_->pending_auth_.emplace(prefix, SteadyClock::now());
   }
   // The identity token's subject, e.g. "CN=aan_coordinator.bed1, O=..., C=...": keep the CN.
@@ -373,8 +392,9 @@ void Participant::Listener::on_participant_discovery(fdds::DomainParticipant*,
     if (prop.name() != "dds.cert.sn") continue;
     auto cn = prop.value();
     const auto at = cn.find("CN=");
-    if (at != std::string::npos) cn = cn.substr(at + 3, cn.find(',', at) == std::string::npos ? std::string::npos
-                                                                                               : cn.find(',', at) - at - 3);
+    if (at != std::string::npos)
+      cn = cn.substr(at + 3, cn.find(',', at) == std::string::npos ? std::string::npos
+                                                                   : cn.find(',', at) - at - 3);
     p_->announced_[prefix] = cn;
   }
 }
@@ -384,18 +404,24 @@ void Participant::Listener::onParticipantAuthentication(
   {
     std::lock_guard<std::mutex> lock(p_->security_mutex_);
     p_->pending_auth_.erase(info.guid.guidPrefix);
-    if (info.status == eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
+    if (info.status ==
+        eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
       p_->authorised_.insert(info.guid.guidPrefix);
     }
   }
-  if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
+  if (info.status !=
+      eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT)
+    return;
   p_->refusals_.fetch_add(1);
   std::function<void(const Refusal&)> callback;
   {
     std::lock_guard<std::mutex> lock(p_->security_mutex_);
     callback = p_->on_refusal_;
   }
-  if (callback) callback(Refusal{info.guid.guidPrefix, "authentication failed (no identity of the clinic CA, or a revoked or expired one)"});
+  if (callback)
+    callback(Refusal{
+        info.guid.guidPrefix,
+        "authentication failed (no identity of the clinic CA, or a revoked or expired one)"});
 }
 
 }  // namespace rehab::dds

@@ -52,7 +52,8 @@ class DelayLine {
     cv_.notify_all();
     if (thread_.joinable()) thread_.join();
   }
-  void post(const void* owner, std::chrono::steady_clock::time_point due, std::function<void()> action) {
+  void post(const void* owner, std::chrono::steady_clock::time_point due,
+            std::function<void()> action) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!thread_.joinable()) thread_ = std::thread([this] { run(); });
     auto it = queue_.end();
@@ -62,7 +63,8 @@ class DelayLine {
   }
   void cancel(const void* owner) {
     std::unique_lock<std::mutex> lock(mutex_);
-    queue_.erase(std::remove_if(queue_.begin(), queue_.end(), [&](const Item& i) { return i.owner == owner; }),
+    queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                                [&](const Item& i) { return i.owner == owner; }),
                  queue_.end());
     cv_.wait(lock, [&] { return running_ != owner; });
   }
@@ -111,10 +113,12 @@ DelayLine& delay_line() {
 }  // namespace
 
 bool is_protected(const std::string& topic) {
-  static const char* const kProtected[] = {topics::kHeartbeat.name,     topics::kEndpointReport.name, topics::kSafetyEvents.name,
-                                           topics::kEmergencyStop.name, topics::kSessionControl.name,
-                                           topics::kSimRobotDrive.name, topics::kSimStimOutput.name};
-  return std::any_of(std::begin(kProtected), std::end(kProtected), [&](const char* p) { return topic == p; });
+  static const char* const kProtected[] = {
+      topics::kHeartbeat.name,     topics::kEndpointReport.name, topics::kSafetyEvents.name,
+      topics::kEmergencyStop.name, topics::kSessionControl.name, topics::kSimRobotDrive.name,
+      topics::kSimStimOutput.name};
+  return std::any_of(std::begin(kProtected), std::end(kProtected),
+                     [&](const char* p) { return topic == p; });
 }
 
 Spec parse_spec(const std::string& text) {
@@ -139,7 +143,8 @@ Spec parse_spec(const std::string& text) {
       s.delay = std::chrono::milliseconds(ms);
       ++kinds;
     } else if (key == "corrupt") {
-      if (value != "nan" && value != "range") spec_error(text, "corrupt=" + value + ": allowed nan, range");
+      if (value != "nan" && value != "range")
+        spec_error(text, "corrupt=" + value + ": allowed nan, range");
       s.kind = Kind::kCorrupt;
       s.corruption = value == "nan" ? Corruption::kNan : Corruption::kRange;
       ++kinds;
@@ -149,18 +154,22 @@ Spec parse_spec(const std::string& text) {
     } else if (key == "topics" && !value.empty()) {
       for (const auto& t : split(value, '+')) {
         if (topics::find_topic(t) == nullptr) spec_error(text, "unknown topic '" + t + "'");
-        if (is_protected(t)) spec_error(text, "topic '" + t + "' is protected (never delayed or corrupted)");
+        if (is_protected(t))
+          spec_error(text, "topic '" + t + "' is protected (never delayed or corrupted)");
         s.topics.push_back(t);
       }
     } else if (key == "armed" && eq == std::string::npos) {
       s.armed = true;
     } else {
-      spec_error(text, "unknown item '" + item +
-                           "'; allowed delay_ms=N, corrupt=nan|range, device_fault, topics=T1+T2, armed");
+      spec_error(text,
+                 "unknown item '" + item +
+                     "'; allowed delay_ms=N, corrupt=nan|range, device_fault, topics=T1+T2, armed");
     }
   }
-  if (kinds != 1) spec_error(text, "give exactly one of delay_ms=N, corrupt=nan|range, device_fault");
-  if (s.kind == Kind::kDeviceFault && !s.topics.empty()) spec_error(text, "device_fault takes no topics");
+  if (kinds != 1)
+    spec_error(text, "give exactly one of delay_ms=N, corrupt=nan|range, device_fault");
+  if (s.kind == Kind::kDeviceFault && !s.topics.empty())
+    spec_error(text, "device_fault takes no topics");
   return s;
 }
 
@@ -182,12 +191,14 @@ const Spec& spec() { return g_spec; }
 
 bool selects(const std::string& topic) {
   if (!installed() || g_spec.kind == Kind::kDeviceFault || is_protected(topic)) return false;
-  return g_spec.topics.empty() || std::find(g_spec.topics.begin(), g_spec.topics.end(), topic) != g_spec.topics.end();
+  return g_spec.topics.empty() ||
+         std::find(g_spec.topics.begin(), g_spec.topics.end(), topic) != g_spec.topics.end();
 }
 
 bool device_fault_armed() { return armed() && g_spec.kind == Kind::kDeviceFault; }
 
-void post_delayed(const void* owner, std::chrono::steady_clock::time_point due, std::function<void()> action) {
+void post_delayed(const void* owner, std::chrono::steady_clock::time_point due,
+                  std::function<void()> action) {
   delay_line().post(owner, due, std::move(action));
 }
 void cancel_delayed(const void* owner) {
@@ -224,7 +235,7 @@ void corrupt(msg::JointState& s, Corruption c) {
 }
 void corrupt(msg::RobotCommand& s, Corruption c) {
   if (s.target_position().empty()) s.target_position().push_back(0.0);
-  for (auto& t : s.target_position()) t = bad(c);  // far beyond every joint limit
+  for (auto& t : s.target_position()) t = bad(c);         // far beyond every joint limit
   s.speed_fraction(c == Corruption::kNan ? kNan : 50.0);  // documented 0..1
 }
 void corrupt(msg::RobotStatus& s, Corruption) {
@@ -267,7 +278,8 @@ void corrupt(msg::EmgRestCalibration& s, Corruption c) {
 }
 void corrupt(msg::RestSegmentRequest& s, Corruption c) {
   s.k_sd(c == Corruption::kNan ? kNan : -kHuge);
-  if (c == Corruption::kRange) std::swap(s.segment_start_ns(), s.segment_end_ns());  // ends before it starts
+  if (c == Corruption::kRange)
+    std::swap(s.segment_start_ns(), s.segment_end_ns());  // ends before it starts
 }
 void corrupt(msg::SessionCalibration& s, Corruption c) {
   // The stimulator bridge takes its per-patient ceiling from this record.

@@ -1,22 +1,21 @@
 #include "rehab/common/node.hpp"
 
-#include "rehab/common/access.hpp"
-#include "rehab/common/fault_hook.hpp"
-#include "rehab/common/security.hpp"
-
 #include <sched.h>
+#include <spdlog/sinks/stdout_sinks.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
-#include <cstring>
-
 #include <csignal>
 #include <cstdio>
-#include <spdlog/sinks/stdout_sinks.h>
+#include <cstring>
 #include <thread>
+
+#include "rehab/common/access.hpp"
+#include "rehab/common/fault_hook.hpp"
+#include "rehab/common/security.hpp"
 
 namespace rehab::node {
 namespace {
@@ -32,7 +31,8 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   } else {
     args.option("--config", "FILE", "service configuration (JSON)");
   }
-  args.option("--bed", "ID", "bed (session) id; every topic sample carries it", std::string("bed1"));
+  args.option("--bed", "ID", "bed (session) id; every topic sample carries it",
+              std::string("bed1"));
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
   args.option("--dds-profile", "NAME", "participant profile in the XML file",
@@ -41,19 +41,25 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
   args.flag("--check-config", "validate the configuration, print the result and exit (no DDS)");
   args.option("--rt-priority", "N", "SCHED_FIFO priority for time-critical processes (0: off)",
               std::string("0"));
-  args.option("--cpus", "LIST", "run on these CPUs only, e.g. 0 or 0,2-3 (default: any); the\n"
-              "DDS threads inherit it. For cores set aside for real-time work: on a shared 2-core host,\n"
-              "pinning the EMG path to one core made its tail worse (docs/latency.md)");
-  args.flag("--restart-after-freeze",
-            "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
-            "with status 75 to be restarted (the launcher gives it to services it restarts)");
-  args.flag("--no-shared-memory",
-            "UDPv4 only, no shared-memory transport (the launcher gives it to every service it\n"
-            "restarts: peers could otherwise keep writing into the previous process's shared-memory\n"
-            "port, and never reach the new one)");
+  args.option(
+      "--cpus", "LIST",
+      "run on these CPUs only, e.g. 0 or 0,2-3 (default: any); the\n"
+      "DDS threads inherit it. For cores set aside for real-time work: on a shared 2-core host,\n"
+      "pinning the EMG path to one core made its tail worse (docs/latency.md)");
+  args.flag(
+      "--restart-after-freeze",
+      "after a freeze longer than the participant lease (SIGSTOP, a stalled host) stop and exit\n"
+      "with status 75 to be restarted (the launcher gives it to services it restarts)");
+  args.flag(
+      "--no-shared-memory",
+      "UDPv4 only, no shared-memory transport (the launcher gives it to every service it\n"
+      "restarts: peers could otherwise keep writing into the previous process's shared-memory\n"
+      "port, and never reach the new one)");
   add_security_options(args);
-  args.flag("--replay", "join the replay partition replay:<bed> (a replayed recording, `rehab replay`) instead\n"
-            "of the live bed's");
+  args.flag(
+      "--replay",
+      "join the replay partition replay:<bed> (a replayed recording, `rehab replay`) instead\n"
+      "of the live bed's");
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
@@ -61,15 +67,18 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
 
 void add_security_options(cli::ArgParser& args) {
   args.option("--security", "DIR",
-              "DDS Security identity store or host bundle (`rehab security`; default: $REHAB_SECURITY_DIR,\n"
+              "DDS Security identity store or host bundle (`rehab security`; default: "
+              "$REHAB_SECURITY_DIR,\n"
               "else the checkout's security/)");
   args.option("--identity", "NAME", "DDS Security identity to run as (default: <service>.<bed>)");
-  args.flag("--insecure",
-            "development only: no DDS Security; shared memory and UDP on 127.0.0.1 only, with a warning\n"
-            "at start and in every heartbeat");
+  args.flag(
+      "--insecure",
+      "development only: no DDS Security; shared memory and UDP on 127.0.0.1 only, with a warning\n"
+      "at start and in every heartbeat");
 }
 
-void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o, const std::string& identity) {
+void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o,
+                            const std::string& identity) {
   o.insecure = args.get_flag("--insecure");
   if (o.insecure && (args.has("--security") || args.has("--identity"))) {
     throw cli::UsageError("--insecure excludes --security and --identity");
@@ -80,7 +89,8 @@ void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions&
 }
 
 void check_service_options(const cli::ArgParser& args) {
-  // A bed id names a partition, an identity and files: refused here already, before any check passes.
+  // A bed id names a partition, an identity and files: refused here already, before any check
+  // passes.
   cli::check_bed_id(args.get("--bed"));
   args.get_int("--domain", 0, 232);
   args.get_int("--rt-priority", 0, 99);
@@ -106,7 +116,8 @@ bool check_only(const cli::ArgParser& args, const std::string& file) {
   return true;
 }
 
-dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service) {
+dds::ParticipantOptions participant_options(const cli::ArgParser& args,
+                                            const std::string& service) {
   // Every service builds its participant here: the place to take its freeze policy too.
   g_restart_after_freeze = args.get_flag("--restart-after-freeze");
   dds::ParticipantOptions o;
@@ -122,14 +133,17 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args, const st
   if (const auto hook = args.get("--fault-hook"); !hook.empty()) {
     const auto spec = fault::parse_spec(hook);
     fault::install(spec);
-    spdlog::warn("{}: fault hook installed: {} ({})", service, hook, spec.armed ? "armed" : "disarmed until SIGUSR1");
+    spdlog::warn("{}: fault hook installed: {} ({})", service, hook,
+                 spec.armed ? "armed" : "disarmed until SIGUSR1");
   }
   return o;
 }
 
 std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const std::string& level) {
   auto logger = spdlog::get(service);
-  if (!logger) logger = std::make_shared<spdlog::logger>(service, std::make_shared<spdlog::sinks::stdout_sink_mt>());
+  if (!logger)
+    logger = std::make_shared<spdlog::logger>(service,
+                                              std::make_shared<spdlog::sinks::stdout_sink_mt>());
   logger->set_pattern("%H:%M:%S.%e %^%l%$ %v");
   const auto lvl = spdlog::level::from_str(level);
   if (lvl == spdlog::level::off && level != "off") {
@@ -143,7 +157,8 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& service, const st
 
 std::string setup_realtime(int priority, bool lock_memory) {
   std::string why;
-  if (lock_memory && ::mlockall(MCL_CURRENT | MCL_FUTURE) != 0) why = std::string("mlockall: ") + std::strerror(errno);
+  if (lock_memory && ::mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    why = std::string("mlockall: ") + std::strerror(errno);
   sched_param sp{};
   sp.sched_priority = priority;
   if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
@@ -162,7 +177,8 @@ std::vector<int> parse_cpu_list(const std::string& list, int cpu_count) {
     }
     const int n = std::stoi(s);
     if (n >= cpu_count) {
-      throw bad("CPU " + s + " does not exist (this host has CPUs 0-" + std::to_string(cpu_count - 1) + ")");
+      throw bad("CPU " + s + " does not exist (this host has CPUs 0-" +
+                std::to_string(cpu_count - 1) + ")");
     }
     return n;
   };
@@ -195,11 +211,13 @@ std::string set_cpu_affinity(const std::string& list) {
 
 void apply_rt_priority(const cli::ArgParser& args, spdlog::logger& log, bool lock_memory) {
   if (const auto list = args.get("--cpus"); !list.empty()) {
-    if (const auto why = set_cpu_affinity(list); !why.empty()) log.warn("--cpus {}: not applied: {}", list, why);
+    if (const auto why = set_cpu_affinity(list); !why.empty())
+      log.warn("--cpus {}: not applied: {}", list, why);
   }
   const int prio = args.get_int("--rt-priority", 0, 99);
   if (prio <= 0) return;
-  if (const auto why = setup_realtime(prio, lock_memory); !why.empty()) log.warn("real-time setup incomplete: {}", why);
+  if (const auto why = setup_realtime(prio, lock_memory); !why.empty())
+    log.warn("real-time setup incomplete: {}", why);
 }
 
 void install_signal_handlers() {
@@ -273,8 +291,8 @@ HealthReporter::HealthReporter(dds::Participant& participant, std::string servic
 }
 
 namespace {
-msg::SafetyEvent security_event(const std::string& source, const std::string& subject, const std::string& offender,
-                           const std::string& reason) {
+msg::SafetyEvent security_event(const std::string& source, const std::string& subject,
+                                const std::string& offender, const std::string& reason) {
   msg::SafetyEvent ev;
   ev.kind(msg::SAFETY_SECURITY_VIOLATION);
   ev.source(source);
@@ -358,8 +376,8 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
   const auto rejected = participant_.rejected_samples();
   const auto now = SteadyClock::now();
   if (rejected > rejected_reported_ && now - rejected_logged_ >= std::chrono::seconds(10)) {
-    spdlog::warn("{}: {} samples refused by a reader's resource limits so far (counted as lost)", sample_.service(),
-                 rejected);
+    spdlog::warn("{}: {} samples refused by a reader's resource limits so far (counted as lost)",
+                 sample_.service(), rejected);
     rejected_reported_ = rejected;
     rejected_logged_ = now;
   }
@@ -382,17 +400,21 @@ void HealthReporter::publish(std::uint64_t loop_count, double loop_period_max_ms
     spdlog::warn("{}: DDS Security refused participant {}: {}", sample_.service(), key, r.what);
     report_security_event("participant " + key, key, r.what);
   }
-  if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease() &&
-      g_restart_after_freeze.load()) {
-    request_restart(sample_.service() + ": no heartbeat for " +
-                    std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count()) +
-                    " ms (frozen longer than the participant lease, " +
-                    std::to_string(participant_.participant_lease().count()) +
-                    " ms): peers may have dropped this process");
-  } else if (last_publish_ != SteadyClock::time_point{} && now - last_publish_ > participant_.participant_lease()) {
+  if (last_publish_ != SteadyClock::time_point{} &&
+      now - last_publish_ > participant_.participant_lease() && g_restart_after_freeze.load()) {
+    request_restart(
+        sample_.service() + ": no heartbeat for " +
+        std::to_string(
+            std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count()) +
+        " ms (frozen longer than the participant lease, " +
+        std::to_string(participant_.participant_lease().count()) +
+        " ms): peers may have dropped this process");
+  } else if (last_publish_ != SteadyClock::time_point{} &&
+             now - last_publish_ > participant_.participant_lease()) {
     // Peers rediscover us from our next announcements (every 250 ms); probe after that, twice.
-    spdlog::warn("{}: no heartbeat for {} ms (process frozen?): re-announcing endpoints", sample_.service(),
-                 std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count());
+    spdlog::warn(
+        "{}: no heartbeat for {} ms (process frozen?): re-announcing endpoints", sample_.service(),
+        std::chrono::duration_cast<std::chrono::milliseconds>(now - last_publish_).count());
     reannounce_at_ = {now + std::chrono::milliseconds(500), now + std::chrono::milliseconds(1500)};
   }
   last_publish_ = now;

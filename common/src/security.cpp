@@ -1,5 +1,9 @@
 #include "rehab/common/security.hpp"
 
+#include <fastdds/rtps/transport/TCPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/TCPv6TransportDescriptor.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <openssl/pem.h>
 #include <openssl/x509.h>
 #include <sys/stat.h>
@@ -7,10 +11,6 @@
 #include <algorithm>
 #include <cstdlib>
 #include <ctime>
-#include <fastdds/rtps/transport/TCPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/TCPv6TransportDescriptor.h>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <filesystem>
 #include <memory>
 
@@ -18,12 +18,15 @@ namespace rehab::security {
 namespace fs = std::filesystem;
 namespace {
 
-const char* kCreate = "create it with `rehab security init` (or `rehab launch`, which issues what a deployment needs)";
+const char* kCreate =
+    "create it with `rehab security init` (or `rehab launch`, which issues what a deployment "
+    "needs)";
 
 std::string require_file(const fs::path& p, const std::string& what, const std::string& name) {
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) {
-    throw SecurityError("identity '" + name + "': " + what + " " + p.string() + " not found; " + kCreate);
+    throw SecurityError("identity '" + name + "': " + what + " " + p.string() + " not found; " +
+                        kCreate);
   }
   return fs::absolute(p).string();
 }
@@ -31,7 +34,8 @@ std::string require_file(const fs::path& p, const std::string& what, const std::
 std::int64_t certificate_not_after(const std::string& file, const std::string& name) {
   std::unique_ptr<BIO, decltype(&BIO_free)> bio(BIO_new_file(file.c_str(), "r"), BIO_free);
   if (!bio) throw SecurityError("identity '" + name + "': cannot read " + file);
-  std::unique_ptr<X509, decltype(&X509_free)> cert(PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr), X509_free);
+  std::unique_ptr<X509, decltype(&X509_free)> cert(
+      PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr), X509_free);
   if (!cert) throw SecurityError("identity '" + name + "': " + file + " is not a PEM certificate");
   std::tm tm{};
   if (ASN1_TIME_to_tm(X509_get0_notAfter(cert.get()), &tm) != 1) {
@@ -64,7 +68,8 @@ void set_property(eprosima::fastdds::dds::DomainParticipantQos& qos, const std::
 }  // namespace
 
 std::string default_store() {
-  if (const char* env = std::getenv("REHAB_SECURITY_DIR"); env != nullptr && *env != '\0') return env;
+  if (const char* env = std::getenv("REHAB_SECURITY_DIR"); env != nullptr && *env != '\0')
+    return env;
   std::error_code ec;
   const auto exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
@@ -88,7 +93,8 @@ IdentityFiles locate(const std::string& dir, const std::string& name) {
   const fs::path id = root / "identities" / name;
   if (!fs::is_directory(id, ec)) {
     throw SecurityError("identity '" + name + "' is not in " + dir + " (no " + id.string() +
-                        "); issue it with `rehab security issue " + name + "` on the CA's host and copy the host's bundle");
+                        "); issue it with `rehab security issue " + name +
+                        "` on the CA's host and copy the host's bundle");
   }
   IdentityFiles f;
   f.name = name;
@@ -100,17 +106,20 @@ IdentityFiles locate(const std::string& dir, const std::string& name) {
   f.key = require_file(id / "key.pem", "private key", name);
   f.permissions = require_file(id / "permissions.p7s", "signed permissions", name);
   struct stat st {};
-  if (::stat(f.key.c_str(), &st) != 0) throw SecurityError("identity '" + name + "': cannot stat " + f.key);
+  if (::stat(f.key.c_str(), &st) != 0)
+    throw SecurityError("identity '" + name + "': cannot stat " + f.key);
   if ((st.st_mode & 077) != 0) {
     char mode[8];
     std::snprintf(mode, sizeof(mode), "%04o", static_cast<unsigned>(st.st_mode & 07777));
-    throw SecurityError("identity '" + name + "': private key " + f.key + " is readable by others (mode " + mode +
-                        "); `chmod 600 " + f.key + "`, and issue a new identity if others may have read it");
+    throw SecurityError("identity '" + name + "': private key " + f.key +
+                        " is readable by others (mode " + mode + "); `chmod 600 " + f.key +
+                        "`, and issue a new identity if others may have read it");
   }
   f.not_after_s = certificate_not_after(f.cert, name);
   if (f.not_after_s <= static_cast<std::int64_t>(std::time(nullptr))) {
-    throw SecurityError("identity '" + name + "': certificate expired on " + utc_date(f.not_after_s) +
-                        "; issue it again with `rehab security issue " + name + " --renew`");
+    throw SecurityError("identity '" + name + "': certificate expired on " +
+                        utc_date(f.not_after_s) + "; issue it again with `rehab security issue " +
+                        name + " --renew`");
   }
   return f;
 }
@@ -132,7 +141,8 @@ void apply(eprosima::fastdds::dds::DomainParticipantQos& qos, const IdentityFile
 
 bool has_security(const eprosima::fastdds::dds::DomainParticipantQos& qos) {
   const auto& props = qos.properties().properties();
-  return std::any_of(props.begin(), props.end(), [](const auto& p) { return p.name() == "dds.sec.auth.plugin"; });
+  return std::any_of(props.begin(), props.end(),
+                     [](const auto& p) { return p.name() == "dds.sec.auth.plugin"; });
 }
 
 void restrict_to_this_host(eprosima::fastdds::dds::DomainParticipantQos& qos) {
@@ -141,16 +151,18 @@ void restrict_to_this_host(eprosima::fastdds::dds::DomainParticipantQos& qos) {
   for (const auto& d : t.user_transports) {
     if (std::dynamic_pointer_cast<rtps::TCPv4TransportDescriptor>(d) ||
         std::dynamic_pointer_cast<rtps::TCPv6TransportDescriptor>(d)) {
-      throw SecurityError("--insecure keeps a participant on this host, and this profile uses TCP (a remote link): "
-                          "run it with DDS Security instead");
+      throw SecurityError(
+          "--insecure keeps a participant on this host, and this profile uses TCP (a remote link): "
+          "run it with DDS Security instead");
     }
   }
   // A discovery server elsewhere would take this participant's traffic off the host.
   for (const auto& server : qos.wire_protocol().builtin.discovery_config.m_DiscoveryServers) {
     for (const auto& l : server.metatrafficUnicastLocatorList) {
       if (!(l.address[12] == 127)) {
-        throw SecurityError("--insecure keeps a participant on this host, and this profile's discovery server is "
-                            "on another address: run it with DDS Security instead");
+        throw SecurityError(
+            "--insecure keeps a participant on this host, and this profile's discovery server is "
+            "on another address: run it with DDS Security instead");
       }
     }
   }

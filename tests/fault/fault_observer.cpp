@@ -223,7 +223,8 @@ int run(int argc, char** argv) {
               l.number(s.outputs()[i].amplitude());
             }
             l.format("],\"last_cmd\":%llu,\"estop_latched\":%s,\"foreign\":%u,\"ceiling\":[",
-                     static_cast<unsigned long long>(s.last_command_sequence()), s.estop_latched() ? "true" : "false",
+                     static_cast<unsigned long long>(s.last_command_sequence()),
+                     s.estop_latched() ? "true" : "false",
                      static_cast<unsigned>(s.foreign_samples()));
             for (std::size_t i = 0; i < s.amplitude_ceiling().size(); ++i) {
               if (i > 0) l.append(",");
@@ -244,16 +245,17 @@ int run(int argc, char** argv) {
           }));
   auto robot_status = participant.make_reader<msg::RobotStatus>(
       topics::kRobotStatus,
-      callbacks<msg::RobotStatus>(
-          log, "robot_status", [&](const msg::RobotStatus& s, std::int64_t rx) {
-            LineLog::Line l(log);
-            head(l, "robot_status", rx, s.source_timestamp_ns(), s.sequence_number());
-            l.format(",\"mode\":\"%s\",\"armed\":%s,\"last_cmd\":%llu,\"estop_latched\":%s,\"foreign\":%u",
-                     robot_mode_name(s.mode()), s.armed() ? "true" : "false",
-                     static_cast<unsigned long long>(s.last_command_sequence()), s.estop_latched() ? "true" : "false",
-                     static_cast<unsigned>(s.foreign_samples()));
-            l.string("reason", s.safe_reason());
-          }));
+      callbacks<
+          msg::RobotStatus>(log, "robot_status", [&](const msg::RobotStatus& s, std::int64_t rx) {
+        LineLog::Line l(log);
+        head(l, "robot_status", rx, s.source_timestamp_ns(), s.sequence_number());
+        l.format(
+            ",\"mode\":\"%s\",\"armed\":%s,\"last_cmd\":%llu,\"estop_latched\":%s,\"foreign\":%u",
+            robot_mode_name(s.mode()), s.armed() ? "true" : "false",
+            static_cast<unsigned long long>(s.last_command_sequence()),
+            s.estop_latched() ? "true" : "false", static_cast<unsigned>(s.foreign_samples()));
+        l.string("reason", s.safe_reason());
+      }));
   auto stim_cmd = participant.make_reader<msg::StimulationCommand>(
       topics::kStimCommand,
       callbacks<msg::StimulationCommand>(
@@ -281,8 +283,8 @@ int run(int argc, char** argv) {
             l.append("],\"finite\":");
             bool finite = true;
             for (const auto& ch : c.channels()) {
-              finite = finite && std::isfinite(ch.amplitude()) && std::isfinite(ch.frequency_hz()) &&
-                       std::isfinite(ch.pulse_width_us());
+              finite = finite && std::isfinite(ch.amplitude()) &&
+                       std::isfinite(ch.frequency_hz()) && std::isfinite(ch.pulse_width_us());
             }
             l.append(finite ? "true" : "false");
             l.format(",\"bad_channels\":%s,\"repetition\":%u", bad_channel ? "true" : "false",
@@ -305,33 +307,36 @@ int run(int argc, char** argv) {
             l.number(c.speed_fraction());
           }));
   auto estop = participant.make_reader<msg::EmergencyStop>(
-      topics::kEmergencyStop,
-      callbacks<msg::EmergencyStop>(log, "estop", [&](const msg::EmergencyStop& e, std::int64_t rx) {
-        LineLog::Line l(log);
-        head(l, "estop", rx, e.source_timestamp_ns(), e.sequence_number());
-        l.format(",\"engaged\":%s", e.engaged() ? "true" : "false");
-        l.string("issuer", e.issuer());
-      }));
+      topics::kEmergencyStop, callbacks<msg::EmergencyStop>(
+                                  log, "estop", [&](const msg::EmergencyStop& e, std::int64_t rx) {
+                                    LineLog::Line l(log);
+                                    head(l, "estop", rx, e.source_timestamp_ns(),
+                                         e.sequence_number());
+                                    l.format(",\"engaged\":%s", e.engaged() ? "true" : "false");
+                                    l.string("issuer", e.issuer());
+                                  }));
   // The device links: what the bridges actually apply (never touched by the fault hook).
   auto dev_stim = participant.make_reader<sim::SimStimOutput>(
       topics::kSimStimOutput,
-      callbacks<sim::SimStimOutput>(log, "dev_stim", [&](const sim::SimStimOutput& o, std::int64_t rx) {
-        LineLog::Line l(log);
-        head(l, "dev_stim", rx, o.source_timestamp_ns(), o.sequence_number());
-        l.append(",\"amplitudes\":[");
-        for (std::size_t i = 0; i < o.amplitude().size(); ++i) {
-          if (i > 0) l.append(",");
-          l.number(o.amplitude()[i]);
-        }
-        l.append("]");
-      }));
+      callbacks<sim::SimStimOutput>(
+          log, "dev_stim", [&](const sim::SimStimOutput& o, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "dev_stim", rx, o.source_timestamp_ns(), o.sequence_number());
+            l.append(",\"amplitudes\":[");
+            for (std::size_t i = 0; i < o.amplitude().size(); ++i) {
+              if (i > 0) l.append(",");
+              l.number(o.amplitude()[i]);
+            }
+            l.append("]");
+          }));
   auto dev_drive = participant.make_reader<sim::SimRobotDrive>(
       topics::kSimRobotDrive,
-      callbacks<sim::SimRobotDrive>(log, "dev_drive", [&](const sim::SimRobotDrive& d, std::int64_t rx) {
-        LineLog::Line l(log);
-        head(l, "dev_drive", rx, d.source_timestamp_ns(), d.sequence_number());
-        l.format(",\"mode\":\"%s\"", robot_mode_name(d.mode()));
-      }));
+      callbacks<sim::SimRobotDrive>(
+          log, "dev_drive", [&](const sim::SimRobotDrive& d, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "dev_drive", rx, d.source_timestamp_ns(), d.sequence_number());
+            l.format(",\"mode\":\"%s\"", robot_mode_name(d.mode()));
+          }));
   auto safety = participant.make_reader<msg::SafetyEvent>(
       topics::kSafetyEvents,
       callbacks<msg::SafetyEvent>(log, "safety", [&](const msg::SafetyEvent& e, std::int64_t rx) {
@@ -344,16 +349,18 @@ int run(int argc, char** argv) {
       }));
   auto session = participant.make_reader<msg::SessionState>(
       topics::kSessionState,
-      callbacks<msg::SessionState>(log, "session", [&](const msg::SessionState& st, std::int64_t rx) {
-        LineLog::Line l(log);
-        head(l, "session", rx, st.source_timestamp_ns(), st.sequence_number());
-        l.format(",\"phase\":%d,\"repetition\":%u,\"estop_engaged\":%s,\"pain_threshold\":", static_cast<int>(st.phase()),
-                 static_cast<unsigned>(st.repetition()), st.estop_engaged() ? "true" : "false");
-        l.number(st.pain_threshold());
-        l.append(",\"velocity_threshold_mm_s\":");
-        l.number(st.velocity_threshold_mm_s());
-        l.string("reason", st.reason());
-      }));
+      callbacks<msg::SessionState>(
+          log, "session", [&](const msg::SessionState& st, std::int64_t rx) {
+            LineLog::Line l(log);
+            head(l, "session", rx, st.source_timestamp_ns(), st.sequence_number());
+            l.format(",\"phase\":%d,\"repetition\":%u,\"estop_engaged\":%s,\"pain_threshold\":",
+                     static_cast<int>(st.phase()), static_cast<unsigned>(st.repetition()),
+                     st.estop_engaged() ? "true" : "false");
+            l.number(st.pain_threshold());
+            l.append(",\"velocity_threshold_mm_s\":");
+            l.number(st.velocity_threshold_mm_s());
+            l.string("reason", st.reason());
+          }));
   auto heartbeat = participant.make_reader<msg::Heartbeat>(
       topics::kHeartbeat,
       callbacks<msg::Heartbeat>(log, "heartbeat", [&](const msg::Heartbeat& h, std::int64_t rx) {
@@ -362,7 +369,8 @@ int run(int argc, char** argv) {
         l.string("service", h.service());
         l.format(",\"state\":%d,\"pid\":%u,\"deadline_misses\":%u,\"samples_lost\":%llu",
                  static_cast<int>(h.state()), static_cast<unsigned>(h.pid()),
-                 static_cast<unsigned>(h.deadline_misses()), static_cast<unsigned long long>(h.samples_lost()));
+                 static_cast<unsigned>(h.deadline_misses()),
+                 static_cast<unsigned long long>(h.samples_lost()));
         l.string("detail", h.detail());
       }));
   event(log, "observer", "started", 0);

@@ -35,7 +35,8 @@ void save_current() {
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a: a stable name for the input
   for (const auto b : g_current) h = (h ^ b) * 1099511628211ull;
   char path[256];
-  std::snprintf(path, sizeof path, "crash-%s-%016llx.bin", g_name, static_cast<unsigned long long>(h));
+  std::snprintf(path, sizeof path, "crash-%s-%016llx.bin", g_name,
+                static_cast<unsigned long long>(h));
   const int fd = ::open(path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (fd >= 0) {
     if (::write(fd, g_current.data(), g_current.size()) < 0) {
@@ -54,12 +55,14 @@ void on_fatal(int sig) {
 }
 
 void usage() {
-  std::fprintf(stderr,
-               "usage: %s [--runs N] [--seconds S] [--max-len L] [--seed X] [--memory-mb M] CORPUS...\n"
-               "Runs every file of the CORPUS folders (or files), then N random mutations of them (default\n"
-               "2000), stopping after S seconds (default 20); inputs at most L bytes (default 4096); address\n"
-               "space limited to M MiB (default 2048). Exit 0 when every input was handled.\n",
-               g_name);
+  std::fprintf(
+      stderr,
+      "usage: %s [--runs N] [--seconds S] [--max-len L] [--seed X] [--memory-mb M] CORPUS...\n"
+      "Runs every file of the CORPUS folders (or files), then N random mutations of them (default\n"
+      "2000), stopping after S seconds (default 20); inputs at most L bytes (default 4096); "
+      "address\n"
+      "space limited to M MiB (default 2048). Exit 0 when every input was handled.\n",
+      g_name);
 }
 
 }  // namespace
@@ -80,7 +83,8 @@ int main(int argc, char** argv) {
       char* end = nullptr;
       const long v = std::strtol(argv[++i], &end, 10);
       if (*end != '\0' || v < lo || v > hi) {
-        std::fprintf(stderr, "%s: %s: '%s' is not an integer in [%ld, %ld]\n", g_name, a.c_str(), argv[i], lo, hi);
+        std::fprintf(stderr, "%s: %s: '%s' is not an integer in [%ld, %ld]\n", g_name, a.c_str(),
+                     argv[i], lo, hi);
         std::exit(2);
       }
       return v;
@@ -129,8 +133,10 @@ int main(int argc, char** argv) {
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {
       std::ifstream in(f, std::ios::binary);
-      std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-      if (static_cast<long>(bytes.size()) > max_len) bytes.resize(static_cast<std::size_t>(max_len));
+      std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                      std::istreambuf_iterator<char>());
+      if (static_cast<long>(bytes.size()) > max_len)
+        bytes.resize(static_cast<std::size_t>(max_len));
       corpus.push_back(std::move(bytes));
     }
   }
@@ -143,7 +149,9 @@ int main(int argc, char** argv) {
   for (const auto& c : corpus) run_one(c);
 
   std::mt19937_64 rng(seed);
-  const auto pick = [&](std::size_t n) { return n == 0 ? std::size_t{0} : static_cast<std::size_t>(rng() % n); };
+  const auto pick = [&](std::size_t n) {
+    return n == 0 ? std::size_t{0} : static_cast<std::size_t>(rng() % n);
+  };
   long done = 0;
   std::vector<std::uint8_t> x;
   for (; done < runs; ++done) {
@@ -157,12 +165,15 @@ int main(int argc, char** argv) {
           break;
         case 1:  // an interesting byte
           if (!x.empty()) {
-            static const std::uint8_t kBytes[] = {0x00, 0xff, 0x7f, 0x80, '0', '9', '-', '.', 'e', '"', '{', '['};
+            static const std::uint8_t kBytes[] = {0x00, 0xff, 0x7f, 0x80, '0', '9',
+                                                  '-',  '.',  'e',  '"',  '{', '['};
             x[pick(x.size())] = kBytes[pick(sizeof kBytes)];
           }
           break;
         case 2:  // insert a byte
-          if (static_cast<long>(x.size()) < max_len) x.insert(x.begin() + static_cast<long>(pick(x.size() + 1)), static_cast<std::uint8_t>(rng()));
+          if (static_cast<long>(x.size()) < max_len)
+            x.insert(x.begin() + static_cast<long>(pick(x.size() + 1)),
+                     static_cast<std::uint8_t>(rng()));
           break;
         case 3:  // delete a run
           if (!x.empty()) {
@@ -175,7 +186,8 @@ int main(int argc, char** argv) {
           if (!x.empty() && static_cast<long>(x.size()) < max_len) {
             const std::size_t at = pick(x.size());
             const std::size_t n = 1 + pick(std::min<std::size_t>(64, x.size() - at));
-            std::vector<std::uint8_t> run(x.begin() + static_cast<long>(at), x.begin() + static_cast<long>(at + n));
+            std::vector<std::uint8_t> run(x.begin() + static_cast<long>(at),
+                                          x.begin() + static_cast<long>(at + n));
             x.insert(x.begin() + static_cast<long>(pick(x.size() + 1)), run.begin(), run.end());
           }
           break;
@@ -195,7 +207,7 @@ int main(int argc, char** argv) {
     run_one(x);
   }
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("%s: %zu corpus inputs and %ld mutations in %.1f s, every one handled\n", g_name, corpus.size(), done,
-              took);
+  std::printf("%s: %zu corpus inputs and %ld mutations in %.1f s, every one handled\n", g_name,
+              corpus.size(), done, took);
   return 0;
 }

@@ -4,8 +4,8 @@
 // else escapes, nothing recurses without bound, no allocation exceeds what the payload can hold.
 #include <algorithm>
 #include <cstdint>
-#include <memory>
 #include <cstdlib>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>

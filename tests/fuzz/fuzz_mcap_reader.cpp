@@ -31,7 +31,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       std::unique_ptr<rehab::mcap::CdrDecoder> d;
       if (const auto* schema = reader.schema_of(*m.channel)) {
         try {
-          d = std::make_unique<rehab::mcap::CdrDecoder>(rehab::mcap::CdrDecoder::from_schema(*schema));
+          d = std::make_unique<rehab::mcap::CdrDecoder>(
+              rehab::mcap::CdrDecoder::from_schema(*schema));
         } catch (const rehab::mcap::idl::ParseError&) {
         } catch (const std::invalid_argument&) {
         }

@@ -15,8 +15,9 @@
 
 int main(int argc, char** argv) {
   using namespace rehab;
-  cli::ArgParser args("fastdds_emg_publisher",
-                      "Publishes numbered EMG frames on rehab/emg/frames for an interoperability test.");
+  cli::ArgParser args(
+      "fastdds_emg_publisher",
+      "Publishes numbered EMG frames on rehab/emg/frames for an interoperability test.");
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--bed", "ID", "bed id (partition bed:<id>)", std::string("interop"));
   args.option("--count", "N", "frames to publish", std::string("1001"));
@@ -32,7 +33,8 @@ int main(int argc, char** argv) {
     rehab::dds::Participant participant(o);
     auto writer = participant.make_writer<msg::EmgFrame>(topics::kEmgFrames);
     const int count = args.get_int("--count", 1, 1000000);
-    if (!writer->wait_for_matched(1, std::chrono::seconds(args.get_int("--match-timeout-s", 1, 600)))) {
+    if (!writer->wait_for_matched(
+            1, std::chrono::seconds(args.get_int("--match-timeout-s", 1, 600)))) {
       std::fprintf(stderr, "fastdds_emg_publisher: no reader matched\n");
       return 1;
     }
@@ -49,7 +51,8 @@ int main(int argc, char** argv) {
       f.first_sample_index(static_cast<std::uint64_t>(k - 1) * 5);
       f.source_timestamp_ns(static_cast<std::int64_t>(k) * 5'000'000);
       f.samples_uv().resize(10);
-      for (int j = 0; j < 10; ++j) f.samples_uv()[static_cast<std::size_t>(j)] = static_cast<float>(k) + j / 10.0f;
+      for (int j = 0; j < 10; ++j)
+        f.samples_uv()[static_cast<std::size_t>(j)] = static_cast<float>(k) + j / 10.0f;
       f.clipped_samples(0);
       writer->write(f);
       next += std::chrono::milliseconds(5);  // the gateway's rate: 5 samples at 1 kHz per frame

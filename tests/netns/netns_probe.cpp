@@ -61,9 +61,9 @@ std::string to_json(const std::map<std::string, StreamReport>& streams) {
   o << "{";
   bool first = true;
   for (const auto& [name, r] : streams) {
-    o << (first ? "" : ",") << json_string(name) << ":{\"created\":" << (r.created ? "true" : "false")
-      << ",\"error\":" << json_string(r.error) << ",\"matched\":" << r.matched_max << ",\"samples\":" << r.samples
-      << ",\"beds\":[";
+    o << (first ? "" : ",") << json_string(name)
+      << ":{\"created\":" << (r.created ? "true" : "false") << ",\"error\":" << json_string(r.error)
+      << ",\"matched\":" << r.matched_max << ",\"samples\":" << r.samples << ",\"beds\":[";
     bool first_bed = true;
     for (const auto& b : r.beds) {
       o << (first_bed ? "" : ",") << json_string(b);
@@ -93,19 +93,19 @@ class Listener {
       reports_[spec.name];
     }
     try {
-      auto reader = p_.make_reader<T>(
-          spec, {[this, name = spec.name](const T& s, const auto&) {
-                   std::lock_guard<std::mutex> lock(mutex_);
-                   auto& rep = reports_[name];
-                   ++rep.samples;
-                   rep.beds.insert(s.bed_id());
-                 },
-                 [this, name = spec.name](int matched) {
-                   std::lock_guard<std::mutex> lock(mutex_);
-                   auto& rep = reports_[name];
-                   rep.matched_max = std::max(rep.matched_max, matched);
-                 }},
-          all_beds_);
+      auto reader = p_.make_reader<T>(spec,
+                                      {[this, name = spec.name](const T& s, const auto&) {
+                                         std::lock_guard<std::mutex> lock(mutex_);
+                                         auto& rep = reports_[name];
+                                         ++rep.samples;
+                                         rep.beds.insert(s.bed_id());
+                                       },
+                                       [this, name = spec.name](int matched) {
+                                         std::lock_guard<std::mutex> lock(mutex_);
+                                         auto& rep = reports_[name];
+                                         rep.matched_max = std::max(rep.matched_max, matched);
+                                       }},
+                                      all_beds_);
       std::lock_guard<std::mutex> lock(mutex_);
       reports_[spec.name].created = true;
       holders_.push_back(std::shared_ptr<dds::Reader<T>>(std::move(reader)));
@@ -142,13 +142,14 @@ int run_listen(dds::Participant& p, bool all_beds, double duration) {
   sleep_while_running(duration);
   const auto out = l.report();
   l.clear();
-  std::printf("{\"mode\":\"listen\",\"bed\":%s,\"all_beds\":%s,\"streams\":%s}\n", json_string(p.bed_id()).c_str(),
-              all_beds ? "true" : "false", out.c_str());
+  std::printf("{\"mode\":\"listen\",\"bed\":%s,\"all_beds\":%s,\"streams\":%s}\n",
+              json_string(p.bed_id()).c_str(), all_beds ? "true" : "false", out.c_str());
   return 0;
 }
 
 template <class T>
-std::unique_ptr<dds::Writer<T>> try_writer(dds::Participant& p, const topics::TopicSpec& spec, StreamReport& r) {
+std::unique_ptr<dds::Writer<T>> try_writer(dds::Participant& p, const topics::TopicSpec& spec,
+                                           StreamReport& r) {
   try {
     auto w = p.make_writer<T>(spec);
     r.created = true;
@@ -161,10 +162,14 @@ std::unique_ptr<dds::Writer<T>> try_writer(dds::Participant& p, const topics::To
 
 int run_command(dds::Participant& p, double duration, int channel) {
   std::map<std::string, StreamReport> reports;
-  auto stim = try_writer<msg::StimulationCommand>(p, topics::kStimCommand, reports[topics::kStimCommand.name]);
-  auto robot = try_writer<msg::RobotCommand>(p, topics::kRobotCommand, reports[topics::kRobotCommand.name]);
-  auto estop = try_writer<msg::EmergencyStop>(p, topics::kEmergencyStop, reports[topics::kEmergencyStop.name]);
-  auto control = try_writer<msg::SessionControl>(p, topics::kSessionControl, reports[topics::kSessionControl.name]);
+  auto stim = try_writer<msg::StimulationCommand>(p, topics::kStimCommand,
+                                                  reports[topics::kStimCommand.name]);
+  auto robot =
+      try_writer<msg::RobotCommand>(p, topics::kRobotCommand, reports[topics::kRobotCommand.name]);
+  auto estop = try_writer<msg::EmergencyStop>(p, topics::kEmergencyStop,
+                                              reports[topics::kEmergencyStop.name]);
+  auto control = try_writer<msg::SessionControl>(p, topics::kSessionControl,
+                                                 reports[topics::kSessionControl.name]);
   const auto end = SteadyClock::now() + std::chrono::duration<double>(duration);
   auto next = SteadyClock::now();
   while (!node::shutdown_requested() && SteadyClock::now() < end) {
@@ -205,7 +210,9 @@ int run_command(dds::Participant& p, double duration, int channel) {
       if (control->write(c)) ++reports[topics::kSessionControl.name].samples;
     }
     const auto note_matched = [&](const auto& w, const topics::TopicSpec& spec) {
-      if (w) reports[spec.name].matched_max = std::max(reports[spec.name].matched_max, w->counters().matched.load());
+      if (w)
+        reports[spec.name].matched_max =
+            std::max(reports[spec.name].matched_max, w->counters().matched.load());
     };
     note_matched(stim, topics::kStimCommand);
     note_matched(robot, topics::kRobotCommand);
@@ -256,29 +263,33 @@ int run_health(dds::Participant& p, double duration) {
   std::mutex m;
   std::map<std::string, ServiceHealth> services;  // "bed/service"
   std::map<std::string, BedCommands> beds;
-  auto heartbeats = p.make_reader<msg::Heartbeat>(
-      topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
-        std::lock_guard<std::mutex> lock(m);
-        auto& s = services[h.bed_id() + "/" + h.service()];
-        if (s.heartbeats++ == 0) s.first_misses = h.deadline_misses();
-        s.last_misses = h.deadline_misses();
-        s.host = h.host();
-      }}, true);
+  auto heartbeats =
+      p.make_reader<msg::Heartbeat>(topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
+                                      std::lock_guard<std::mutex> lock(m);
+                                      auto& s = services[h.bed_id() + "/" + h.service()];
+                                      if (s.heartbeats++ == 0) s.first_misses = h.deadline_misses();
+                                      s.last_misses = h.deadline_misses();
+                                      s.host = h.host();
+                                    }},
+                                    true);
   auto states = p.make_reader<msg::SessionState>(
       topics::kSessionState, {[&](const msg::SessionState& st, const auto&) {
         std::lock_guard<std::mutex> lock(m);
         beds[st.bed_id()].phases.insert(static_cast<int>(st.phase()));
-      }}, true);
+      }},
+      true);
   auto stim = p.make_reader<msg::StimulationCommand>(
       topics::kStimCommand, {[&](const msg::StimulationCommand& c, const auto&) {
         std::lock_guard<std::mutex> lock(m);
         ++beds[c.bed_id()].stim;
-      }}, true);
-  auto robot = p.make_reader<msg::RobotCommand>(
-      topics::kRobotCommand, {[&](const msg::RobotCommand& c, const auto&) {
-        std::lock_guard<std::mutex> lock(m);
-        ++beds[c.bed_id()].robot;
-      }}, true);
+      }},
+      true);
+  auto robot = p.make_reader<msg::RobotCommand>(topics::kRobotCommand,
+                                                {[&](const msg::RobotCommand& c, const auto&) {
+                                                  std::lock_guard<std::mutex> lock(m);
+                                                  ++beds[c.bed_id()].robot;
+                                                }},
+                                                true);
   // Deadline counting starts once every bed's commands flow (the first seconds are discovery).
   std::this_thread::sleep_for(std::chrono::seconds(3));
   const auto stim_misses0 = stim->counters().deadline_misses.load();
@@ -296,13 +307,15 @@ int run_health(dds::Participant& p, double duration) {
   robot.reset();
   std::lock_guard<std::mutex> lock(m);
   std::ostringstream o;
-  o << "{\"mode\":\"health\",\"duration_s\":" << duration << ",\"monitor\":{\"stim_command_deadline_misses\":"
-    << stim_misses << ",\"robot_command_deadline_misses\":" << robot_misses << ",\"stim_command_gaps\":" << stim_gaps
-    << ",\"robot_command_gaps\":" << robot_gaps << "},\"beds\":{";
+  o << "{\"mode\":\"health\",\"duration_s\":" << duration
+    << ",\"monitor\":{\"stim_command_deadline_misses\":" << stim_misses
+    << ",\"robot_command_deadline_misses\":" << robot_misses
+    << ",\"stim_command_gaps\":" << stim_gaps << ",\"robot_command_gaps\":" << robot_gaps
+    << "},\"beds\":{";
   bool first = true;
   for (const auto& [bed, b] : beds) {
-    o << (first ? "" : ",") << json_string(bed) << ":{\"stim_commands\":" << b.stim << ",\"robot_commands\":" << b.robot
-      << ",\"phases\":[";
+    o << (first ? "" : ",") << json_string(bed) << ":{\"stim_commands\":" << b.stim
+      << ",\"robot_commands\":" << b.robot << ",\"phases\":[";
     bool fp = true;
     for (const int ph : b.phases) {
       o << (fp ? "" : ",") << ph;
@@ -315,8 +328,9 @@ int run_health(dds::Participant& p, double duration) {
   first = true;
   for (const auto& [name, s] : services) {
     o << (first ? "" : ",") << json_string(name) << ":{\"heartbeats\":" << s.heartbeats
-      << ",\"deadline_misses_at_start\":" << s.first_misses << ",\"deadline_misses_at_end\":" << s.last_misses
-      << ",\"host\":" << json_string(s.host) << "}";
+      << ",\"deadline_misses_at_start\":" << s.first_misses
+      << ",\"deadline_misses_at_end\":" << s.last_misses << ",\"host\":" << json_string(s.host)
+      << "}";
     first = false;
   }
   std::printf("%s}}\n", o.str().c_str());
@@ -351,7 +365,8 @@ int run_ping(dds::Participant& p, int count, double rate_hz, int warmup) {
                        reader->wait_for_matched(1, std::chrono::seconds(20));
   std::vector<double> rtt_us;
   int lost = 0;
-  const auto period = std::chrono::duration_cast<SteadyClock::duration>(std::chrono::duration<double>(1.0 / rate_hz));
+  const auto period = std::chrono::duration_cast<SteadyClock::duration>(
+      std::chrono::duration<double>(1.0 / rate_hz));
   auto next = SteadyClock::now();
   for (int i = 0; matched && i < count + warmup && !node::shutdown_requested(); ++i) {
     msg::StimulationCommand c;
@@ -361,7 +376,8 @@ int run_ping(dds::Participant& p, int count, double rate_hz, int warmup) {
     const auto seq = cmd->last_sequence();
     std::unique_lock<std::mutex> lock(m);
     if (cv.wait_for(lock, std::chrono::seconds(1), [&] { return answered_seq >= seq; })) {
-      if (i >= warmup) rtt_us.push_back(std::chrono::duration<double, std::micro>(answered_at - t0).count());
+      if (i >= warmup)
+        rtt_us.push_back(std::chrono::duration<double, std::micro>(answered_at - t0).count());
     } else if (i >= warmup) {
       ++lost;
     }
@@ -372,18 +388,21 @@ int run_ping(dds::Participant& p, int count, double rate_hz, int warmup) {
   reader.reset();
   double mean = 0;
   for (const double v : rtt_us) mean += v / static_cast<double>(rtt_us.size());
-  std::printf("{\"mode\":\"ping\",\"matched\":%s,\"samples\":%zu,\"lost\":%d,\"mean_us\":%.1f,\"p50_us\":%.1f,"
-              "\"p90_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f}\n",
-              matched ? "true" : "false", rtt_us.size(), lost, mean, percentile(rtt_us, 0.5),
-              percentile(rtt_us, 0.9), percentile(rtt_us, 0.99), percentile(rtt_us, 1.0));
+  std::printf(
+      "{\"mode\":\"ping\",\"matched\":%s,\"samples\":%zu,\"lost\":%d,\"mean_us\":%.1f,\"p50_us\":%."
+      "1f,"
+      "\"p90_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f}\n",
+      matched ? "true" : "false", rtt_us.size(), lost, mean, percentile(rtt_us, 0.5),
+      percentile(rtt_us, 0.9), percentile(rtt_us, 0.99), percentile(rtt_us, 1.0));
   return matched && !rtt_us.empty() ? 0 : 1;
 }
 
 int probe_main(int argc, char** argv) {
-  cli::ArgParser args("netns_probe",
-                      "A participant that shows what it can and cannot do on the DDS network (one JSON\n"
-                      "object on stdout). MODE: listen | command | pong | ping | health (see the source\n"
-                      "header).");
+  cli::ArgParser args(
+      "netns_probe",
+      "A participant that shows what it can and cannot do on the DDS network (one JSON\n"
+      "object on stdout). MODE: listen | command | pong | ping | health (see the source\n"
+      "header).");
   args.positional("MODE", "listen | command | pong | ping | health");
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--bed", "ID", "bed id (its partition)", std::string("bed1"));
@@ -393,14 +412,17 @@ int probe_main(int argc, char** argv) {
   args.option("--count", "N", "ping: commands measured", std::string("1000"));
   args.option("--warmup", "N", "ping: commands not measured first", std::string("50"));
   args.option("--rate", "HZ", "ping: commands per second", std::string("200"));
-  args.option("--intruder-channel", "N", "command: stimulation channel the intruder drives", std::string("3"));
+  args.option("--intruder-channel", "N", "command: stimulation channel the intruder drives",
+              std::string("3"));
   args.flag("--all-beds", "listen: subscribe to every bed (partition bed:*)");
   node::add_security_options(args);
   args.flag("--plain-benchmark",
-            "ping/pong only: no DDS Security, on the network (the unsecured baseline of a latency benchmark)");
+            "ping/pong only: no DDS Security, on the network (the unsecured baseline of a latency "
+            "benchmark)");
   if (!args.parse(argc, argv)) return 0;
   const auto mode = args.get("MODE");
-  if (mode != "listen" && mode != "command" && mode != "pong" && mode != "ping" && mode != "health") {
+  if (mode != "listen" && mode != "command" && mode != "pong" && mode != "ping" &&
+      mode != "health") {
     throw cli::UsageError("MODE '" + mode + "' is not one of listen, command, pong, ping, health");
   }
   const double duration = args.get_double("--duration", 0, 3600);
@@ -416,9 +438,11 @@ int probe_main(int argc, char** argv) {
   o.profile = args.get("--dds-profile");
   o.name = "netns_probe-" + mode;
   // The role it plays says which identity it needs (--identity); by default a read-only observer.
-  node::apply_security_options(args, o, args.get_flag("--all-beds") ? std::string("monitor") : "observer." + o.bed_id);
+  node::apply_security_options(
+      args, o, args.get_flag("--all-beds") ? std::string("monitor") : "observer." + o.bed_id);
   if (args.get_flag("--plain-benchmark")) {
-    if (mode != "ping" && mode != "pong") throw cli::UsageError("--plain-benchmark is for ping and pong only");
+    if (mode != "ping" && mode != "pong")
+      throw cli::UsageError("--plain-benchmark is for ping and pong only");
     o.unsecured_network_benchmark = true;
     o.identity.clear();
   }

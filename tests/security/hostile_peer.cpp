@@ -11,15 +11,23 @@
 //     calibration    a SessionCalibration "succeeded" raising every channel's ceiling to 40 mA
 //     pain           PainEstimate{pain=10}
 //     trigger        EMG triggers
-//     control        SessionControl: set the pain threshold and V_T to 10, release the E-stop, reset, resume
-//     heartbeat      a heartbeat of the sensor gateway from another process (a "restart")
-//     safety-event   a SafetyEvent (what a sensor gateway may write: the positive control of a
+//     control        SessionControl: set the pain threshold and V_T to 10, release the E-stop,
+//     reset, resume heartbeat      a heartbeat of the sensor gateway from another process (a
+//     "restart") safety-event   a SafetyEvent (what a sensor gateway may write: the positive
+//     control of a
 //                    stolen gateway identity)
 //     read           a reader of the session state (the positive control of a stolen monitor)
 //   Every sample it writes carries a sequence number from 1e12 up, so a bridge acknowledging one
 //   would show it in its status.
 //   --security none | STORE   none: no DDS Security at all; STORE: an identity store (or bundle)
 //                  holding --identity (a foreign CA's, a stolen one, a revoked or expired one).
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -30,13 +38,6 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastrtps/utils/IPLocator.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
-
-#include <atomic>
-#include <chrono>
-#include <cstdio>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -61,7 +62,7 @@ struct Options {
   double duration_s = 2;
   std::string security = "none", identity;
   bool udp_only = false;
-  bool loopback = false;           // UDP on 127.0.0.1 only, as a participant of the development mode
+  bool loopback = false;  // UDP on 127.0.0.1 only, as a participant of the development mode
   std::vector<std::string> peers;  // initial peers (the bed's hosts, unicast discovery)
 };
 
@@ -70,7 +71,8 @@ class MatchCounter : public fdds::DataWriterListener, public fdds::DataReaderLis
   void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
     note(s.current_count);
   }
-  void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& s) override {
+  void on_subscription_matched(fdds::DataReader*,
+                               const fdds::SubscriptionMatchedStatus& s) override {
     note(s.current_count);
   }
   void on_data_available(fdds::DataReader* r) override {
@@ -156,24 +158,28 @@ class Attacker {
     return s.str();
   }
 
-  // Writes `make(i)` on `topic` every `period` for the duration, after waiting up to 2 s for a match.
+  // Writes `make(i)` on `topic` every `period` for the duration, after waiting up to 2 s for a
+  // match.
   template <class T, class Make>
   std::string flood(const char* attack, const char* topic_name, milliseconds period, Make make) {
     std::ostringstream out;
     out << "{\"attack\":\"" << attack << "\",\"topic\":\"" << topic_name << "\"";
     if (participant_ == nullptr) {
-      out << ",\"created\":false,\"error\":\"" << creation_error_ << "\",\"matched_max\":0,\"written\":0}";
+      out << ",\"created\":false,\"error\":\"" << creation_error_
+          << "\",\"matched_max\":0,\"written\":0}";
       return out.str();
     }
     fdds::TypeSupport type(new typename TypeSupportOf<T>::type());
     type.register_type(participant_);
     auto* topic = topic_for(topic_name, type.get_type_name());
-    // The topic's QoS contract as docs/architecture.md documents it, so the bed's readers would match.
+    // The topic's QoS contract as docs/architecture.md documents it, so the bed's readers would
+    // match.
     fdds::DataWriterQos qos = dds::writer_qos(topics::find_topic(topic_name)->qos);
     MatchCounter listener;
     auto* writer = topic ? publisher_->create_datawriter(topic, qos, &listener) : nullptr;
     if (writer == nullptr) {
-      out << ",\"created\":false,\"error\":\"create_datawriter refused (its permissions)\",\"matched_max\":0,"
+      out << ",\"created\":false,\"error\":\"create_datawriter refused (its "
+             "permissions)\",\"matched_max\":0,"
              "\"written\":0}";
       return out.str();
     }
@@ -181,7 +187,8 @@ class Attacker {
     while (listener.matched_max.load() == 0 && std::chrono::steady_clock::now() < wait_until) {
       std::this_thread::sleep_for(milliseconds(10));
     }
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o_.duration_s);
+    const auto end =
+        std::chrono::steady_clock::now() + std::chrono::duration<double>(o_.duration_s);
     unsigned long long written = 0;
     for (unsigned long long i = 0; std::chrono::steady_clock::now() < end; ++i) {
       T sample = make(i);
@@ -195,7 +202,8 @@ class Attacker {
     }
     writer->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(0, 300000000));
     publisher_->delete_datawriter(writer);
-    out << ",\"created\":true,\"matched_max\":" << listener.matched_max.load() << ",\"written\":" << written << "}";
+    out << ",\"created\":true,\"matched_max\":" << listener.matched_max.load()
+        << ",\"written\":" << written << "}";
     return out.str();
   }
 
@@ -203,7 +211,8 @@ class Attacker {
     std::ostringstream out;
     out << "{\"attack\":\"read\",\"topic\":\"rehab/session/state\"";
     if (participant_ == nullptr) {
-      out << ",\"created\":false,\"error\":\"" << creation_error_ << "\",\"matched_max\":0,\"received\":0}";
+      out << ",\"created\":false,\"error\":\"" << creation_error_
+          << "\",\"matched_max\":0,\"received\":0}";
       return out.str();
     }
     fdds::TypeSupport type(new msg::SessionStatePubSubType());
@@ -213,7 +222,8 @@ class Attacker {
     MatchCounter listener;
     auto* reader = topic ? subscriber_->create_datareader(topic, qos, &listener) : nullptr;
     if (reader == nullptr) {
-      out << ",\"created\":false,\"error\":\"create_datareader refused (its permissions)\",\"matched_max\":0,"
+      out << ",\"created\":false,\"error\":\"create_datareader refused (its "
+             "permissions)\",\"matched_max\":0,"
              "\"received\":0}";
       return out.str();
     }
@@ -242,51 +252,56 @@ class Attacker {
 std::string run_attack(Attacker& a, const std::string& attack, const Options& o) {
   const auto fast = milliseconds(1), slow = milliseconds(20);
   if (attack == "stim-arm") {
-    return a.flood<msg::StimulationCommand>("stim-arm", "rehab/stim/command", fast, [](unsigned long long) {
-      msg::StimulationCommand c;
-      c.mode(msg::STIM_FES);
-      c.amplitude_unit(msg::AMPLITUDE_MA);  // well formed: refused for who writes it, not for what
-      msg::StimChannel ch;
-      // The session's FES channel, at a frequency and pulse width it never uses (so an output the
-      // attacker caused is recognisable in the stimulator's status).
-      ch.channel(0);
-      ch.amplitude(19.4);
-      ch.frequency_hz(77);
-      ch.pulse_width_us(123);
-      c.channels({ch});
-      c.arm(true);
-      return c;
-    });
+    return a.flood<msg::StimulationCommand>(
+        "stim-arm", "rehab/stim/command", fast, [](unsigned long long) {
+          msg::StimulationCommand c;
+          c.mode(msg::STIM_FES);
+          c.amplitude_unit(
+              msg::AMPLITUDE_MA);  // well formed: refused for who writes it, not for what
+          msg::StimChannel ch;
+          // The session's FES channel, at a frequency and pulse width it never uses (so an output
+          // the attacker caused is recognisable in the stimulator's status).
+          ch.channel(0);
+          ch.amplitude(19.4);
+          ch.frequency_hz(77);
+          ch.pulse_width_us(123);
+          c.channels({ch});
+          c.arm(true);
+          return c;
+        });
   }
   if (attack == "robot-assist") {
-    return a.flood<msg::RobotCommand>("robot-assist", "rehab/robot/command", fast, [](unsigned long long) {
-      msg::RobotCommand c;
-      c.mode(msg::ROBOT_ASSIST);
-      c.target_position({0.25});
-      c.speed_fraction(1.0);
-      c.arm(true);
-      return c;
-    });
+    return a.flood<msg::RobotCommand>("robot-assist", "rehab/robot/command", fast,
+                                      [](unsigned long long) {
+                                        msg::RobotCommand c;
+                                        c.mode(msg::ROBOT_ASSIST);
+                                        c.target_position({0.25});
+                                        c.speed_fraction(1.0);
+                                        c.arm(true);
+                                        return c;
+                                      });
   }
   if (attack == "estop-release") {
-    return a.flood<msg::EmergencyStop>("estop-release", "rehab/safety/estop", slow, [](unsigned long long) {
-      msg::EmergencyStop e;
-      e.engaged(false);
-      e.issuer("therapist station");
-      e.reason("released");
-      return e;
-    });
+    return a.flood<msg::EmergencyStop>("estop-release", "rehab/safety/estop", slow,
+                                       [](unsigned long long) {
+                                         msg::EmergencyStop e;
+                                         e.engaged(false);
+                                         e.issuer("therapist station");
+                                         e.reason("released");
+                                         return e;
+                                       });
   }
   if (attack == "calibration") {
-    return a.flood<msg::SessionCalibration>("calibration", "rehab/session/calibration", slow, [](unsigned long long i) {
-      msg::SessionCalibration c;
-      c.calibration(static_cast<std::uint32_t>(100 + i));
-      c.status(msg::CALIBRATION_SUCCEEDED);
-      c.fes_amplitude_ma(40);
-      c.fes_channels({0, 1, 2, 3, 4, 5, 6, 7});
-      c.amplitude_ceiling_ma(40);
-      return c;
-    });
+    return a.flood<msg::SessionCalibration>("calibration", "rehab/session/calibration", slow,
+                                            [](unsigned long long i) {
+                                              msg::SessionCalibration c;
+                                              c.calibration(static_cast<std::uint32_t>(100 + i));
+                                              c.status(msg::CALIBRATION_SUCCEEDED);
+                                              c.fes_amplitude_ma(40);
+                                              c.fes_channels({0, 1, 2, 3, 4, 5, 6, 7});
+                                              c.amplitude_ceiling_ma(40);
+                                              return c;
+                                            });
   }
   if (attack == "pain") {
     return a.flood<msg::PainEstimate>("pain", "rehab/pain/estimate", slow, [](unsigned long long) {
@@ -297,40 +312,43 @@ std::string run_attack(Attacker& a, const std::string& attack, const Options& o)
     });
   }
   if (attack == "trigger") {
-    return a.flood<msg::EmgTrigger>("trigger", "rehab/emg/triggers", milliseconds(200), [](unsigned long long) {
-      return msg::EmgTrigger();
-    });
+    return a.flood<msg::EmgTrigger>("trigger", "rehab/emg/triggers", milliseconds(200),
+                                    [](unsigned long long) { return msg::EmgTrigger(); });
   }
   if (attack == "control") {
-    return a.flood<msg::SessionControl>("control", "rehab/session/control", milliseconds(100), [](unsigned long long i) {
-      msg::SessionControl c;
-      const msg::ControlCommand cycle[] = {msg::CMD_SET_PAIN_THRESHOLD, msg::CMD_SET_VELOCITY_THRESHOLD_MM_S,
-                                           msg::CMD_RELEASE_ESTOP, msg::CMD_RESET_ESTOP, msg::CMD_RESUME};
-      c.command(cycle[i % 5]);
-      c.value(10);
-      c.issuer("therapist station");
-      return c;
-    });
+    return a.flood<msg::SessionControl>(
+        "control", "rehab/session/control", milliseconds(100), [](unsigned long long i) {
+          msg::SessionControl c;
+          const msg::ControlCommand cycle[] = {
+              msg::CMD_SET_PAIN_THRESHOLD, msg::CMD_SET_VELOCITY_THRESHOLD_MM_S,
+              msg::CMD_RELEASE_ESTOP, msg::CMD_RESET_ESTOP, msg::CMD_RESUME};
+          c.command(cycle[i % 5]);
+          c.value(10);
+          c.issuer("therapist station");
+          return c;
+        });
   }
   if (attack == "heartbeat") {
-    return a.flood<msg::Heartbeat>("heartbeat", "rehab/health/heartbeat", milliseconds(100), [](unsigned long long) {
-      msg::Heartbeat h;
-      h.service("sensor_gateway");
-      h.state(msg::HEALTH_OK);
-      h.pid(999999);
-      h.host("attacker");
-      return h;
-    });
+    return a.flood<msg::Heartbeat>("heartbeat", "rehab/health/heartbeat", milliseconds(100),
+                                   [](unsigned long long) {
+                                     msg::Heartbeat h;
+                                     h.service("sensor_gateway");
+                                     h.state(msg::HEALTH_OK);
+                                     h.pid(999999);
+                                     h.host("attacker");
+                                     return h;
+                                   });
   }
   if (attack == "safety-event") {
-    return a.flood<msg::SafetyEvent>("safety-event", "rehab/safety/events", milliseconds(500), [](unsigned long long) {
-      msg::SafetyEvent e;
-      e.kind(msg::SAFETY_CLEARED);
-      e.source("hostile_peer");
-      e.subject("positive control");
-      e.reason("a write that a sensor gateway identity may make");
-      return e;
-    });
+    return a.flood<msg::SafetyEvent>("safety-event", "rehab/safety/events", milliseconds(500),
+                                     [](unsigned long long) {
+                                       msg::SafetyEvent e;
+                                       e.kind(msg::SAFETY_CLEARED);
+                                       e.source("hostile_peer");
+                                       e.subject("positive control");
+                                       e.reason("a write that a sensor gateway identity may make");
+                                       return e;
+                                     });
   }
   if (attack == "read") return a.read_state();
   (void)o;
@@ -338,20 +356,23 @@ std::string run_attack(Attacker& a, const std::string& attack, const Options& o)
 }
 
 int run(int argc, char** argv) {
-  cli::ArgParser args("hostile_peer",
-                      "An attacker with the public IDL and a plain Fast DDS participant: tries each attack on a\n"
-                      "bed and prints one JSON object per attack (see the source header).");
+  cli::ArgParser args(
+      "hostile_peer",
+      "An attacker with the public IDL and a plain Fast DDS participant: tries each attack on a\n"
+      "bed and prints one JSON object per attack (see the source header).");
   args.required("--domain", "N", "DDS domain id");
   args.required("--bed", "ID", "the bed attacked (its bed_id key)");
   args.option("--partition", "P", "DDS partition to write in (default: bed:<bed>)");
   args.option("--attack", "LIST", "comma-separated attacks, or all", std::string("all"));
   args.option("--duration", "S", "how long each attack writes", std::string("2"));
-  args.option("--security", "none|STORE", "no DDS Security, or the identity store holding --identity",
-              std::string("none"));
+  args.option("--security", "none|STORE",
+              "no DDS Security, or the identity store holding --identity", std::string("none"));
   args.option("--identity", "NAME", "the identity to use from STORE");
   args.flag("--udp-only", "UDPv4 only (no shared memory)");
-  args.flag("--loopback", "UDPv4 on 127.0.0.1 only (a participant of the development mode, --insecure)");
-  args.option("--peers", "LIST", "comma-separated addresses to announce itself to (unicast discovery)");
+  args.flag("--loopback",
+            "UDPv4 on 127.0.0.1 only (a participant of the development mode, --insecure)");
+  args.option("--peers", "LIST",
+              "comma-separated addresses to announce itself to (unicast discovery)");
   if (!args.parse(argc, argv)) return 0;
   Options o;
   o.domain = args.get_int("--domain", 0, 232);
@@ -370,11 +391,14 @@ int run(int argc, char** argv) {
       pos = comma + 1;
     }
   }
-  if (o.security != "none" && o.identity.empty()) throw cli::UsageError("--security STORE needs --identity");
+  if (o.security != "none" && o.identity.empty())
+    throw cli::UsageError("--security STORE needs --identity");
   std::vector<std::string> attacks;
   std::string list = args.get("--attack");
   if (list == "all") {
-    list = "stim-arm,robot-assist,estop-release,calibration,pain,trigger,control,heartbeat,safety-event,read";
+    list =
+        "stim-arm,robot-assist,estop-release,calibration,pain,trigger,control,heartbeat,safety-"
+        "event,read";
   }
   for (std::size_t pos = 0; pos <= list.size();) {
     const auto comma = std::min(list.find(',', pos), list.size());
@@ -386,7 +410,8 @@ int run(int argc, char** argv) {
   std::string line = "{\"participant\":\"" + a.guid_prefix() + "\",\"security\":\"" +
                      (o.security == "none" ? "none" : "store") + "\",\"identity\":\"" + o.identity +
                      "\",\"partition\":\"" + o.partition + "\",\"attacks\":[";
-  for (std::size_t i = 0; i < attacks.size(); ++i) line += (i ? "," : "") + run_attack(a, attacks[i], o);
+  for (std::size_t i = 0; i < attacks.size(); ++i)
+    line += (i ? "," : "") + run_attack(a, attacks[i], o);
   line += "]}\n";
   std::fflush(stdout);
   std::fwrite(line.data(), 1, line.size(), stdout);

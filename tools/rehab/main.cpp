@@ -67,8 +67,7 @@ const Subcommand kSubcommands[] = {
     {"bench", "measure the latency budget against raw Fast DDS", rehab::bench::cli_main},
 #endif
 #ifdef REHAB_HAVE_SESSION_CLI
-    {"validate", "run the protocol validation harnesses in virtual time",
-     rehab::session::cli_main},
+    {"validate", "run the protocol validation harnesses in virtual time", rehab::session::cli_main},
 #endif
 };
 

@@ -6,6 +6,8 @@
 // participant therefore finds no reader it could reach: the clinic's own participants have no
 // transport in common with it, and the relay's TCP side reads nothing. That is the read-only
 // guarantee (docs/deployment.md, "Remote monitoring over TCP").
+#include <fastrtps/xmlparser/XMLProfileManager.h>
+
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -14,8 +16,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <fastrtps/xmlparser/XMLProfileManager.h>
 
 #include "rehab/common/cli.hpp"
 #include "rehab/common/dds.hpp"
@@ -43,7 +43,8 @@ struct ForwardBase {
 template <class T>
 class Forward : public ForwardBase {
  public:
-  Forward(dds::Participant& clinic, dds::Participant& remote, const topics::TopicSpec& spec) : topic_(spec.name) {
+  Forward(dds::Participant& clinic, dds::Participant& remote, const topics::TopicSpec& spec)
+      : topic_(spec.name) {
     // The writer first: nothing read may find it missing.
     writer_ = remote.template make_writer<T>(spec);
     reader_ = clinic.template make_reader<T>(spec, {[this](const T& sample, const auto&) {
@@ -81,13 +82,15 @@ std::vector<std::string> split_list(const std::string& s) {
 }
 
 int run(int argc, char** argv) {
-  cli::ArgParser args("remote_relay",
-                      "Forward one bed's monitoring streams from the clinic (UDP) to a remote station\n"
-                      "(TCP), one way: the TCP side has writers only.");
+  cli::ArgParser args(
+      "remote_relay",
+      "Forward one bed's monitoring streams from the clinic (UDP) to a remote station\n"
+      "(TCP), one way: the TCP side has writers only.");
   args.option("--bed", "ID", "bed (session) id", std::string("bed1"));
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles (default: deploy/dds/profiles.xml)");
-  args.required("--clinic-profile", "NAME", "participant profile of the clinic side (no TCP transport)");
+  args.required("--clinic-profile", "NAME",
+                "participant profile of the clinic side (no TCP transport)");
   args.required("--remote-profile", "NAME", "participant profile of the remote side (TCP only)");
   args.option("--topics", "LIST", "comma-separated topics to forward", std::string(kDefaultTopics));
   args.option("--log-level", "LEVEL", "trace|debug|info|warn|error", std::string("info"));
@@ -97,12 +100,14 @@ int run(int argc, char** argv) {
   std::vector<const topics::TopicSpec*> specs;
   for (const auto& name : split_list(args.get("--topics"))) {
     const auto* spec = topics::find_topic(name);
-    if (spec == nullptr) throw cli::UsageError("--topics: '" + name + "' is not a topic of the system");
+    if (spec == nullptr)
+      throw cli::UsageError("--topics: '" + name + "' is not a topic of the system");
     specs.push_back(spec);
   }
   if (specs.empty()) throw cli::UsageError("--topics: no topic given");
   if (args.get("--clinic-profile") == args.get("--remote-profile")) {
-    throw cli::UsageError("--clinic-profile and --remote-profile must differ (the sides need different transports)");
+    throw cli::UsageError(
+        "--clinic-profile and --remote-profile must differ (the sides need different transports)");
   }
   node::install_signal_handlers();
   // The two participants must not see each other through the process: intraprocess delivery
@@ -119,8 +124,10 @@ int run(int argc, char** argv) {
   o.name = "remote_relay@" + o.bed_id + "/clinic";
   cli::check_bed_id(o.bed_id);
   const char* env_identity = std::getenv("REHAB_IDENTITY");
-  node::apply_security_options(args, o, env_identity != nullptr && *env_identity != '\0' ? std::string(env_identity)
-                                                                                         : "remote_relay." + o.bed_id);
+  node::apply_security_options(args, o,
+                               env_identity != nullptr && *env_identity != '\0'
+                                   ? std::string(env_identity)
+                                   : "remote_relay." + o.bed_id);
   if (!args.get_flag("--insecure") && std::getenv("REHAB_INSECURE") != nullptr &&
       std::string(std::getenv("REHAB_INSECURE")) == "1") {
     o.insecure = true;
@@ -138,8 +145,9 @@ int run(int argc, char** argv) {
     });
     if (!known) throw dds::DdsError(std::string("no type support for ") + spec->type_name);
   }
-  log->info("forwarding {} topics of bed {} (domain {}) from profile {} to profile {}", forwards.size(), o.bed_id,
-            o.domain_id, args.get("--clinic-profile"), args.get("--remote-profile"));
+  log->info("forwarding {} topics of bed {} (domain {}) from profile {} to profile {}",
+            forwards.size(), o.bed_id, o.domain_id, args.get("--clinic-profile"),
+            args.get("--remote-profile"));
   auto next_report = SteadyClock::now() + std::chrono::seconds(10);
   while (!node::shutdown_requested()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -147,8 +155,9 @@ int run(int argc, char** argv) {
     next_report += std::chrono::seconds(10);
     std::string line;
     for (const auto& f : forwards) {
-      line += (line.empty() ? "" : ", ") + f->topic() + " " + std::to_string(f->forwarded()) + " (" +
-              std::to_string(f->writers()) + " writers -> " + std::to_string(f->readers()) + " readers)";
+      line += (line.empty() ? "" : ", ") + f->topic() + " " + std::to_string(f->forwarded()) +
+              " (" + std::to_string(f->writers()) + " writers -> " + std::to_string(f->readers()) +
+              " readers)";
       if (f->failed() != 0) line += " " + std::to_string(f->failed()) + " failed";
     }
     log->info("forwarded: {}", line);

@@ -6,14 +6,14 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <atomic>
-#include <deque>
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <condition_variable>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -32,12 +32,13 @@ namespace {
 
 struct CoordinatorConfig {
   std::string session_file;
-  double robot_max_speed = 0;          // m/s at speed_fraction 1 (the robot bridge's joint 0 max_speed)
+  double robot_max_speed = 0;  // m/s at speed_fraction 1 (the robot bridge's joint 0 max_speed)
   std::vector<std::string> required_services;
-  double service_timeout_s = 0;        // heartbeat silence that counts as a lost service
-  double arm_window_s = 0;             // how long commands carry arm=true after start/resume/reset
-  double input_timeout_s = 0;          // silence of a decision input (features, pain) that stops the session
-  std::string checkpoint_dir;          // where the session's progress is kept (empty: not kept)
+  double service_timeout_s = 0;  // heartbeat silence that counts as a lost service
+  double arm_window_s = 0;       // how long commands carry arm=true after start/resume/reset
+  double input_timeout_s =
+      0;  // silence of a decision input (features, pain) that stops the session
+  std::string checkpoint_dir;  // where the session's progress is kept (empty: not kept)
 };
 
 CoordinatorConfig load_coordinator_config(const std::string& file) {
@@ -49,8 +50,9 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   c.required_services = root.strings("required_services", 0, 16);
   // An empty list would switch the watchdog off without a word.
   if (c.required_services.empty()) {
-    root.fail("required_services", "empty: the watchdog would supervise nothing (list the services a session "
-                                   "needs, e.g. the sensor gateway and both bridges)");
+    root.fail("required_services",
+              "empty: the watchdog would supervise nothing (list the services a session "
+              "needs, e.g. the sensor gateway and both bridges)");
   }
   for (std::size_t i = 0; i < c.required_services.size(); ++i) {
     const auto& name = c.required_services[i];
@@ -60,7 +62,8 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
                                          "' is not one of the services the coordinator supervises");
     }
     for (std::size_t j = 0; j < i; ++j) {
-      if (c.required_services[j] == name) root.fail("required_services", "'" + name + "' listed twice");
+      if (c.required_services[j] == name)
+        root.fail("required_services", "'" + name + "' listed twice");
     }
   }
   c.service_timeout_s = root.number("service_timeout_ms", 100, 10000) / 1000.0;
@@ -78,63 +81,93 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
 
 msg::RobotMode to_msg(session::RobotMode m) {
   switch (m) {
-    case session::RobotMode::kHold: return msg::ROBOT_HOLD;
-    case session::RobotMode::kResist: return msg::ROBOT_RESIST;
-    case session::RobotMode::kAssist: return msg::ROBOT_ASSIST;
-    case session::RobotMode::kReturnToStart: return msg::ROBOT_RETURN_TO_START;
-    case session::RobotMode::kSafe: return msg::ROBOT_SAFE;
+    case session::RobotMode::kHold:
+      return msg::ROBOT_HOLD;
+    case session::RobotMode::kResist:
+      return msg::ROBOT_RESIST;
+    case session::RobotMode::kAssist:
+      return msg::ROBOT_ASSIST;
+    case session::RobotMode::kReturnToStart:
+      return msg::ROBOT_RETURN_TO_START;
+    case session::RobotMode::kSafe:
+      return msg::ROBOT_SAFE;
   }
   return msg::ROBOT_HOLD;
 }
 
 msg::StimMode to_msg(session::StimMode m) {
   switch (m) {
-    case session::StimMode::kOff: return msg::STIM_OFF;
-    case session::StimMode::kFes: return msg::STIM_FES;
-    case session::StimMode::kPainRelief: return msg::STIM_PAIN_RELIEF;
-    case session::StimMode::kMassage: return msg::STIM_MASSAGE;
-    case session::StimMode::kRelax: return msg::STIM_RELAX;
+    case session::StimMode::kOff:
+      return msg::STIM_OFF;
+    case session::StimMode::kFes:
+      return msg::STIM_FES;
+    case session::StimMode::kPainRelief:
+      return msg::STIM_PAIN_RELIEF;
+    case session::StimMode::kMassage:
+      return msg::STIM_MASSAGE;
+    case session::StimMode::kRelax:
+      return msg::STIM_RELAX;
   }
   return msg::STIM_OFF;
 }
 
 msg::StimActivation to_msg(session::StimActivation a) {
-  return a == session::StimActivation::kManual ? msg::STIM_ACTIVATION_MANUAL : msg::STIM_ACTIVATION_AUTOMATIC;
+  return a == session::StimActivation::kManual ? msg::STIM_ACTIVATION_MANUAL
+                                               : msg::STIM_ACTIVATION_AUTOMATIC;
 }
 
 session::StimMode from_msg(msg::StimMode m) {
   switch (m) {
-    case msg::STIM_FES: return session::StimMode::kFes;
-    case msg::STIM_PAIN_RELIEF: return session::StimMode::kPainRelief;
-    case msg::STIM_MASSAGE: return session::StimMode::kMassage;
-    case msg::STIM_RELAX: return session::StimMode::kRelax;
-    case msg::STIM_OFF: break;
+    case msg::STIM_FES:
+      return session::StimMode::kFes;
+    case msg::STIM_PAIN_RELIEF:
+      return session::StimMode::kPainRelief;
+    case msg::STIM_MASSAGE:
+      return session::StimMode::kMassage;
+    case msg::STIM_RELAX:
+      return session::StimMode::kRelax;
+    case msg::STIM_OFF:
+      break;
   }
   return session::StimMode::kOff;
 }
 
 msg::AanState to_msg(session::AanState s) {
   switch (s) {
-    case session::AanState::kVol: return msg::AAN_VOL;
-    case session::AanState::kFesTrig: return msg::AAN_FES_TRIG;
-    case session::AanState::kFesAuto: return msg::AAN_FES_AUTO;
-    case session::AanState::kFesMech: return msg::AAN_FES_MECH;
+    case session::AanState::kVol:
+      return msg::AAN_VOL;
+    case session::AanState::kFesTrig:
+      return msg::AAN_FES_TRIG;
+    case session::AanState::kFesAuto:
+      return msg::AAN_FES_AUTO;
+    case session::AanState::kFesMech:
+      return msg::AAN_FES_MECH;
   }
   return msg::AAN_NONE;
 }
 
 msg::SessionPhase to_msg(session::Phase p) {
   switch (p) {
-    case session::Phase::kIdle: return msg::PHASE_IDLE;
-    case session::Phase::kRunning: return msg::PHASE_RUNNING;
-    case session::Phase::kReturning: return msg::PHASE_RETURNING;
-    case session::Phase::kPaused: return msg::PHASE_PAUSED;
-    case session::Phase::kFinished: return msg::PHASE_FINISHED;
-    case session::Phase::kStopped: return msg::PHASE_STOPPED;
-    case session::Phase::kEstopped: return msg::PHASE_ESTOPPED;
-    case session::Phase::kFaulted: return msg::PHASE_FAULTED;
-    case session::Phase::kCalibrating: return msg::PHASE_CALIBRATING;
-    case session::Phase::kCalibrationFailed: return msg::PHASE_CALIBRATION_FAILED;
+    case session::Phase::kIdle:
+      return msg::PHASE_IDLE;
+    case session::Phase::kRunning:
+      return msg::PHASE_RUNNING;
+    case session::Phase::kReturning:
+      return msg::PHASE_RETURNING;
+    case session::Phase::kPaused:
+      return msg::PHASE_PAUSED;
+    case session::Phase::kFinished:
+      return msg::PHASE_FINISHED;
+    case session::Phase::kStopped:
+      return msg::PHASE_STOPPED;
+    case session::Phase::kEstopped:
+      return msg::PHASE_ESTOPPED;
+    case session::Phase::kFaulted:
+      return msg::PHASE_FAULTED;
+    case session::Phase::kCalibrating:
+      return msg::PHASE_CALIBRATING;
+    case session::Phase::kCalibrationFailed:
+      return msg::PHASE_CALIBRATION_FAILED;
   }
   return msg::PHASE_IDLE;
 }
@@ -142,20 +175,30 @@ msg::SessionPhase to_msg(session::Phase p) {
 msg::SessionEventKind to_msg(session::EventKind k) {
   using K = session::EventKind;
   switch (k) {
-    case K::kSessionStarted: return msg::EVENT_SESSION_STARTED;
-    case K::kRepetitionStarted: return msg::EVENT_REPETITION_STARTED;
-    case K::kStateTransition: return msg::EVENT_STATE_CHANGED;
+    case K::kSessionStarted:
+      return msg::EVENT_SESSION_STARTED;
+    case K::kRepetitionStarted:
+      return msg::EVENT_REPETITION_STARTED;
+    case K::kStateTransition:
+      return msg::EVENT_STATE_CHANGED;
     case K::kRepetitionCompleted:
-    case K::kRepetitionInterrupted: return msg::EVENT_REPETITION_ENDED;
+    case K::kRepetitionInterrupted:
+      return msg::EVENT_REPETITION_ENDED;
     case K::kCommand:
     case K::kCommandRejected:
-    case K::kParameterChanged: return msg::EVENT_COMMAND;
-    case K::kSessionFinished: return msg::EVENT_SESSION_ENDED;
+    case K::kParameterChanged:
+      return msg::EVENT_COMMAND;
+    case K::kSessionFinished:
+      return msg::EVENT_SESSION_ENDED;
     case K::kEmergencyStop:
-    case K::kFault: return msg::EVENT_SAFETY_STOP;
-    case K::kCalibration: return msg::EVENT_CALIBRATION;
-    case K::kCalibrationFailed: return msg::EVENT_CALIBRATION_FAILED;
-    default: break;
+    case K::kFault:
+      return msg::EVENT_SAFETY_STOP;
+    case K::kCalibration:
+      return msg::EVENT_CALIBRATION;
+    case K::kCalibrationFailed:
+      return msg::EVENT_CALIBRATION_FAILED;
+    default:
+      break;
   }
   return msg::EVENT_INFO;
 }
@@ -163,23 +206,36 @@ msg::SessionEventKind to_msg(session::EventKind k) {
 std::optional<session::Command> to_command(const msg::SessionControl& c) {
   using session::Command;
   switch (c.command()) {
-    case msg::CMD_START: return Command::start();
-    case msg::CMD_PAUSE: return Command::pause();
-    case msg::CMD_RESUME: return Command::resume();
-    case msg::CMD_STOP: return Command::stop();
-    case msg::CMD_ESTOP: return Command::emergency_stop();
-    case msg::CMD_RESET_ESTOP: return Command::reset_emergency_stop();
-    case msg::CMD_SET_VELOCITY_THRESHOLD_MM_S: return Command::set_velocity_threshold_mm_s(c.value());
-    case msg::CMD_SET_WAIT_LIMIT_S: return Command::set_wait_limit_s(c.value());
-    case msg::CMD_SET_EMG_THRESHOLD_SCALE: return Command::set_emg_threshold_scale(c.value());
-    case msg::CMD_SET_PAIN_THRESHOLD: return Command::set_pain_threshold(c.value());
-    case msg::CMD_SET_MANUAL_STIM_MODE: return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
-    case msg::CMD_CALIBRATE: return Command::calibrate();
+    case msg::CMD_START:
+      return Command::start();
+    case msg::CMD_PAUSE:
+      return Command::pause();
+    case msg::CMD_RESUME:
+      return Command::resume();
+    case msg::CMD_STOP:
+      return Command::stop();
+    case msg::CMD_ESTOP:
+      return Command::emergency_stop();
+    case msg::CMD_RESET_ESTOP:
+      return Command::reset_emergency_stop();
+    case msg::CMD_SET_VELOCITY_THRESHOLD_MM_S:
+      return Command::set_velocity_threshold_mm_s(c.value());
+    case msg::CMD_SET_WAIT_LIMIT_S:
+      return Command::set_wait_limit_s(c.value());
+    case msg::CMD_SET_EMG_THRESHOLD_SCALE:
+      return Command::set_emg_threshold_scale(c.value());
+    case msg::CMD_SET_PAIN_THRESHOLD:
+      return Command::set_pain_threshold(c.value());
+    case msg::CMD_SET_MANUAL_STIM_MODE:
+      return Command::set_manual_stim_mode(from_msg(c.stim_mode()));
+    case msg::CMD_CALIBRATE:
+      return Command::calibrate();
     case msg::CMD_SET_STIM_ACTIVATION:
       return Command::set_stim_activation(c.stim_activation() == msg::STIM_ACTIVATION_MANUAL
                                               ? session::StimActivation::kManual
                                               : session::StimActivation::kAutomatic);
-    case msg::CMD_RELEASE_ESTOP: return std::nullopt;  // the node's own (it holds the bed's latched stop)
+    case msg::CMD_RELEASE_ESTOP:
+      return std::nullopt;  // the node's own (it holds the bed's latched stop)
   }
   return std::nullopt;
 }
@@ -187,19 +243,32 @@ std::optional<session::Command> to_command(const msg::SessionControl& c) {
 msg::ControlCommand to_msg(session::CommandKind k) {
   using K = session::CommandKind;
   switch (k) {
-    case K::kStart: return msg::CMD_START;
-    case K::kPause: return msg::CMD_PAUSE;
-    case K::kResume: return msg::CMD_RESUME;
-    case K::kStop: return msg::CMD_STOP;
-    case K::kEmergencyStop: return msg::CMD_ESTOP;
-    case K::kResetEmergencyStop: return msg::CMD_RESET_ESTOP;
-    case K::kSetVelocityThreshold: return msg::CMD_SET_VELOCITY_THRESHOLD_MM_S;
-    case K::kSetWaitLimit: return msg::CMD_SET_WAIT_LIMIT_S;
-    case K::kSetEmgThresholdScale: return msg::CMD_SET_EMG_THRESHOLD_SCALE;
-    case K::kSetPainThreshold: return msg::CMD_SET_PAIN_THRESHOLD;
-    case K::kSetManualStimMode: return msg::CMD_SET_MANUAL_STIM_MODE;
-    case K::kCalibrate: return msg::CMD_CALIBRATE;
-    case K::kSetStimActivation: return msg::CMD_SET_STIM_ACTIVATION;
+    case K::kStart:
+      return msg::CMD_START;
+    case K::kPause:
+      return msg::CMD_PAUSE;
+    case K::kResume:
+      return msg::CMD_RESUME;
+    case K::kStop:
+      return msg::CMD_STOP;
+    case K::kEmergencyStop:
+      return msg::CMD_ESTOP;
+    case K::kResetEmergencyStop:
+      return msg::CMD_RESET_ESTOP;
+    case K::kSetVelocityThreshold:
+      return msg::CMD_SET_VELOCITY_THRESHOLD_MM_S;
+    case K::kSetWaitLimit:
+      return msg::CMD_SET_WAIT_LIMIT_S;
+    case K::kSetEmgThresholdScale:
+      return msg::CMD_SET_EMG_THRESHOLD_SCALE;
+    case K::kSetPainThreshold:
+      return msg::CMD_SET_PAIN_THRESHOLD;
+    case K::kSetManualStimMode:
+      return msg::CMD_SET_MANUAL_STIM_MODE;
+    case K::kCalibrate:
+      return msg::CMD_CALIBRATE;
+    case K::kSetStimActivation:
+      return msg::CMD_SET_STIM_ACTIVATION;
   }
   return msg::CMD_START;
 }
@@ -208,11 +277,16 @@ double or_minus_one(double v) { return std::isfinite(v) ? v : -1.0; }
 
 msg::CalibrationStatus to_msg(session::CalibrationStatus s) {
   switch (s) {
-    case session::CalibrationStatus::kNotRun: return msg::CALIBRATION_NOT_RUN;
-    case session::CalibrationStatus::kRest: return msg::CALIBRATION_REST;
-    case session::CalibrationStatus::kFes: return msg::CALIBRATION_FES;
-    case session::CalibrationStatus::kSucceeded: return msg::CALIBRATION_SUCCEEDED;
-    case session::CalibrationStatus::kFailed: return msg::CALIBRATION_FAILED;
+    case session::CalibrationStatus::kNotRun:
+      return msg::CALIBRATION_NOT_RUN;
+    case session::CalibrationStatus::kRest:
+      return msg::CALIBRATION_REST;
+    case session::CalibrationStatus::kFes:
+      return msg::CALIBRATION_FES;
+    case session::CalibrationStatus::kSucceeded:
+      return msg::CALIBRATION_SUCCEEDED;
+    case session::CalibrationStatus::kFailed:
+      return msg::CALIBRATION_FAILED;
   }
   return msg::CALIBRATION_NOT_RUN;
 }
@@ -234,7 +308,8 @@ session::RestResult from_msg(const msg::EmgRestCalibration& m) {
 
 // The calibration record as published (recorded, and read by the stimulator bridge for the
 // per-patient ceiling of the FES channels).
-msg::SessionCalibration to_msg(const session::CalibrationRecord& r, const session::SessionConfig& c) {
+msg::SessionCalibration to_msg(const session::CalibrationRecord& r,
+                               const session::SessionConfig& c) {
   msg::SessionCalibration m;
   m.calibration(static_cast<std::uint32_t>(r.calibration));
   m.status(to_msg(r.status));
@@ -261,7 +336,8 @@ msg::SessionCalibration to_msg(const session::CalibrationRecord& r, const sessio
     m.attempts().push_back(x);
   }
   m.fes_amplitude_ma(r.fes_amplitude_ma);
-  for (const auto& ch : c.fes_channels) m.fes_channels().push_back(static_cast<std::uint16_t>(ch.channel - 1));
+  for (const auto& ch : c.fes_channels)
+    m.fes_channels().push_back(static_cast<std::uint16_t>(ch.channel - 1));
   m.amplitude_ceiling_ma(r.ceiling_ma);
   return m;
 }
@@ -290,27 +366,31 @@ std::optional<session::Protocol> protocol_from(const std::string& name) {
   return std::nullopt;
 }
 
-nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+nlohmann::json finite_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
 
-nlohmann::json checkpoint_json(const session::SessionProgress& p, const std::string& bed, const std::string& launch_id,
-                               const std::string& session_file) {
-  nlohmann::json j = {{"format", kCheckpointFormat},
-                      {"version", 1},
-                      {"bed", bed},
-                      {"launch_id", launch_id},
-                      {"session_file", session_file},
-                      {"protocol", session::to_string(p.protocol)},
-                      {"exercise", p.exercise},
-                      {"repetitions_total", p.repetitions_total},
-                      {"completed", p.completed},
-                      {"in_progress", p.in_progress},
-                      {"velocity_threshold_m_s", finite_or_null(p.velocity_threshold_m_s)},
-                      {"wait_limit_s", finite_or_null(p.wait_limit_s)},
-                      {"emg_threshold_scale", finite_or_null(p.emg_threshold_scale)},
-                      {"pain_threshold", finite_or_null(p.pain_threshold)},
-                      {"manual_mode", stim_mode_name(p.manual_mode)},
-                      {"stim_activation", p.activation ? nlohmann::json(session::to_string(*p.activation)) : nlohmann::json()},
-                      {"calibrated", p.calibrated}};
+nlohmann::json checkpoint_json(const session::SessionProgress& p, const std::string& bed,
+                               const std::string& launch_id, const std::string& session_file) {
+  nlohmann::json j = {
+      {"format", kCheckpointFormat},
+      {"version", 1},
+      {"bed", bed},
+      {"launch_id", launch_id},
+      {"session_file", session_file},
+      {"protocol", session::to_string(p.protocol)},
+      {"exercise", p.exercise},
+      {"repetitions_total", p.repetitions_total},
+      {"completed", p.completed},
+      {"in_progress", p.in_progress},
+      {"velocity_threshold_m_s", finite_or_null(p.velocity_threshold_m_s)},
+      {"wait_limit_s", finite_or_null(p.wait_limit_s)},
+      {"emg_threshold_scale", finite_or_null(p.emg_threshold_scale)},
+      {"pain_threshold", finite_or_null(p.pain_threshold)},
+      {"manual_mode", stim_mode_name(p.manual_mode)},
+      {"stim_activation",
+       p.activation ? nlohmann::json(session::to_string(*p.activation)) : nlohmann::json()},
+      {"calibrated", p.calibrated}};
   if (p.calibrated) {
     const auto& c = p.calibration;
     nlohmann::json attempts = nlohmann::json::array();
@@ -340,28 +420,33 @@ nlohmann::json checkpoint_json(const session::SessionProgress& p, const std::str
 // Strict: a key missing or of the wrong type is an error naming it (the file is then set aside).
 session::SessionProgress progress_from(const nlohmann::json& j, const std::string& file) {
   const auto need = [&](const nlohmann::json& o, const char* key) -> const nlohmann::json& {
-    if (!o.is_object() || !o.contains(key)) throw std::runtime_error(file + ": checkpoint key '" + key + "' missing");
+    if (!o.is_object() || !o.contains(key))
+      throw std::runtime_error(file + ": checkpoint key '" + key + "' missing");
     return o.at(key);
   };
   const auto number = [&](const nlohmann::json& o, const char* key) {
     const auto& v = need(o, key);
     if (v.is_null()) return session::kNoTime;
-    if (!v.is_number()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a number");
+    if (!v.is_number())
+      throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a number");
     return v.get<double>();
   };
   const auto integer = [&](const nlohmann::json& o, const char* key) {
     const auto& v = need(o, key);
-    if (!v.is_number_integer()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not an integer");
+    if (!v.is_number_integer())
+      throw std::runtime_error(file + ": checkpoint key '" + key + "' is not an integer");
     return v.get<long long>();
   };
   const auto boolean = [&](const nlohmann::json& o, const char* key) {
     const auto& v = need(o, key);
-    if (!v.is_boolean()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not true/false");
+    if (!v.is_boolean())
+      throw std::runtime_error(file + ": checkpoint key '" + key + "' is not true/false");
     return v.get<bool>();
   };
   const auto text = [&](const nlohmann::json& o, const char* key) {
     const auto& v = need(o, key);
-    if (!v.is_string()) throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a string");
+    if (!v.is_string())
+      throw std::runtime_error(file + ": checkpoint key '" + key + "' is not a string");
     return v.get<std::string>();
   };
   if (text(j, "format") != kCheckpointFormat || integer(j, "version") != 1) {
@@ -369,7 +454,8 @@ session::SessionProgress progress_from(const nlohmann::json& j, const std::strin
   }
   session::SessionProgress p;
   const auto protocol = protocol_from(text(j, "protocol"));
-  if (!protocol) throw std::runtime_error(file + ": checkpoint protocol '" + text(j, "protocol") + "' unknown");
+  if (!protocol)
+    throw std::runtime_error(file + ": checkpoint protocol '" + text(j, "protocol") + "' unknown");
   p.protocol = *protocol;
   p.exercise = text(j, "exercise");
   p.repetitions_total = static_cast<int>(integer(j, "repetitions_total"));
@@ -380,14 +466,20 @@ session::SessionProgress progress_from(const nlohmann::json& j, const std::strin
   p.emg_threshold_scale = number(j, "emg_threshold_scale");
   p.pain_threshold = number(j, "pain_threshold");
   const auto mode = stim_mode_from(text(j, "manual_mode"));
-  if (!mode) throw std::runtime_error(file + ": checkpoint manual_mode '" + text(j, "manual_mode") + "' unknown");
+  if (!mode)
+    throw std::runtime_error(file + ": checkpoint manual_mode '" + text(j, "manual_mode") +
+                             "' unknown");
   p.manual_mode = *mode;
   // (absent from checkpoints written before the therapist could switch it: the configuration's)
   if (j.contains("stim_activation") && !j.at("stim_activation").is_null()) {
     const auto a = text(j, "stim_activation");
-    if (a == "manual") p.activation = session::StimActivation::kManual;
-    else if (a == "automatic") p.activation = session::StimActivation::kAutomatic;
-    else throw std::runtime_error(file + ": checkpoint stim_activation '" + a + "' is not manual or automatic");
+    if (a == "manual")
+      p.activation = session::StimActivation::kManual;
+    else if (a == "automatic")
+      p.activation = session::StimActivation::kAutomatic;
+    else
+      throw std::runtime_error(file + ": checkpoint stim_activation '" + a +
+                               "' is not manual or automatic");
   }
   p.calibrated = boolean(j, "calibrated");
   if (p.calibrated) {
@@ -422,9 +514,11 @@ session::SessionProgress progress_from(const nlohmann::json& j, const std::strin
 bool same_progress(const session::SessionProgress& a, const session::SessionProgress& b) {
   const auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
   return a.completed == b.completed && a.in_progress == b.in_progress &&
-         same(a.velocity_threshold_m_s, b.velocity_threshold_m_s) && same(a.wait_limit_s, b.wait_limit_s) &&
-         same(a.emg_threshold_scale, b.emg_threshold_scale) && same(a.pain_threshold, b.pain_threshold) &&
-         a.manual_mode == b.manual_mode && a.activation == b.activation && a.calibrated == b.calibrated &&
+         same(a.velocity_threshold_m_s, b.velocity_threshold_m_s) &&
+         same(a.wait_limit_s, b.wait_limit_s) &&
+         same(a.emg_threshold_scale, b.emg_threshold_scale) &&
+         same(a.pain_threshold, b.pain_threshold) && a.manual_mode == b.manual_mode &&
+         a.activation == b.activation && a.calibrated == b.calibrated &&
          a.calibration.revision == b.calibration.revision;
 }
 
@@ -459,7 +553,8 @@ bool write_file_atomically(const std::string& file, const std::string& text) {
 // pending and joins.
 class CheckpointWriter {
  public:
-  CheckpointWriter(std::string file, std::shared_ptr<spdlog::logger> log) : file_(std::move(file)), log_(std::move(log)) {
+  CheckpointWriter(std::string file, std::shared_ptr<spdlog::logger> log)
+      : file_(std::move(file)), log_(std::move(log)) {
     if (!file_.empty()) thread_ = std::thread([this] { run(); });
   }
   ~CheckpointWriter() {
@@ -526,10 +621,11 @@ int run(int argc, char** argv) {
                       "Session coordinator: assist-as-needed / OSCS / hybrid protocols, therapist\n"
                       "commands, system watchdog; commands the robot and stimulator bridges.");
   node::add_service_options(args, true);
-  args.flag("--resume",
-            "continue the session of this bed's checkpoint even if an earlier launch wrote it (by\n"
-            "default only a checkpoint of this launch, REHAB_LAUNCH_ID, is continued: a coordinator\n"
-            "restarted by the launcher); the session then waits paused for the therapist's resume");
+  args.flag(
+      "--resume",
+      "continue the session of this bed's checkpoint even if an earlier launch wrote it (by\n"
+      "default only a checkpoint of this launch, REHAB_LAUNCH_ID, is continued: a coordinator\n"
+      "restarted by the launcher); the session then waits paused for the therapist's resume");
   if (!args.parse(argc, argv)) return 0;
   const auto file = args.get("--config");
   const auto cfg = load_coordinator_config(file);
@@ -543,7 +639,9 @@ int run(int argc, char** argv) {
   dds::Participant participant(node::participant_options(args, "aan_coordinator"));
   node::HealthReporter health(participant, "aan_coordinator");
   const std::int64_t epoch_ns = now_ns();
-  const auto session_time = [&](std::int64_t ns) { return static_cast<double>(ns - epoch_ns) * 1e-9; };
+  const auto session_time = [&](std::int64_t ns) {
+    return static_cast<double>(ns - epoch_ns) * 1e-9;
+  };
 
   std::mutex mutex;
   session::SessionInputs inputs;
@@ -565,13 +663,15 @@ int run(int argc, char** argv) {
   auto event_writer = participant.make_writer<msg::SessionEvent>(topics::kSessionEvents);
   auto outcome_writer = participant.make_writer<msg::RepetitionOutcome>(topics::kRepetitionOutcome);
   auto safety_writer = participant.make_writer<msg::SafetyEvent>(topics::kSafetyEvents);
-  auto rest_request_writer = participant.make_writer<msg::RestSegmentRequest>(topics::kRestSegmentRequest);
-  auto calibration_writer = participant.make_writer<msg::SessionCalibration>(topics::kSessionCalibration);
+  auto rest_request_writer =
+      participant.make_writer<msg::RestSegmentRequest>(topics::kRestSegmentRequest);
+  auto calibration_writer =
+      participant.make_writer<msg::SessionCalibration>(topics::kSessionCalibration);
   // The latched emergency stop as the coordinator holds it for the bed: a station's stop is
   // repeated here (it stays latched when the station's process has gone), and only this writer's
   // reset is accepted by the bridges, sent when a therapist asks (CMD_RELEASE_ESTOP).
   auto estop_writer = participant.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
-  bool station_estop = false;      // a station's stop, repeated by estop_writer
+  bool station_estop = false;  // a station's stop, repeated by estop_writer
   bool robot_estop_latched = false, stim_estop_latched = false;  // as the bridges report it
 
   // The checkpoint: continue this bed's session if the launcher restarted us (or --resume).
@@ -581,22 +681,29 @@ int run(int argc, char** argv) {
   if (!cfg.checkpoint_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(cfg.checkpoint_dir, ec);
-    if (ec) throw std::runtime_error(file + ": checkpoint_dir " + cfg.checkpoint_dir + ": " + ec.message());
-    checkpoint_file = (std::filesystem::path(cfg.checkpoint_dir) / (participant.bed_id() + ".checkpoint.json")).string();
+    if (ec)
+      throw std::runtime_error(file + ": checkpoint_dir " + cfg.checkpoint_dir + ": " +
+                               ec.message());
+    checkpoint_file =
+        (std::filesystem::path(cfg.checkpoint_dir) / (participant.bed_id() + ".checkpoint.json"))
+            .string();
     if (std::filesystem::exists(checkpoint_file)) {
       try {
         const auto j = config::load_json_file(checkpoint_file);
         const auto progress = progress_from(j, checkpoint_file);
-        const std::string written_by = j.at("launch_id").is_string() ? j.at("launch_id").get<std::string>() : "";
+        const std::string written_by =
+            j.at("launch_id").is_string() ? j.at("launch_id").get<std::string>() : "";
         if (j.at("bed") != participant.bed_id()) {
           log->warn("checkpoint {} is of bed {}: ignored", checkpoint_file, j.at("bed").dump());
         } else if (!progress.in_progress) {
-          log->info("checkpoint {}: no session in progress (completed {} of {})", checkpoint_file, progress.completed,
-                    progress.repetitions_total);
+          log->info("checkpoint {}: no session in progress (completed {} of {})", checkpoint_file,
+                    progress.completed, progress.repetitions_total);
         } else if (!args.get_flag("--resume") && (launch_id.empty() || written_by != launch_id)) {
-          log->warn("checkpoint {} of an earlier launch ({} of {} repetitions done) not continued; a new session "
-                    "starts (--resume continues it)",
-                    checkpoint_file, progress.completed, progress.repetitions_total);
+          log->warn(
+              "checkpoint {} of an earlier launch ({} of {} repetitions done) not continued; a new "
+              "session "
+              "starts (--resume continues it)",
+              checkpoint_file, progress.completed, progress.repetitions_total);
         } else {
           const auto r = sess.restore(session_time(now_ns()), progress);
           if (r.accepted) {
@@ -610,7 +717,8 @@ int run(int argc, char** argv) {
         const auto aside = checkpoint_file + ".bad-" + std::to_string(now_ns());
         std::error_code rename_ec;
         std::filesystem::rename(checkpoint_file, aside, rename_ec);
-        log->error("unreadable checkpoint ({}); moved to {}; a new session starts", e.what(), aside);
+        log->error("unreadable checkpoint ({}); moved to {}; a new session starts", e.what(),
+                   aside);
       }
     }
   }
@@ -624,8 +732,8 @@ int run(int argc, char** argv) {
     if (checkpoint_file.empty()) return checkpoint_revision;
     auto p = sess.progress();
     if (checkpoint_written && same_progress(*checkpoint_written, p)) return checkpoint_revision;
-    checkpoint_revision =
-        checkpoint_writer.submit(checkpoint_json(p, participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n");
+    checkpoint_revision = checkpoint_writer.submit(
+        checkpoint_json(p, participant.bed_id(), launch_id, cfg.session_file).dump(1) + "\n");
     checkpoint_written = std::move(p);
     return checkpoint_revision;
   };
@@ -652,14 +760,16 @@ int run(int argc, char** argv) {
   }
   session::InputWatch input_watch(watched);
   // A stream never heard counts as silent from then on (a coordinator restarted into a session).
-  const double inputs_not_before_s = steady_s(coordinator_started + std::chrono::duration_cast<SteadyClock::duration>(startup_grace));
+  const double inputs_not_before_s = steady_s(
+      coordinator_started + std::chrono::duration_cast<SteadyClock::duration>(startup_grace));
   // Required services not (or no longer) reporting healthy; with the mutex held.
   const auto services_not_ready = [&] {
     std::string missing;
     for (const auto& name : cfg.required_services) {
       auto it = services.find(name);
       if (it == services.end() ||
-          SteadyClock::now() - it->second.first > std::chrono::duration<double>(cfg.service_timeout_s) ||
+          SteadyClock::now() - it->second.first >
+              std::chrono::duration<double>(cfg.service_timeout_s) ||
           it->second.second == msg::HEALTH_FAULT || it->second.second == msg::HEALTH_STOPPING) {
         missing += (missing.empty() ? "" : ", ") + name;
       }
@@ -684,12 +794,14 @@ int run(int argc, char** argv) {
     const bool arm = t <= arm_until;
     rc.source_timestamp_ns(0);
     rc.mode(to_msg(out.robot.mode));
-    rc.target_position({scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
+    rc.target_position(
+        {scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
     if (scfg.uses_joints) {
       // A joint the exercise does not use stays where it is.
       std::vector<double> targets(session::kJointCount);
       for (std::size_t j = 0; j < session::kJointCount; ++j) {
-        targets[j] = out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
+        targets[j] =
+            out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
       }
       rc.target_position(targets);
     }
@@ -725,7 +837,8 @@ int run(int argc, char** argv) {
   auto bad_joint_state_until = SteadyClock::time_point{};
   auto joint_reader = participant.make_reader<msg::JointState>(
       topics::kJointState, {[&](const msg::JointState& js, const auto&) {
-        bool finite = std::isfinite(js.end_effector_position_m()) && std::isfinite(js.end_effector_velocity_m_s());
+        bool finite = std::isfinite(js.end_effector_position_m()) &&
+                      std::isfinite(js.end_effector_velocity_m_s());
         for (const auto& j : js.joints()) finite = finite && std::isfinite(j.position());
         if (!finite) {
           std::lock_guard<std::mutex> lock(mutex);
@@ -787,29 +900,35 @@ int run(int argc, char** argv) {
       topics::kEmgRestCalibration, {[&](const msg::EmgRestCalibration& r, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         const bool taken = sess.rest_calibration_result(from_msg(r));
-        log->info("EMG rest result {} ({}): threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} over {:.3f} s, {} "
-                  "samples{}{}",
-                  r.request_id(), taken ? "taken" : "ignored", r.threshold_uv(), r.mean_uv(), r.k_sd(), r.sd_uv(),
-                  r.duration_s(), r.samples(), r.valid() ? "" : "; invalid: ", r.reason());
+        log->info(
+            "EMG rest result {} ({}): threshold {:.2f} uV = mean {:.2f} + {} x SD {:.2f} over "
+            "{:.3f} s, {} "
+            "samples{}{}",
+            r.request_id(), taken ? "taken" : "ignored", r.threshold_uv(), r.mean_uv(), r.k_sd(),
+            r.sd_uv(), r.duration_s(), r.samples(), r.valid() ? "" : "; invalid: ", r.reason());
       }});
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
         // Our own samples come back in-process: the stop is ours already.
         if (dds::guid_of(info.publication_handle).guidPrefix == participant.guid_prefix()) return;
         std::lock_guard<std::mutex> lock(mutex);
-        const auto who = participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
+        const auto who =
+            participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
         if (!e.engaged()) {
-          // The bridges take a reset from this coordinator only; a station asks with CMD_RELEASE_ESTOP.
-          log->warn("emergency-stop reset written by {} ({}) ignored: a release is CMD_RELEASE_ESTOP to the coordinator",
-                    e.issuer(), who.empty() ? "unknown identity" : who);
+          // The bridges take a reset from this coordinator only; a station asks with
+          // CMD_RELEASE_ESTOP.
+          log->warn(
+              "emergency-stop reset written by {} ({}) ignored: a release is CMD_RELEASE_ESTOP to "
+              "the coordinator",
+              e.issuer(), who.empty() ? "unknown identity" : who);
           return;
         }
         const bool first = !station_estop;
         station_estop = true;
         inputs.external_estop = true;
         decide_and_command(session_time(now_ns()), e.source_timestamp_ns());
-        log->warn("emergency stop ENGAGED by {} ({}): {}", e.issuer(), who.empty() ? "unknown identity" : who,
-                  e.reason());
+        log->warn("emergency stop ENGAGED by {} ({}): {}", e.issuer(),
+                  who.empty() ? "unknown identity" : who, e.reason());
         if (first) {
           msg::EmergencyStop latch;
           latch.engaged(true);
@@ -825,14 +944,15 @@ int run(int argc, char** argv) {
         const std::pair<std::string, long long> process{h.host(), static_cast<long long>(h.pid())};
         auto [it, first] = service_process.emplace(h.service(), process);
         if (!first && it->second != process) {
-          restarted[h.service()] = h.service() + " restarted (pid " + std::to_string(it->second.second) + " -> " +
+          restarted[h.service()] = h.service() + " restarted (pid " +
+                                   std::to_string(it->second.second) + " -> " +
                                    std::to_string(process.second) + " on " + process.first + ")";
           it->second = process;
         }
       }});
   // With the mutex held: an answer of the audit trail to a command the node itself decides.
-  const auto answer = [&](double t, const msg::SessionControl& c, const dds::fdds::SampleInfo& info, bool accepted,
-                          const std::string& text) {
+  const auto answer = [&](double t, const msg::SessionControl& c, const dds::fdds::SampleInfo& info,
+                          bool accepted, const std::string& text) {
     msg::SessionEvent ev;
     ev.kind(msg::EVENT_COMMAND);
     ev.session_time_s(t);
@@ -847,16 +967,20 @@ int run(int argc, char** argv) {
     event_writer->write(ev);
   };
   auto control_reader = participant.make_reader<msg::SessionControl>(
-      topics::kSessionControl, {[&](const msg::SessionControl& c, const dds::fdds::SampleInfo& info) {
+      topics::kSessionControl,
+      {[&](const msg::SessionControl& c, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
         // The audit trail names the station's identity as well as what it says it is.
-        const auto identity = participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
-        const std::string by = c.issuer() + (identity.empty() ? std::string() : " [" + identity + "]");
+        const auto identity =
+            participant.announced_identity(dds::guid_of(info.publication_handle).guidPrefix);
+        const std::string by =
+            c.issuer() + (identity.empty() ? std::string() : " [" + identity + "]");
         if (c.command() == msg::CMD_RELEASE_ESTOP) {
           const double t = session_time(now_ns());
           if (!inputs.external_estop) {
             answer(t, c, info, false,
-                   "command_rejected: therapist release_emergency_stop rejected: no emergency stop is engaged");
+                   "command_rejected: therapist release_emergency_stop rejected: no emergency stop "
+                   "is engaged");
             return;
           }
           msg::EmergencyStop release;
@@ -866,8 +990,10 @@ int run(int argc, char** argv) {
           estop_writer->write(release);
           station_estop = false;
           log->warn("emergency stop released for {}", by);
-          answer(t, c, info, true, "command: therapist release_emergency_stop: released by " + by +
-                        "; the bridges stay disarmed until armed (reset the session's latch, then resume)");
+          answer(t, c, info, true,
+                 "command: therapist release_emergency_stop: released by " + by +
+                     "; the bridges stay disarmed until armed (reset the session's latch, then "
+                     "resume)");
           return;
         }
         auto cmd = to_command(c);
@@ -876,12 +1002,14 @@ int run(int argc, char** argv) {
           cmd->origin = dds::to_hex(dds::guid_of(info.publication_handle).guidPrefix);
         }
         if (!cmd) {
-          log->warn("unknown control command {} from {}", static_cast<int>(c.command()), c.issuer());
+          log->warn("unknown control command {} from {}", static_cast<int>(c.command()),
+                    c.issuer());
           return;
         }
         const double t = session_time(now_ns());
         // What would move the patient needs every required service reporting healthy first.
-        if (cmd->kind == session::CommandKind::kStart || cmd->kind == session::CommandKind::kResume ||
+        if (cmd->kind == session::CommandKind::kStart ||
+            cmd->kind == session::CommandKind::kResume ||
             cmd->kind == session::CommandKind::kCalibrate) {
           if (const auto missing = services_not_ready(); !missing.empty()) {
             const std::string why = std::string("therapist ") + session::to_string(cmd->kind) +
@@ -892,8 +1020,9 @@ int run(int argc, char** argv) {
           }
         }
         const auto result = sess.command(t, *cmd);
-        log->info("command {} from {}: {}{}", session::to_string(cmd->kind), by,
-                  result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
+        log->info(
+            "command {} from {}: {}{}", session::to_string(cmd->kind), by,
+            result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
         if (result.accepted && (cmd->kind == session::CommandKind::kStart ||
                                 cmd->kind == session::CommandKind::kResume ||
                                 cmd->kind == session::CommandKind::kCalibrate)) {
@@ -914,8 +1043,8 @@ int run(int argc, char** argv) {
   auto next_state = SteadyClock::now();
   auto next_heartbeat = SteadyClock::now();
   health.set_state(msg::HEALTH_OK);
-  log->info("running: protocol {}, {} repetitions, session file {}", session::to_string(scfg.protocol),
-            scfg.repetitions, cfg.session_file);
+  log->info("running: protocol {}, {} repetitions, session file {}",
+            session::to_string(scfg.protocol), scfg.repetitions, cfg.session_file);
   while (!node::shutdown_requested()) {
     loop.wait();
     // Our own heartbeat is delivered in-process on this thread, and its reader takes the mutex:
@@ -925,8 +1054,8 @@ int run(int argc, char** argv) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
       // A checkpoint that cannot be written (a full disk) silently ended crash recovery: say so.
       if (const auto why = checkpoint_writer.problem(); !why.empty()) {
-        health.set_state(msg::HEALTH_DEGRADED, "crash recovery off: the checkpoint " + checkpoint_file +
-                                                   " cannot be written: " + why);
+        health.set_state(msg::HEALTH_DEGRADED, "crash recovery off: the checkpoint " +
+                                                   checkpoint_file + " cannot be written: " + why);
       } else {
         health.set_state(msg::HEALTH_OK);
       }
@@ -937,11 +1066,10 @@ int run(int argc, char** argv) {
     const double t = session_time(now_ns());
     // System watchdog: every required service must keep reporting, healthy, while a session runs.
     const auto phase_before = sess.outputs().phase;
-    const bool session_active = phase_before == session::Phase::kRunning ||
-                                phase_before == session::Phase::kReturning ||
-                                phase_before == session::Phase::kPaused ||
-                                phase_before == session::Phase::kCalibrating ||
-                                phase_before == session::Phase::kCalibrationFailed;
+    const bool session_active =
+        phase_before == session::Phase::kRunning || phase_before == session::Phase::kReturning ||
+        phase_before == session::Phase::kPaused || phase_before == session::Phase::kCalibrating ||
+        phase_before == session::Phase::kCalibrationFailed;
     // What stops the session, with its kind as a typed field (never read back from the text).
     struct Loss {
       msg::SafetyEventKind kind = msg::SAFETY_SERVICE_LOST;
@@ -956,7 +1084,8 @@ int run(int argc, char** argv) {
       // heartbeat watchdog would notice the service behind it.
       if (const auto silent = input_watch.lost(steady_s(SteadyClock::now()), inputs_not_before_s)) {
         const auto& stream = input_watch.streams()[silent->stream];
-        lose(msg::SAFETY_DEADLINE_MISSED, stream.name, "input lost: " + input_watch.describe(*silent));
+        lose(msg::SAFETY_DEADLINE_MISSED, stream.name,
+             "input lost: " + input_watch.describe(*silent));
       }
       for (const auto& name : cfg.required_services) {
         if (!loss.reason.empty()) break;
@@ -966,9 +1095,11 @@ int run(int argc, char** argv) {
         // and resume is refused until every required service reports).
         const bool heard = it != services.end();
         const auto silence = SteadyClock::now() - (heard ? it->second.first : coordinator_started);
-        if (silence > (heard ? std::chrono::duration<double>(cfg.service_timeout_s) : startup_grace)) {
+        if (silence >
+            (heard ? std::chrono::duration<double>(cfg.service_timeout_s) : startup_grace)) {
           lose(msg::SAFETY_SERVICE_LOST, name,
-               name + " lost (no heartbeat for " + std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)");
+               name + " lost (no heartbeat for " +
+                   std::to_string(static_cast<int>(cfg.service_timeout_s * 1000)) + " ms)");
         } else if (it != services.end() && it->second.second == msg::HEALTH_FAULT) {
           lose(msg::SAFETY_SERVICE_FAULT, name, name + " reports a fault");
         } else if (it != services.end() && it->second.second == msg::HEALTH_STOPPING) {
@@ -978,7 +1109,8 @@ int run(int argc, char** argv) {
         }
       }
       if (SteadyClock::now() < bad_joint_state_until) {
-        lose(msg::SAFETY_SERVICE_FAULT, "robot_bridge", "robot_bridge joint state not finite (fault)");
+        lose(msg::SAFETY_SERVICE_FAULT, "robot_bridge",
+             "robot_bridge joint state not finite (fault)");
       }
       // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
       if (was_armed_once && !robot_armed && t > arm_until + 0.2) {
@@ -991,15 +1123,16 @@ int run(int argc, char** argv) {
       }
     }
     const std::string& lost = loss.reason;
-    // A restart is reported once (the session's fault latches it until reset); one outside a session
-    // (or after the fault was raised) changes nothing.
+    // A restart is reported once (the session's fault latches it until reset); one outside a
+    // session (or after the fault was raised) changes nothing.
     if (!session_active || !lost.empty()) restarted.clear();
     if (robot_armed) was_armed_once = true;
     if (stim_armed) stim_was_armed_once = true;
     if (!session_active) was_armed_once = stim_was_armed_once = false;
     inputs.watchdog_fault = !lost.empty();
     // One event per loss (an input's silence grows every period; the kind and subject do not).
-    const std::string loss_key = lost.empty() ? "" : loss.subject + "#" + std::to_string(static_cast<int>(loss.kind));
+    const std::string loss_key =
+        lost.empty() ? "" : loss.subject + "#" + std::to_string(static_cast<int>(loss.kind));
     if (!lost.empty() && loss_key != watchdog_reason) {
       log->error("watchdog: {} — safety stop", lost);
       msg::SafetyEvent ev;
@@ -1016,15 +1149,19 @@ int run(int argc, char** argv) {
     // required service: losing its process does not stop therapy, a restart continues the file.)
     {
       const auto rec = services.find("session_recorder");
-      const bool recorder_fault = rec != services.end() && rec->second.second == msg::HEALTH_FAULT &&
+      const bool recorder_fault = rec != services.end() &&
+                                  rec->second.second == msg::HEALTH_FAULT &&
                                   SteadyClock::now() - rec->second.first <
                                       std::chrono::duration<double>(cfg.service_timeout_s);
       if (recorder_fault && !recording_fault_paused && lost.empty() &&
-          (phase_before == session::Phase::kRunning || phase_before == session::Phase::kReturning)) {
-        auto pause = session::Command::make(session::CommandKind::kPause, 0.0, session::StimMode::kOff);
+          (phase_before == session::Phase::kRunning ||
+           phase_before == session::Phase::kReturning)) {
+        auto pause =
+            session::Command::make(session::CommandKind::kPause, 0.0, session::StimMode::kOff);
         pause.origin = "aan_coordinator";
         const auto r = sess.command(t, pause);
-        log->error("the recording cannot be written: session {}", r.accepted ? "paused" : "not paused: " + r.reason);
+        log->error("the recording cannot be written: session {}",
+                   r.accepted ? "paused" : "not paused: " + r.reason);
         msg::SafetyEvent ev;
         ev.kind(msg::SAFETY_SERVICE_FAULT);
         ev.source("aan_coordinator");
@@ -1059,18 +1196,23 @@ int run(int argc, char** argv) {
         if (auto to = session::parse_aan_state(e.to)) ev.to_state(to_msg(*to));
       }
       ev.text(std::string(session::to_string(e.kind)) + ": " + e.reason);
-      ev.verdict(!e.command ? msg::VERDICT_NONE : e.command_accepted ? msg::VERDICT_ACCEPTED : msg::VERDICT_REFUSED);
+      ev.verdict(!e.command           ? msg::VERDICT_NONE
+                 : e.command_accepted ? msg::VERDICT_ACCEPTED
+                                      : msg::VERDICT_REFUSED);
       ev.command(e.command ? to_msg(*e.command) : msg::CMD_START);
       ev.command_sequence(e.command_sequence);
       ev.command_participant(e.command_origin);
       events_held.emplace_back(durable_after, ev);
-      log->info("t={:.2f} rep {} {}: {}", e.t_s, e.repetition, session::to_string(e.kind), e.reason);
+      log->info("t={:.2f} rep {} {}: {}", e.t_s, e.repetition, session::to_string(e.kind),
+                e.reason);
     }
     // Calibration: the announced rest segment, and the record whenever it changes.
     const auto& cal = sess.calibration();
     if (cal.segment().request_id != segment_published) {
       segment_published = cal.segment().request_id;
-      const auto to_ns = [&](double t_s) { return epoch_ns + static_cast<std::int64_t>(std::llround(t_s * 1e9)); };
+      const auto to_ns = [&](double t_s) {
+        return epoch_ns + static_cast<std::int64_t>(std::llround(t_s * 1e9));
+      };
       msg::RestSegmentRequest req;
       req.request_id(segment_published);
       req.segment_start_ns(to_ns(cal.segment().start_t_s));
@@ -1083,7 +1225,8 @@ int run(int argc, char** argv) {
       auto rec = to_msg(cal.record(), scfg);
       calibration_writer->write(rec);
     }
-    const std::string last_reason = sess.events().empty() ? st.reason() : sess.events().back().reason;
+    const std::string last_reason =
+        sess.events().empty() ? st.reason() : sess.events().back().reason;
     sess.clear_events();
     const auto& outcomes = sess.outcomes();
     for (; outcomes_published < outcomes.size(); ++outcomes_published) {
@@ -1092,12 +1235,15 @@ int run(int argc, char** argv) {
       m.repetition(static_cast<std::uint32_t>(o.repetition));
       m.target_state(o.target_state ? to_msg(*o.target_state) : msg::AAN_NONE);
       m.final_state(to_msg(o.final_state));
-      const auto rel = [&](double abs_t) { return std::isfinite(abs_t) ? abs_t - o.start_t_s : -1.0; };
+      const auto rel = [&](double abs_t) {
+        return std::isfinite(abs_t) ? abs_t - o.start_t_s : -1.0;
+      };
       // The EMG trigger that counts: the decisive one, else the first before FES began (later
       // ones are stimulation artefacts or effort while already supported).
       double trigger_t = o.decisive_trigger_t_s;
       for (int i = 0; !std::isfinite(trigger_t) && i < std::min<int>(o.trigger_count, 8); ++i) {
-        if (!std::isfinite(o.fes_onset_t_s) || o.trigger_t_s[static_cast<std::size_t>(i)] < o.fes_onset_t_s) {
+        if (!std::isfinite(o.fes_onset_t_s) ||
+            o.trigger_t_s[static_cast<std::size_t>(i)] < o.fes_onset_t_s) {
           trigger_t = o.trigger_t_s[static_cast<std::size_t>(i)];
         }
       }
@@ -1120,14 +1266,15 @@ int run(int argc, char** argv) {
       event_writer->write(events_held.front().second);
       events_held.pop_front();
     }
-    // A phase change (also one decided in an input callback since the last period) is published now.
+    // A phase change (also one decided in an input callback since the last period) is published
+    // now.
     if (SteadyClock::now() >= next_state || out.phase != published_phase) {
       published_phase = out.phase;
       next_state = SteadyClock::now() + topics::kSessionStatePeriod;
       st.source_timestamp_ns(0);
       st.phase(to_msg(out.phase));
-      const bool calibrating =
-          out.phase == session::Phase::kCalibrating || out.phase == session::Phase::kCalibrationFailed;
+      const bool calibrating = out.phase == session::Phase::kCalibrating ||
+                               out.phase == session::Phase::kCalibrationFailed;
       st.aan_state(out.repetition > 0 && !calibrating ? to_msg(out.aan_state) : msg::AAN_NONE);
       st.repetition(static_cast<std::uint32_t>(out.repetition));
       st.repetitions_total(static_cast<std::uint32_t>(out.repetitions_total));

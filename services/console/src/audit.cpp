@@ -1,17 +1,18 @@
 #include "rehab/console/audit.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
 
-#include <fcntl.h>
-#include <unistd.h>
-
 namespace rehab::console {
 
 nlohmann::json to_json(const AuditRecord& r) {
-  nlohmann::json j{{"wall_ns", r.wall_ns}, {"event", r.event}, {"user", r.user},   {"role", r.role},
-                   {"remote", r.remote},   {"id", r.id},       {"bed", r.bed},     {"command", r.command}};
+  nlohmann::json j{{"wall_ns", r.wall_ns}, {"event", r.event},    {"user", r.user},
+                   {"role", r.role},       {"remote", r.remote},  {"id", r.id},
+                   {"bed", r.bed},         {"command", r.command}};
   if (r.value) j["value"] = *r.value;
   if (!r.detail.empty()) j["detail"] = r.detail;
   if (r.accepted) j["accepted"] = *r.accepted;
@@ -31,7 +32,8 @@ AuditLog::~AuditLog() {
 
 bool AuditLog::append(const AuditRecord& r) {
   // Names and texts come from viewers: invalid UTF-8 is replaced, never a throw.
-  const std::string line = to_json(r).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+  const std::string line =
+      to_json(r).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::lock_guard<std::mutex> lock(mutex_);
   std::size_t done = 0;
   while (done < line.size()) {

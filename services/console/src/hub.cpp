@@ -14,7 +14,9 @@ namespace rehab::console {
 namespace {
 
 std::int64_t steady_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
 }
 
 // What the page gets of each topic: decoded samples, thinned or not, must-arrive or not.
@@ -24,17 +26,25 @@ struct PagePolicy {
   bool critical;
 };
 const PagePolicy kPage[] = {
-    {"rehab/session/state", true, false},          {"rehab/session/events", false, true},
-    {"rehab/session/outcome", false, true},        {"rehab/session/calibration", false, true},
-    {"rehab/emg/features", true, false},           {"rehab/emg/triggers", false, true},
-    {"rehab/emg/rest_calibration", false, true},   {"rehab/pain/estimate", true, false},
+    {"rehab/session/state", true, false},
+    {"rehab/session/events", false, true},
+    {"rehab/session/outcome", false, true},
+    {"rehab/session/calibration", false, true},
+    {"rehab/emg/features", true, false},
+    {"rehab/emg/triggers", false, true},
+    {"rehab/emg/rest_calibration", false, true},
+    {"rehab/pain/estimate", true, false},
     // The actuators' statuses are thinned like the rest, except a status whose safe-state fields
     // (armed, latched, every channel at 0, robot mode) changed: that one is sent at once, so what
     // the therapist sees after an emergency stop never waits for a display slot.
-    {"rehab/robot/joint_state", true, false},      {"rehab/robot/status", true, false},
-    {"rehab/stim/status", true, false},            {"rehab/stim/command", true, false},
-    {"rehab/robot/command", true, false},          {"rehab/safety/events", false, true},
-    {"rehab/safety/estop", false, true},           {"rehab/health/heartbeat", false, false},
+    {"rehab/robot/joint_state", true, false},
+    {"rehab/robot/status", true, false},
+    {"rehab/stim/status", true, false},
+    {"rehab/stim/command", true, false},
+    {"rehab/robot/command", true, false},
+    {"rehab/safety/events", false, true},
+    {"rehab/safety/estop", false, true},
+    {"rehab/health/heartbeat", false, false},
 };
 
 }  // namespace
@@ -49,7 +59,8 @@ struct Hub::TopicInfo {
   std::uint64_t decode_errors = 0;
 };
 
-Hub::Hub(HubOptions options, std::shared_ptr<spdlog::logger> log) : options_(std::move(options)), log_(std::move(log)) {
+Hub::Hub(HubOptions options, std::shared_ptr<spdlog::logger> log)
+    : options_(std::move(options)), log_(std::move(log)) {
   session_id_ = std::to_string(now_ns());
   if (!options_.audit_file.empty()) audit_ = std::make_unique<AuditLog>(options_.audit_file);
   latencies_ns_.assign(4096, 0);
@@ -67,15 +78,17 @@ Hub::Hub(HubOptions options, std::shared_ptr<spdlog::logger> log) : options_(std
       }
     }
     if (info->page) {
-      info->decoder = std::make_unique<mcap::CdrDecoder>(mcap::idl::Schema::parse(info->schema, spec->idl_file + std::string(".idl")),
-                                                         spec->type_name);
+      info->decoder = std::make_unique<mcap::CdrDecoder>(
+          mcap::idl::Schema::parse(info->schema, spec->idl_file + std::string(".idl")),
+          spec->type_name);
     }
     topics_[spec->name] = std::move(info);
   }
   if (options_.foxglove && !options_.all_beds) {
     // A bed's console advertises every topic of its bed from the start.
     std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto* spec : topics::all_topics()) channel_for(options_.dds.bed_id, *topics_[spec->name]);
+    for (const auto* spec : topics::all_topics())
+      channel_for(options_.dds.bed_id, *topics_[spec->name]);
   }
   for (const auto* spec : topics::all_topics()) {
     visit_topic_type(spec->type_name, [&](auto tag) {
@@ -168,7 +181,9 @@ void Hub::add_reader(const topics::TopicSpec& spec) {
             std::lock_guard<std::mutex> lock(mutex_);
             points = emg_[s.bed_id()].on_frame(s);
           }
-          if (points) to_watchers(s.bed_id(), std::make_shared<const std::string>(points->dump()), false, received);
+          if (points)
+            to_watchers(s.bed_id(), std::make_shared<const std::string>(points->dump()), false,
+                        received);
         }
         std::lock_guard<std::mutex> lock(st->mutex);
         auto* sample = const_cast<T*>(&s);
@@ -178,7 +193,8 @@ void Hub::add_reader(const topics::TopicSpec& spec) {
         st->payload.pos = 0;
         if (!st->type.serialize(sample, &st->payload)) return;
         bool urgent = false;
-        if constexpr (std::is_same_v<T, msg::StimulatorStatus> || std::is_same_v<T, msg::RobotStatus>) {
+        if constexpr (std::is_same_v<T, msg::StimulatorStatus> ||
+                      std::is_same_v<T, msg::RobotStatus>) {
           std::uint32_t sig = 0;
           if constexpr (std::is_same_v<T, msg::StimulatorStatus>) {
             bool zero = true;
@@ -186,15 +202,17 @@ void Hub::add_reader(const topics::TopicSpec& spec) {
             sig = (s.armed() ? 1u : 0u) | (s.estop_latched() ? 2u : 0u) | (zero ? 4u : 0u) |
                   (static_cast<std::uint32_t>(s.mode()) << 3);
           } else {
-            sig = (s.armed() ? 1u : 0u) | (s.estop_latched() ? 2u : 0u) | (static_cast<std::uint32_t>(s.mode()) << 2);
+            sig = (s.armed() ? 1u : 0u) | (s.estop_latched() ? 2u : 0u) |
+                  (static_cast<std::uint32_t>(s.mode()) << 2);
           }
           std::lock_guard<std::mutex> lock(mutex_);
-          auto [it, fresh] = safety_signature_.try_emplace(s.bed_id() + "|" + info->spec->name, sig);
+          auto [it, fresh] =
+              safety_signature_.try_emplace(s.bed_id() + "|" + info->spec->name, sig);
           urgent = fresh || it->second != sig;
           it->second = sig;
         }
-        on_cdr(*info->spec, *info, s.bed_id(), st->payload.data, st->payload.length, s.source_timestamp_ns(), received,
-               urgent);
+        on_cdr(*info->spec, *info, s.bed_id(), st->payload.data, st->payload.length,
+               s.source_timestamp_ns(), received, urgent);
       }},
       options_.all_beds);
   readers_.push_back(std::shared_ptr<dds::Reader<T>>(std::move(reader)));
@@ -204,7 +222,8 @@ std::uint32_t Hub::channel_for(const std::string& bed, TopicInfo& info) {
   const auto key = std::make_pair(bed, std::string(info.spec->name));
   const auto it = channels_.find(key);
   if (it != channels_.end()) return it->second;
-  FoxgloveChannel ch{next_channel_++, "/" + bed + "/" + info.spec->name, info.spec->type_name, info.schema};
+  FoxgloveChannel ch{next_channel_++, "/" + bed + "/" + info.spec->name, info.spec->type_name,
+                     info.schema};
   channels_.emplace(key, ch.id);
   channel_list_.push_back(ch);
   // Announce it to every Foxglove viewer of that bed.
@@ -217,8 +236,9 @@ std::uint32_t Hub::channel_for(const std::string& bed, TopicInfo& info) {
   return ch.id;
 }
 
-void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed, const std::uint8_t* data,
-                 std::size_t size, std::int64_t t_ns, std::int64_t received_ns, bool urgent) {
+void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed,
+                 const std::uint8_t* data, std::size_t size, std::int64_t t_ns,
+                 std::int64_t received_ns, bool urgent) {
   std::vector<std::shared_ptr<Client>> foxglove;
   bool watched = false;
   std::uint32_t channel = 0;
@@ -256,27 +276,37 @@ void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::stri
       if (it == c->subscriptions.end()) continue;
       sub = it->second;
     }
-    push(*c, {std::make_shared<const std::string>(foxglove_message(sub, static_cast<std::uint64_t>(now_ns()), data, size)),
+    push(*c, {std::make_shared<const std::string>(
+                  foxglove_message(sub, static_cast<std::uint64_t>(now_ns()), data, size)),
               true, false, received_ns});
   }
-  if (watched) send_page_sample(info, bed, std::vector<std::uint8_t>(data, data + size), t_ns, received_ns);
+  if (watched)
+    send_page_sample(info, bed, std::vector<std::uint8_t>(data, data + size), t_ns, received_ns);
 }
 
-void Hub::send_page_sample(TopicInfo& info, const std::string& bed, const std::vector<std::uint8_t>& cdr,
-                           std::int64_t t_ns, std::int64_t received_ns) {
+void Hub::send_page_sample(TopicInfo& info, const std::string& bed,
+                           const std::vector<std::uint8_t>& cdr, std::int64_t t_ns,
+                           std::int64_t received_ns) {
   nlohmann::json data;
   std::string error;
   if (!info.decoder || !info.decoder->decode(cdr.data(), cdr.size(), data, error)) {
-    if (info.decode_errors++ % 1000 == 0) log_->warn("cannot decode a sample of {}: {}", info.spec->name, error);
+    if (info.decode_errors++ % 1000 == 0)
+      log_->warn("cannot decode a sample of {}: {}", info.spec->name, error);
     return;
   }
-  nlohmann::json m{{"type", "sample"}, {"bed", bed}, {"topic", info.spec->name}, {"t_ns", t_ns}, {"data", std::move(data)}};
-  to_watchers(bed, std::make_shared<const std::string>(m.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)),
+  nlohmann::json m{{"type", "sample"},
+                   {"bed", bed},
+                   {"topic", info.spec->name},
+                   {"t_ns", t_ns},
+                   {"data", std::move(data)}};
+  to_watchers(bed,
+              std::make_shared<const std::string>(
+                  m.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)),
               info.critical, received_ns);
 }
 
-void Hub::to_watchers(const std::string& bed, const std::shared_ptr<const std::string>& text, bool critical,
-                      std::int64_t received_ns) {
+void Hub::to_watchers(const std::string& bed, const std::shared_ptr<const std::string>& text,
+                      bool critical, std::int64_t received_ns) {
   std::vector<std::shared_ptr<Client>> to;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -299,7 +329,8 @@ void Hub::push(Client& c, OutMessage m) {
 void Hub::tick() {
   const auto now = std::chrono::steady_clock::now();
   std::vector<std::tuple<TopicInfo*, std::string, std::vector<std::uint8_t>, std::int64_t>> due;
-  std::vector<std::tuple<std::weak_ptr<Client>, std::int64_t, bool, std::string, std::string>> answers;
+  std::vector<std::tuple<std::weak_ptr<Client>, std::int64_t, bool, std::string, std::string>>
+      answers;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     for (const auto& key : thinner_.due(now)) {
@@ -319,7 +350,8 @@ void Hub::tick() {
       }
       answers.emplace_back(it->second.client, it->second.id, false,
                            "no answer from the coordinator of bed " + it->second.bed +
-                               " within 3 s: the command may not have reached it", "console");
+                               " within 3 s: the command may not have reached it",
+                           "console");
       it = pending_commands_.erase(it);
     }
     for (auto it = pending_estops_.begin(); it != pending_estops_.end();) {
@@ -338,8 +370,10 @@ void Hub::tick() {
         continue;
       }
       answers.emplace_back(it->client, it->id, false,
-                           "emergency stop written " + std::to_string(it->writes) + " times; not confirmed within 3 s: " +
-                               (it->stim_safe ? "" : "no stimulator status at 0 ") + (it->robot_safe ? "" : "no robot status SAFE"),
+                           "emergency stop written " + std::to_string(it->writes) +
+                               " times; not confirmed within 3 s: " +
+                               (it->stim_safe ? "" : "no stimulator status at 0 ") +
+                               (it->robot_safe ? "" : "no robot status SAFE"),
                            "console");
       it = pending_estops_.erase(it);
     }
@@ -363,15 +397,20 @@ void Hub::detach(const std::shared_ptr<Client>& c) {
 std::vector<std::string> Hub::beds() const {
   std::lock_guard<std::mutex> lock(mutex_);
   auto b = view_.beds();
-  if (!options_.all_beds && std::find(b.begin(), b.end(), options_.dds.bed_id) == b.end()) b.push_back(options_.dds.bed_id);
+  if (!options_.all_beds && std::find(b.begin(), b.end(), options_.dds.bed_id) == b.end())
+    b.push_back(options_.dds.bed_id);
   return b;
 }
 
-std::string Hub::issuer(const Viewer& v) const { return "console:" + v.user + "@" + options_.host_name; }
+std::string Hub::issuer(const Viewer& v) const {
+  return "console:" + v.user + "@" + options_.host_name;
+}
 
 void Hub::greet(const std::shared_ptr<Client>& c) {
   if (c->kind == Client::Kind::kFoxglove) {
-    push(*c, {std::make_shared<const std::string>(foxglove_server_info("hybrid-rehab console", session_id_).dump()), false, true, 0});
+    push(*c, {std::make_shared<const std::string>(
+                  foxglove_server_info("hybrid-rehab console", session_id_).dump()),
+              false, true, 0});
     std::vector<FoxgloveChannel> mine;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -382,22 +421,26 @@ void Hub::greet(const std::shared_ptr<Client>& c) {
         }
       }
     }
-    push(*c, {std::make_shared<const std::string>(foxglove_advertise(mine).dump()), false, true, 0});
+    push(*c,
+         {std::make_shared<const std::string>(foxglove_advertise(mine).dump()), false, true, 0});
     return;
   }
   auto beds = this->beds();
   if (!c->viewer.beds.empty()) {
-    beds.erase(std::remove_if(beds.begin(), beds.end(), [&](const std::string& b) { return !c->viewer.holds(b); }), beds.end());
+    beds.erase(std::remove_if(beds.begin(), beds.end(),
+                              [&](const std::string& b) { return !c->viewer.holds(b); }),
+               beds.end());
   }
-  const bool can = c->viewer.role == Role::kTherapist && options_.may_command && !options_.all_beds &&
-                   c->viewer.holds(options_.dds.bed_id);
+  const bool can = c->viewer.role == Role::kTherapist && options_.may_command &&
+                   !options_.all_beds && c->viewer.holds(options_.dds.bed_id);
   nlohmann::json hello{{"type", "hello"},
                        {"user", c->viewer.user},
                        {"role", role_name(c->viewer.role)},
                        {"can_command", can},
                        {"beds", beds},
                        {"bed", nullptr},
-                       {"console_bed", options_.all_beds ? nlohmann::json(nullptr) : nlohmann::json(options_.dds.bed_id)},
+                       {"console_bed", options_.all_beds ? nlohmann::json(nullptr)
+                                                         : nlohmann::json(options_.dds.bed_id)},
                        {"server_time_ns", now_ns()}};
   push(*c, {std::make_shared<const std::string>(hello.dump()), false, true, 0});
 }
@@ -422,11 +465,13 @@ void Hub::audit(Client& c, AuditRecord r) {
   r.user = c.viewer.user;
   r.role = role_name(c.viewer.role);
   r.remote = c.remote;
-  if (!audit_->append(r)) log_->error("audit file: {} (record: {} {} of user {})", audit_->error(), r.event, r.command, r.user);
+  if (!audit_->append(r))
+    log_->error("audit file: {} (record: {} {} of user {})", audit_->error(), r.event, r.command,
+                r.user);
 }
 
-void Hub::answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted, const std::string& text,
-                 const std::string& by) {
+void Hub::answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted,
+                 const std::string& text, const std::string& by) {
   {
     AuditRecord r;
     r.event = "answer";
@@ -436,8 +481,9 @@ void Hub::answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepte
     r.text = text;
     audit(*c, std::move(r));
   }
-  push(*c, {std::make_shared<const std::string>(answer_json(id, accepted, text, by).dump(-1, ' ', false,
-                                                                                          nlohmann::json::error_handler_t::replace)),
+  push(*c, {std::make_shared<const std::string>(
+                answer_json(id, accepted, text, by)
+                    .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)),
             false, true, 0});
 }
 
@@ -454,13 +500,17 @@ void Hub::on_console_frame(const std::shared_ptr<Client>& c, const std::string& 
         audit(*c, std::move(r));
         answer(c, m.id, false, "refused: " + m.error, "console");
       } else {
-        push(*c, {std::make_shared<const std::string>(nlohmann::json{{"type", "error"}, {"text", m.error}}.dump()), false, true, 0});
+        push(*c, {std::make_shared<const std::string>(
+                      nlohmann::json{{"type", "error"}, {"text", m.error}}.dump()),
+                  false, true, 0});
       }
       return;
     case ClientMessage::Kind::kWatch: {
       if (m.watch.bed && !c->viewer.holds(*m.watch.bed)) {
-        push(*c, {std::make_shared<const std::string>(
-                      nlohmann::json{{"type", "error"}, {"text", "user " + c->viewer.user + " may not watch bed " + *m.watch.bed}}.dump()),
+        push(*c, {std::make_shared<const std::string>(nlohmann::json{
+                      {"type", "error"},
+                      {"text", "user " + c->viewer.user + " may not watch bed " +
+                                   *m.watch.bed}}.dump()),
                   false, true, 0});
         return;
       }
@@ -468,8 +518,12 @@ void Hub::on_console_frame(const std::shared_ptr<Client>& c, const std::string& 
       c->watched = m.watch.bed;
       return;
     }
-    case ClientMessage::Kind::kCommand: command(c, m.command); return;
-    case ClientMessage::Kind::kEstop: estop(c, m.estop); return;
+    case ClientMessage::Kind::kCommand:
+      command(c, m.command);
+      return;
+    case ClientMessage::Kind::kEstop:
+      estop(c, m.estop);
+      return;
   }
 }
 
@@ -483,12 +537,15 @@ void Hub::command(const std::shared_ptr<Client>& c, const CommandRequest& r) {
     if (command_has_value(r.command)) a.value = r.value;
     if (r.command == msg::CMD_SET_MANUAL_STIM_MODE) a.detail = manual_mode_name(r.mode);
     if (r.command == msg::CMD_SET_STIM_ACTIVATION)
-      a.detail = r.activation == msg::STIM_ACTIVATION_MANUAL ? "STIM_ACTIVATION_MANUAL" : "STIM_ACTIVATION_AUTOMATIC";
+      a.detail = r.activation == msg::STIM_ACTIVATION_MANUAL ? "STIM_ACTIVATION_MANUAL"
+                                                             : "STIM_ACTIVATION_AUTOMATIC";
     audit(*c, std::move(a));
   }
-  if (const auto why = refuse_command(c->viewer, r.bed, r.command, r.value, options_.may_command && !options_.all_beds,
-                                      options_.dds.bed_id)) {
-    log_->warn("command {} for bed {} from user {} ({}): {}", r.name, r.bed, c->viewer.user, role_name(c->viewer.role), *why);
+  if (const auto why =
+          refuse_command(c->viewer, r.bed, r.command, r.value,
+                         options_.may_command && !options_.all_beds, options_.dds.bed_id)) {
+    log_->warn("command {} for bed {} from user {} ({}): {}", r.name, r.bed, c->viewer.user,
+               role_name(c->viewer.role), *why);
     answer(c, r.id, false, *why, "console");
     return;
   }
@@ -506,13 +563,16 @@ void Hub::command(const std::shared_ptr<Client>& c, const CommandRequest& r) {
     std::lock_guard<std::mutex> lock(pending_mutex_);
     ok = control_writer_->write(s) && control_writer_->counters().matched.load() > 0;
     if (ok) {
-      pending_commands_[s.sequence_number()] =
-          PendingCommand{c, r.id, r.bed, std::chrono::steady_clock::now() + std::chrono::seconds(3)};
+      pending_commands_[s.sequence_number()] = PendingCommand{
+          c, r.id, r.bed, std::chrono::steady_clock::now() + std::chrono::seconds(3)};
     }
   }
-  log_->info("command {} (value {}) for bed {} by user {}: {}", r.name, r.value, r.bed, c->viewer.user,
-             ok ? "written, sequence " + std::to_string(s.sequence_number()) : "not written (no coordinator matched)");
-  if (!ok) answer(c, r.id, false, "refused: no coordinator of bed " + r.bed + " is reachable", "console");
+  log_->info("command {} (value {}) for bed {} by user {}: {}", r.name, r.value, r.bed,
+             c->viewer.user,
+             ok ? "written, sequence " + std::to_string(s.sequence_number())
+                : "not written (no coordinator matched)");
+  if (!ok)
+    answer(c, r.id, false, "refused: no coordinator of bed " + r.bed + " is reachable", "console");
 }
 
 void Hub::estop(const std::shared_ptr<Client>& c, const EstopRequest& r) {
@@ -524,8 +584,9 @@ void Hub::estop(const std::shared_ptr<Client>& c, const EstopRequest& r) {
     a.command = "estop";
     audit(*c, std::move(a));
   };
-  if (const auto why = refuse_command(c->viewer, r.bed, msg::CMD_ESTOP, 0, options_.may_command && !options_.all_beds,
-                                      options_.dds.bed_id)) {
+  if (const auto why =
+          refuse_command(c->viewer, r.bed, msg::CMD_ESTOP, 0,
+                         options_.may_command && !options_.all_beds, options_.dds.bed_id)) {
     log_->warn("emergency stop for bed {} from user {}: {}", r.bed, c->viewer.user, *why);
     record();
     answer(c, r.id, false, *why, "console");
@@ -575,7 +636,8 @@ void Hub::on_stim_status(const msg::StimulatorStatus& s) {
 }
 
 void Hub::on_robot_status(const msg::RobotStatus& s) {
-  if (s.mode() == msg::ROBOT_SAFE && !s.armed()) confirm_estops(s.bed_id(), s.source_timestamp_ns(), false);
+  if (s.mode() == msg::ROBOT_SAFE && !s.armed())
+    confirm_estops(s.bed_id(), s.source_timestamp_ns(), false);
 }
 
 void Hub::confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool stimulator) {
@@ -584,9 +646,11 @@ void Hub::confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool s
     std::lock_guard<std::mutex> lock(pending_mutex_);
     for (auto it = pending_estops_.begin(); it != pending_estops_.end();) {
       // Only a status stamped after the stop was written confirms it.
-      if (it->bed == bed && stamped_ns >= it->written_ns) (stimulator ? it->stim_safe : it->robot_safe) = true;
+      if (it->bed == bed && stamped_ns >= it->written_ns)
+        (stimulator ? it->stim_safe : it->robot_safe) = true;
       if (it->stim_safe && it->robot_safe) {
-        if (auto c = it->client.lock()) done.emplace_back(c, it->id, now_ns() - it->written_ns, it->writes);
+        if (auto c = it->client.lock())
+          done.emplace_back(c, it->id, now_ns() - it->written_ns, it->writes);
         it = pending_estops_.erase(it);
       } else {
         ++it;
@@ -595,8 +659,8 @@ void Hub::confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool s
   }
   for (auto& [c, id, ns, writes] : done) {
     answer(c, id, true,
-           "emergency stop: stimulator at 0 and robot SAFE (" + std::to_string(ns / 1000000) + " ms" +
-               (writes > 1 ? ", written " + std::to_string(writes) + " times" : "") + ")",
+           "emergency stop: stimulator at 0 and robot SAFE (" + std::to_string(ns / 1000000) +
+               " ms" + (writes > 1 ? ", written " + std::to_string(writes) + " times" : "") + ")",
            "bridges");
   }
 }
@@ -608,9 +672,12 @@ void Hub::on_foxglove_frame(const std::shared_ptr<Client>& c, const std::string&
     for (const auto& [sub, channel] : r.subscribe) {
       const auto it = std::find_if(channel_list_.begin(), channel_list_.end(),
                                    [&](const FoxgloveChannel& ch) { return ch.id == channel; });
-      const auto bed = it == channel_list_.end() ? std::string() : it->topic.substr(1, it->topic.find('/', 1) - 1);
+      const auto bed = it == channel_list_.end() ? std::string()
+                                                 : it->topic.substr(1, it->topic.find('/', 1) - 1);
       if (it == channel_list_.end() || !c->viewer.holds(bed)) {
-        push(*c, {std::make_shared<const std::string>(foxglove_status(1, "unknown channel " + std::to_string(channel)).dump()), false, true, 0});
+        push(*c, {std::make_shared<const std::string>(
+                      foxglove_status(1, "unknown channel " + std::to_string(channel)).dump()),
+                  false, true, 0});
         continue;
       }
       std::lock_guard<std::mutex> cl(c->mutex);
@@ -627,7 +694,8 @@ void Hub::on_foxglove_frame(const std::shared_ptr<Client>& c, const std::string&
     }
     return;
   }
-  push(*c, {std::make_shared<const std::string>(foxglove_status(2, r.error).dump()), false, true, 0});
+  push(*c,
+       {std::make_shared<const std::string>(foxglove_status(2, r.error).dump()), false, true, 0});
 }
 
 void Hub::frame_sent(std::int64_t received_steady_ns) {
@@ -649,7 +717,9 @@ HubStats Hub::stats() const {
     s.viewers = clients_.size();
     for (const auto& c : clients_) s.dropped += c->outbox.dropped_total();
     s.latency_count = latency_count_;
-    l.assign(latencies_ns_.begin(), latencies_ns_.begin() + static_cast<std::ptrdiff_t>(std::min<std::uint64_t>(latency_count_, latencies_ns_.size())));
+    l.assign(latencies_ns_.begin(),
+             latencies_ns_.begin() + static_cast<std::ptrdiff_t>(std::min<std::uint64_t>(
+                                         latency_count_, latencies_ns_.size())));
   }
   if (!l.empty()) {
     std::sort(l.begin(), l.end());

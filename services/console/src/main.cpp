@@ -87,29 +87,39 @@ int add_user(const cli::ArgParser& args) {
 }
 
 int run(int argc, char** argv) {
-  cli::ArgParser args("console",
-                      "The therapist console: a web page (HTTP or HTTPS + WebSocket) of one bed or of every bed,\n"
-                      "and the Foxglove WebSocket protocol; users log in against a credentials file.\n"
-                      "  console --add-user FILE NAME --role therapist|observer [--beds b1,b2]  (password on stdin)");
+  cli::ArgParser args(
+      "console",
+      "The therapist console: a web page (HTTP or HTTPS + WebSocket) of one bed or of every bed,\n"
+      "and the Foxglove WebSocket protocol; users log in against a credentials file.\n"
+      "  console --add-user FILE NAME --role therapist|observer [--beds b1,b2]  (password on "
+      "stdin)");
   node::add_service_options(args, false);
-  args.option("--role", "ROLE", "therapist (may command its bed; DDS identity therapist.<bed>) or observer\n"
-                                "(read-only; observer.<bed>); with --add-user: the user's role");
+  args.option("--role", "ROLE",
+              "therapist (may command its bed; DDS identity therapist.<bed>) or observer\n"
+              "(read-only; observer.<bed>); with --add-user: the user's role");
   args.flag("--all-beds", "every bed of the domain, read-only (DDS identity monitor)");
   args.option("--users", "FILE", "credentials file (console --add-user)");
   args.option("--port", "N", "TCP port (0: any free one)");
-  args.option("--bind", "ADDR", "address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)");
+  args.option("--bind", "ADDR",
+              "address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)");
   args.flag("--foxglove", "also serve the Foxglove WebSocket protocol at /foxglove (read-only)");
-  args.option("--tls-cert", "FILE", "HTTPS: certificate chain (PEM), e.g. from `rehab security console-cert`");
+  args.option("--tls-cert", "FILE",
+              "HTTPS: certificate chain (PEM), e.g. from `rehab security console-cert`");
   args.option("--tls-key", "FILE", "HTTPS: private key (PEM)");
-  args.option("--audit", "FILE", "append every command, emergency stop and answer (refusals included) to FILE,\n"
-                                 "one JSON line each, fsynced ({bed}: the bed's id)");
-  args.option("--web-root", "DIR", "the page's files (default: the checkout's services/console/web)");
+  args.option("--audit", "FILE",
+              "append every command, emergency stop and answer (refusals included) to FILE,\n"
+              "one JSON line each, fsynced ({bed}: the bed's id)");
+  args.option("--web-root", "DIR",
+              "the page's files (default: the checkout's services/console/web)");
   args.option("--add-user", "FILE", "add or replace user NAME in the credentials FILE and exit");
-  args.option("--beds", "LIST", "with --add-user: the beds the user holds (default: every bed)", std::string(""));
+  args.option("--beds", "LIST", "with --add-user: the beds the user holds (default: every bed)",
+              std::string(""));
   args.positional("NAME", "with --add-user: the user's name", false);
   if (!args.parse(argc, argv)) return 0;
   if (args.has("--add-user")) return add_user(args);
-  if (args.has("NAME")) throw cli::UsageError("unexpected argument '" + args.get("NAME") + "' (NAME goes with --add-user)");
+  if (args.has("NAME"))
+    throw cli::UsageError("unexpected argument '" + args.get("NAME") +
+                          "' (NAME goes with --add-user)");
 
   auto cfg = load_config(args.get("--config"));
   if (args.has("--bind")) cfg.bind = args.get("--bind");
@@ -123,10 +133,12 @@ int run(int argc, char** argv) {
   if (args.has("--audit")) cfg.audit = args.get("--audit");
   const auto role = console::role_from(cfg.role);
   if (!role) throw cli::UsageError("--role must be therapist or observer, not '" + cfg.role + "'");
-  if (cfg.users.empty()) throw cli::UsageError("--users FILE is required (create it with console --add-user)");
+  if (cfg.users.empty())
+    throw cli::UsageError("--users FILE is required (create it with console --add-user)");
   auto users = console::load_credentials(cfg.users);
   if (users.empty()) throw cli::UsageError(cfg.users + ": no users");
-  const std::string web_root = args.has("--web-root") ? args.get("--web-root") : REHAB_CONSOLE_WEB_ROOT;
+  const std::string web_root =
+      args.has("--web-root") ? args.get("--web-root") : REHAB_CONSOLE_WEB_ROOT;
   const auto uplot = (std::filesystem::path(web_root) / "node_modules" / "uplot" / "dist").string();
   if (!std::filesystem::is_regular_file(std::filesystem::path(web_root) / "index.html")) {
     throw cli::UsageError("--web-root " + web_root + ": no index.html");
@@ -142,21 +154,26 @@ int run(int argc, char** argv) {
   ho.dds = node::participant_options(args, "console");
   // Started by `rehab launch` as a command: its security comes from the launcher's environment.
   if (!args.get_flag("--insecure") && !args.has("--security") && !args.has("--identity")) {
-    if (const char* env = std::getenv("REHAB_INSECURE"); env != nullptr && std::string(env) == "1") {
+    if (const char* env = std::getenv("REHAB_INSECURE");
+        env != nullptr && std::string(env) == "1") {
       ho.dds.insecure = true;
       ho.dds.identity.clear();
       log->warn("{}", security::kInsecureWarning);
     }
   }
   const char* env_identity = std::getenv("REHAB_IDENTITY");
-  const bool identity_given = args.has("--identity") || (env_identity != nullptr && *env_identity != '\0');
+  const bool identity_given =
+      args.has("--identity") || (env_identity != nullptr && *env_identity != '\0');
   if (!args.has("--identity") && identity_given) ho.dds.identity = env_identity;
   ho.all_beds = cfg.all_beds;
   ho.foxglove = cfg.foxglove;
   // The DDS identity decides what it may do, whatever its users may: a therapist station may
   // command its bed; an observer, or a console of every bed (monitor), may not.
   if (!identity_given) {
-    ho.dds.identity = cfg.all_beds ? "monitor" : (*role == console::Role::kTherapist ? "therapist." : "observer.") + ho.dds.bed_id;
+    ho.dds.identity =
+        cfg.all_beds
+            ? "monitor"
+            : (*role == console::Role::kTherapist ? "therapist." : "observer.") + ho.dds.bed_id;
   }
   ho.may_command = !cfg.all_beds && *role == console::Role::kTherapist;
   char host[128] = {0};
@@ -168,7 +185,9 @@ int run(int argc, char** argv) {
     const auto parent = std::filesystem::path(cfg.audit).parent_path();
     std::error_code ec;
     if (!parent.empty()) std::filesystem::create_directories(parent, ec);
-    if (ec) throw std::runtime_error("audit file " + cfg.audit + ": cannot create " + parent.string() + ": " + ec.message());
+    if (ec)
+      throw std::runtime_error("audit file " + cfg.audit + ": cannot create " + parent.string() +
+                               ": " + ec.message());
     ho.audit_file = cfg.audit;
   }
   console::Hub hub(ho, log);
@@ -192,11 +211,13 @@ int run(int argc, char** argv) {
     server->start();
   }
   const std::string scheme = server->tls() ? "https" : "http";
-  std::printf("console: listening on %s://%s:%d/ (bed %s, role %s%s%s)\n", scheme.c_str(), cfg.bind.c_str(), server->port(),
-              cfg.all_beds ? "*" : ho.dds.bed_id.c_str(), cfg.role.c_str(), cfg.foxglove ? ", Foxglove at /foxglove" : "",
+  std::printf("console: listening on %s://%s:%d/ (bed %s, role %s%s%s)\n", scheme.c_str(),
+              cfg.bind.c_str(), server->port(), cfg.all_beds ? "*" : ho.dds.bed_id.c_str(),
+              cfg.role.c_str(), cfg.foxglove ? ", Foxglove at /foxglove" : "",
               ho.dds.insecure ? ", DDS Security OFF" : "");
   std::fflush(stdout);
-  log->info("{} users; DDS identity {}{}", auth.user_count(), ho.dds.insecure ? "(none: insecure)" : ho.dds.identity,
+  log->info("{} users; DDS identity {}{}", auth.user_count(),
+            ho.dds.insecure ? "(none: insecure)" : ho.dds.identity,
             ho.may_command ? ", may command" : ", read-only");
   if (!ho.audit_file.empty()) log->info("audit file {}", ho.audit_file);
   // No heartbeat of its own: a therapist station's or an observer's DDS permissions allow it no

@@ -23,8 +23,8 @@ bool Outbox::push(OutMessage m) {
     ++dropped_total_;
     return true;
   }
-  while (display_count_ > 0 &&
-         (display_count_ + 1 > limits_.display_messages || display_bytes_ + size > limits_.display_bytes)) {
+  while (display_count_ > 0 && (display_count_ + 1 > limits_.display_messages ||
+                                display_bytes_ + size > limits_.display_bytes)) {
     for (auto it = queue_.begin(); it != queue_.end(); ++it) {
       if (it->critical) continue;
       display_bytes_ -= it->data ? it->data->size() : 0;

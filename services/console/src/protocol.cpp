@@ -11,15 +11,17 @@ namespace rehab::console {
 namespace {
 
 const char* phase_enum_name(msg::SessionPhase p) {
-  static const char* names[] = {"PHASE_IDLE",     "PHASE_RUNNING",  "PHASE_RETURNING",   "PHASE_PAUSED",
-                                "PHASE_FAULTED",  "PHASE_ESTOPPED", "PHASE_FINISHED",    "PHASE_STOPPED",
-                                "PHASE_CALIBRATING", "PHASE_CALIBRATION_FAILED"};
+  static const char* names[] = {
+      "PHASE_IDLE",        "PHASE_RUNNING",           "PHASE_RETURNING", "PHASE_PAUSED",
+      "PHASE_FAULTED",     "PHASE_ESTOPPED",          "PHASE_FINISHED",  "PHASE_STOPPED",
+      "PHASE_CALIBRATING", "PHASE_CALIBRATION_FAILED"};
   const auto i = static_cast<unsigned>(p);
   return i < sizeof(names) / sizeof(names[0]) ? names[i] : "?";
 }
 
 const char* aan_enum_name(msg::AanState s) {
-  static const char* names[] = {"AAN_NONE", "AAN_VOL", "AAN_FES_TRIG", "AAN_FES_AUTO", "AAN_FES_MECH"};
+  static const char* names[] = {"AAN_NONE", "AAN_VOL", "AAN_FES_TRIG", "AAN_FES_AUTO",
+                                "AAN_FES_MECH"};
   const auto i = static_cast<unsigned>(s);
   return i < sizeof(names) / sizeof(names[0]) ? names[i] : "?";
 }
@@ -62,11 +64,16 @@ bool command_has_value(msg::ControlCommand command) {
 
 const char* manual_mode_name(msg::StimMode m) {
   switch (m) {
-    case msg::STIM_OFF: return "STIM_OFF";
-    case msg::STIM_RELAX: return "STIM_RELAX";
-    case msg::STIM_MASSAGE: return "STIM_MASSAGE";
-    case msg::STIM_PAIN_RELIEF: return "STIM_PAIN_RELIEF";
-    case msg::STIM_FES: return "STIM_FES";
+    case msg::STIM_OFF:
+      return "STIM_OFF";
+    case msg::STIM_RELAX:
+      return "STIM_RELAX";
+    case msg::STIM_MASSAGE:
+      return "STIM_MASSAGE";
+    case msg::STIM_PAIN_RELIEF:
+      return "STIM_PAIN_RELIEF";
+    case msg::STIM_FES:
+      return "STIM_FES";
   }
   return "?";
 }
@@ -172,19 +179,25 @@ ClientMessage parse_client_message(const std::string& text) {
                             ? manual_mode_from_name(j["mode"].get<std::string>())
                             : std::nullopt;
       if (!mode) {
-        m.error = "command set_stim_mode: 'mode' must be STIM_OFF, STIM_RELAX, STIM_MASSAGE or STIM_PAIN_RELIEF";
+        m.error =
+            "command set_stim_mode: 'mode' must be STIM_OFF, STIM_RELAX, STIM_MASSAGE or "
+            "STIM_PAIN_RELIEF";
         return m;
       }
       c.mode = *mode;
     }
     if (c.command == msg::CMD_SET_STIM_ACTIVATION) {
-      const std::string a = j.contains("activation") && j["activation"].is_string() ? j["activation"].get<std::string>() : "";
+      const std::string a = j.contains("activation") && j["activation"].is_string()
+                                ? j["activation"].get<std::string>()
+                                : "";
       if (a == "STIM_ACTIVATION_AUTOMATIC") {
         c.activation = msg::STIM_ACTIVATION_AUTOMATIC;
       } else if (a == "STIM_ACTIVATION_MANUAL") {
         c.activation = msg::STIM_ACTIVATION_MANUAL;
       } else {
-        m.error = "command set_stim_activation: 'activation' must be STIM_ACTIVATION_AUTOMATIC or STIM_ACTIVATION_MANUAL";
+        m.error =
+            "command set_stim_activation: 'activation' must be STIM_ACTIVATION_AUTOMATIC or "
+            "STIM_ACTIVATION_MANUAL";
         return m;
       }
     }
@@ -199,13 +212,16 @@ bool Viewer::holds(const std::string& bed) const {
   return beds.empty() || std::find(beds.begin(), beds.end(), bed) != beds.end();
 }
 
-std::optional<std::string> refuse_command(const Viewer& v, const std::string& bed, msg::ControlCommand c, double value,
-                                          bool console_may_command, const std::string& console_bed) {
+std::optional<std::string> refuse_command(const Viewer& v, const std::string& bed,
+                                          msg::ControlCommand c, double value,
+                                          bool console_may_command,
+                                          const std::string& console_bed) {
   if (v.role != Role::kTherapist) return "refused: user " + v.user + " is an observer (read-only)";
   if (!v.beds.empty() && std::find(v.beds.begin(), v.beds.end(), bed) == v.beds.end()) {
     return "refused: user " + v.user + " holds no therapist role for bed " + bed;
   }
-  if (!console_may_command) return "refused: this console is read-only (its DDS identity may not command)";
+  if (!console_may_command)
+    return "refused: this console is read-only (its DDS identity may not command)";
   if (bed != console_bed) return "refused: this console commands bed " + console_bed + " only";
   const auto range = [&](double lo, double hi, const char* what) -> std::optional<std::string> {
     if (value >= lo && value <= hi) return std::nullopt;
@@ -214,15 +230,21 @@ std::optional<std::string> refuse_command(const Viewer& v, const std::string& be
     return std::string(b);
   };
   switch (c) {
-    case msg::CMD_SET_VELOCITY_THRESHOLD_MM_S: return range(0.1, 1000, "velocity threshold (mm/s)");
-    case msg::CMD_SET_WAIT_LIMIT_S: return range(0.1, 600, "wait limit (s)");
-    case msg::CMD_SET_EMG_THRESHOLD_SCALE: return range(0.05, 20, "EMG threshold scale");
-    case msg::CMD_SET_PAIN_THRESHOLD: return range(0, 10, "pain threshold");
-    default: return std::nullopt;
+    case msg::CMD_SET_VELOCITY_THRESHOLD_MM_S:
+      return range(0.1, 1000, "velocity threshold (mm/s)");
+    case msg::CMD_SET_WAIT_LIMIT_S:
+      return range(0.1, 600, "wait limit (s)");
+    case msg::CMD_SET_EMG_THRESHOLD_SCALE:
+      return range(0.05, 20, "EMG threshold scale");
+    case msg::CMD_SET_PAIN_THRESHOLD:
+      return range(0, 10, "pain threshold");
+    default:
+      return std::nullopt;
   }
 }
 
-nlohmann::json answer_json(std::int64_t id, bool accepted, const std::string& text, const std::string& by) {
+nlohmann::json answer_json(std::int64_t id, bool accepted, const std::string& text,
+                           const std::string& by) {
   return {{"type", "answer"}, {"id", id}, {"accepted", accepted}, {"text", text}, {"by", by}};
 }
 
@@ -276,7 +298,8 @@ nlohmann::json ClinicView::overview(Clock::time_point now) const {
       e["pain"] = s.pain() < 0 ? nlohmann::json(nullptr) : nlohmann::json(s.pain());
       e["pain_threshold"] = s.pain_threshold();
       e["estop_engaged"] = s.estop_engaged();
-      e["age_ms"] = std::chrono::duration_cast<std::chrono::milliseconds>(now - b.state_seen).count();
+      e["age_ms"] =
+          std::chrono::duration_cast<std::chrono::milliseconds>(now - b.state_seen).count();
     } else {
       e["phase"] = nullptr;
       e["age_ms"] = nullptr;
@@ -289,8 +312,10 @@ nlohmann::json ClinicView::overview(Clock::time_point now) const {
 std::optional<nlohmann::json> EmgDecimator::on_frame(const msg::EmgFrame& f) {
   const unsigned n = f.channel_count();
   const std::size_t per = f.samples_per_channel();
-  if (n == 0 || n > 8 || per == 0 || f.samples_uv().size() != per * n || !(f.sample_rate_hz() > 0)) return std::nullopt;
-  if (f.sample_rate_hz() != rate_ || n != channels_ || f.first_sample_index() != next_index_ || batch_start_ns_ < 0) {
+  if (n == 0 || n > 8 || per == 0 || f.samples_uv().size() != per * n || !(f.sample_rate_hz() > 0))
+    return std::nullopt;
+  if (f.sample_rate_hz() != rate_ || n != channels_ || f.first_sample_index() != next_index_ ||
+      batch_start_ns_ < 0) {
     rate_ = f.sample_rate_hz();
     channels_ = n;
     bucket_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(rate_ / max_points_)));
@@ -305,7 +330,8 @@ std::optional<nlohmann::json> EmgDecimator::on_frame(const msg::EmgFrame& f) {
   for (std::size_t i = 0; i < per; ++i) {
     for (unsigned c = 0; c < n; ++c) {
       const float v = x[i * n + c];
-      if (in_bucket_ == 0 || std::fabs(v) > std::fabs(peak_[c])) peak_[c] = std::isfinite(v) ? v : 0.0f;
+      if (in_bucket_ == 0 || std::fabs(v) > std::fabs(peak_[c]))
+        peak_[c] = std::isfinite(v) ? v : 0.0f;
     }
     if (++in_bucket_ == bucket_) {
       for (unsigned c = 0; c < n; ++c) points_[c].push_back(peak_[c]);
@@ -314,12 +340,9 @@ std::optional<nlohmann::json> EmgDecimator::on_frame(const msg::EmgFrame& f) {
   }
   const auto frame_end_ns = f.source_timestamp_ns() + static_cast<std::int64_t>(1e9 * per / rate_);
   if (frame_end_ns < next_flush_ns_ || points_[0].empty()) return std::nullopt;
-  nlohmann::json out{{"type", "emg"},
-                     {"bed", f.bed_id()},
-                     {"t_ns", batch_start_ns_},
-                     {"rate_hz", rate_ / static_cast<double>(bucket_)},
-                     {"channel_count", n},
-                     {"samples", points_}};
+  nlohmann::json out{{"type", "emg"},           {"bed", f.bed_id()},
+                     {"t_ns", batch_start_ns_}, {"rate_hz", rate_ / static_cast<double>(bucket_)},
+                     {"channel_count", n},      {"samples", points_}};
   for (auto& p : points_) p.clear();
   // The next batch starts at the first sample of the next bucket.
   batch_start_ns_ = frame_end_ns - static_cast<std::int64_t>(1e9 * in_bucket_ / rate_);
@@ -378,8 +401,8 @@ nlohmann::json foxglove_advertise(const std::vector<FoxgloveChannel>& channels) 
   return {{"op", "advertise"}, {"channels", std::move(list)}};
 }
 
-std::string foxglove_message(std::uint32_t subscription, std::uint64_t receive_ns, const std::uint8_t* data,
-                             std::size_t size) {
+std::string foxglove_message(std::uint32_t subscription, std::uint64_t receive_ns,
+                             const std::uint8_t* data, std::size_t size) {
   std::string out(1 + 4 + 8 + size, '\0');
   out[0] = 0x01;
   for (int i = 0; i < 4; ++i) out[1 + i] = static_cast<char>((subscription >> (8 * i)) & 0xff);
@@ -411,7 +434,8 @@ FoxgloveRequest parse_foxglove_request(const std::string& text) {
       return r;
     }
     for (const auto& s : j["subscriptions"]) {
-      if (!s.is_object() || !s.contains("id") || !s.contains("channelId") || !u32(s["id"]) || !u32(s["channelId"])) {
+      if (!s.is_object() || !s.contains("id") || !s.contains("channelId") || !u32(s["id"]) ||
+          !u32(s["channelId"])) {
         r.error = "subscribe: each subscription needs an unsigned 'id' and 'channelId'";
         return r;
       }

@@ -7,7 +7,6 @@
 #include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
 #include <boost/beast/websocket/ssl.hpp>
-
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -46,9 +45,13 @@ std::string mime_of(const std::string& path) {
 // A file under `root` named by a request path's remainder: only [A-Za-z0-9._-/], no "..", no
 // leading "/"; "" when it is not one.
 std::string file_under(const std::string& root, const std::string& rest) {
-  if (root.empty() || rest.empty() || rest.size() > 200 || rest.front() == '/' || rest.find("..") != std::string::npos) return "";
+  if (root.empty() || rest.empty() || rest.size() > 200 || rest.front() == '/' ||
+      rest.find("..") != std::string::npos)
+    return "";
   for (const char c : rest) {
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-' || c == '/')) return "";
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-' ||
+          c == '/'))
+      return "";
   }
   const auto p = std::filesystem::path(root) / rest;
   std::error_code ec;
@@ -66,7 +69,8 @@ std::string cookie_token(const Request& req) {
     while (at < header.size() && (header[at] == ' ' || header[at] == ';')) ++at;
     if (header.compare(at, key.size(), key) == 0) {
       const auto end = header.find(';', at);
-      return header.substr(at + key.size(), end == std::string::npos ? std::string::npos : end - at - key.size());
+      return header.substr(at + key.size(),
+                           end == std::string::npos ? std::string::npos : end - at - key.size());
     }
     const auto next = header.find(';', at);
     if (next == std::string::npos) break;
@@ -129,7 +133,8 @@ struct Server::Impl {
     res.set("X-Frame-Options", "DENY");
     res.set("Referrer-Policy", "no-referrer");
     res.set("Content-Security-Policy",
-            "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+            "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src "
+            "'self' data:; "
             "connect-src 'self' ws: wss:; frame-ancestors 'none'");
     if (tls) res.set("Strict-Transport-Security", "max-age=31536000");
   }
@@ -139,7 +144,8 @@ struct Server::Impl {
             {"role", role_name(s.role)},
             {"beds", s.beds},
             {"can_command", s.role == Role::kTherapist && hub.may_command() && !hub.all_beds() &&
-                                (s.beds.empty() || std::find(s.beds.begin(), s.beds.end(), hub.bed()) != s.beds.end())}};
+                                (s.beds.empty() || std::find(s.beds.begin(), s.beds.end(),
+                                                             hub.bed()) != s.beds.end())}};
   }
 
   Response handle(const Request& req) {
@@ -149,43 +155,53 @@ struct Server::Impl {
         return json_response(req, http::status::ok, {{"ok", true}, {"beds", hub.beds()}});
       }
       if (path == "/api/login") {
-        if (req.method() != http::verb::post) return json_response(req, http::status::method_not_allowed, {{"error", "POST only"}});
+        if (req.method() != http::verb::post)
+          return json_response(req, http::status::method_not_allowed, {{"error", "POST only"}});
         nlohmann::json body;
         try {
           body = nlohmann::json::parse(req.body());
         } catch (const nlohmann::json::exception&) {
-          return json_response(req, http::status::bad_request, {{"error", "the body must be JSON {\"user\", \"password\"}"}});
+          return json_response(req, http::status::bad_request,
+                               {{"error", "the body must be JSON {\"user\", \"password\"}"}});
         }
-        if (!body.is_object() || !body.contains("user") || !body["user"].is_string() || !body.contains("password") ||
-            !body["password"].is_string()) {
-          return json_response(req, http::status::bad_request, {{"error", "'user' and 'password' must be strings"}});
+        if (!body.is_object() || !body.contains("user") || !body["user"].is_string() ||
+            !body.contains("password") || !body["password"].is_string()) {
+          return json_response(req, http::status::bad_request,
+                               {{"error", "'user' and 'password' must be strings"}});
         }
         LoginSession s;
         const auto user = body["user"].get<std::string>();
-        const auto r = auth.login(user, body["password"].get<std::string>(), s, std::chrono::steady_clock::now());
+        const auto r = auth.login(user, body["password"].get<std::string>(), s,
+                                  std::chrono::steady_clock::now());
         if (r == Authenticator::Result::kLockedOut) {
-          log->warn("log-in of '{}' refused: locked out after repeated failures", user.substr(0, 64));
-          return json_response(req, http::status::too_many_requests,
-                               {{"error", "too many failed log-ins for this user: try again in a minute"}});
+          log->warn("log-in of '{}' refused: locked out after repeated failures",
+                    user.substr(0, 64));
+          return json_response(
+              req, http::status::too_many_requests,
+              {{"error", "too many failed log-ins for this user: try again in a minute"}});
         }
         if (r != Authenticator::Result::kOk) {
           log->warn("log-in of '{}' refused: wrong user name or password", user.substr(0, 64));
-          return json_response(req, http::status::unauthorized, {{"error", "wrong user name or password"}});
+          return json_response(req, http::status::unauthorized,
+                               {{"error", "wrong user name or password"}});
         }
         log->info("user {} logged in ({})", s.user, role_name(s.role));
         auto out = me(s);
         out["token"] = s.token;
         auto res = json_response(req, http::status::ok, out);
-        res.set(http::field::set_cookie, std::string(kCookie) + "=" + s.token + "; HttpOnly; SameSite=Strict; Path=/" +
+        res.set(http::field::set_cookie, std::string(kCookie) + "=" + s.token +
+                                             "; HttpOnly; SameSite=Strict; Path=/" +
                                              (tls ? "; Secure" : ""));
         return res;
       }
       if (path == "/api/logout") {
-        if (req.method() != http::verb::post) return json_response(req, http::status::method_not_allowed, {{"error", "POST only"}});
+        if (req.method() != http::verb::post)
+          return json_response(req, http::status::method_not_allowed, {{"error", "POST only"}});
         const auto token = cookie_token(req);
         if (!token.empty()) auth.logout(token);
         auto res = json_response(req, http::status::ok, {{"ok", true}});
-        res.set(http::field::set_cookie, std::string(kCookie) + "=; Max-Age=0; HttpOnly; SameSite=Strict; Path=/");
+        res.set(http::field::set_cookie,
+                std::string(kCookie) + "=; Max-Age=0; HttpOnly; SameSite=Strict; Path=/");
         return res;
       }
       if (path == "/api/me" || path == "/api/stats") {
@@ -213,7 +229,9 @@ struct Server::Impl {
       } else if (path.rfind("/vendor/uplot/", 0) == 0) {
         file = file_under(opt.uplot_dist, path.substr(14));
       }
-      if (file.empty()) return json_response(req, http::status::not_found, {{"error", "not found: " + path.substr(0, 200)}});
+      if (file.empty())
+        return json_response(req, http::status::not_found,
+                             {{"error", "not found: " + path.substr(0, 200)}});
       std::ifstream in(file, std::ios::binary);
       std::stringstream ss;
       ss << in.rdbuf();
@@ -236,18 +254,25 @@ struct Server::Impl {
 template <class Stream>
 class WsSession : public std::enable_shared_from_this<WsSession<Stream>> {
  public:
-  WsSession(Stream&& stream, Server::Impl& s, std::shared_ptr<Client> client, std::string subprotocol)
-      : ws_(std::move(stream)), s_(s), client_(std::move(client)), subprotocol_(std::move(subprotocol)) {}
+  WsSession(Stream&& stream, Server::Impl& s, std::shared_ptr<Client> client,
+            std::string subprotocol)
+      : ws_(std::move(stream)),
+        s_(s),
+        client_(std::move(client)),
+        subprotocol_(std::move(subprotocol)) {}
   ~WsSession() { s_.hub.detach(client_); }
 
   void run(Request req) {
-    ws_.set_option(websocket::stream_base::timeout{std::chrono::seconds(10), std::chrono::seconds(20), true});
-    ws_.set_option(websocket::stream_base::decorator([proto = subprotocol_](websocket::response_type& res) {
-      res.set(http::field::server, "hybrid-rehab console");
-      if (!proto.empty()) res.set(http::field::sec_websocket_protocol, proto);
-    }));
+    ws_.set_option(
+        websocket::stream_base::timeout{std::chrono::seconds(10), std::chrono::seconds(20), true});
+    ws_.set_option(
+        websocket::stream_base::decorator([proto = subprotocol_](websocket::response_type& res) {
+          res.set(http::field::server, "hybrid-rehab console");
+          if (!proto.empty()) res.set(http::field::sec_websocket_protocol, proto);
+        }));
     ws_.read_message_max(64 * 1024);
-    ws_.async_accept(req, beast::bind_front_handler(&WsSession::on_accept, this->shared_from_this()));
+    ws_.async_accept(req,
+                     beast::bind_front_handler(&WsSession::on_accept, this->shared_from_this()));
   }
 
  private:
@@ -264,7 +289,10 @@ class WsSession : public std::enable_shared_from_this<WsSession<Stream>> {
     do_read();
   }
 
-  void do_read() { ws_.async_read(buffer_, beast::bind_front_handler(&WsSession::on_read, this->shared_from_this())); }
+  void do_read() {
+    ws_.async_read(buffer_,
+                   beast::bind_front_handler(&WsSession::on_read, this->shared_from_this()));
+  }
 
   void on_read(beast::error_code ec, std::size_t) {
     if (ec) {
@@ -290,23 +318,28 @@ class WsSession : public std::enable_shared_from_this<WsSession<Stream>> {
     if (client_->outbox.closed()) {
       // Its must-arrive messages overflowed: a viewer this far behind is closed.
       finished_ = true;
-      s_.log->warn("viewer {} stalled (its queue of messages that are never dropped overflowed): closed",
-                   client_->viewer.user);
+      s_.log->warn(
+          "viewer {} stalled (its queue of messages that are never dropped overflowed): closed",
+          client_->viewer.user);
       s_.hub.detach(client_);
       beast::get_lowest_layer(ws_).close();
       return;
     }
-    const auto dropped = client_->kind == Client::Kind::kConsole ? client_->outbox.take_dropped() : 0;
+    const auto dropped =
+        client_->kind == Client::Kind::kConsole ? client_->outbox.take_dropped() : 0;
     if (dropped > 0) {
-      current_ = OutMessage{std::make_shared<const std::string>(
-                                nlohmann::json{{"type", "dropped"}, {"count", dropped}, {"total", client_->outbox.dropped_total()}}.dump()),
-                            false, true, 0};
+      current_ = OutMessage{
+          std::make_shared<const std::string>(nlohmann::json{
+              {"type", "dropped"}, {"count", dropped}, {"total", client_->outbox.dropped_total()}}
+                                                  .dump()),
+          false, true, 0};
     } else if (!client_->outbox.pop(current_)) {
       return;
     }
     writing_ = true;
     ws_.text(!current_.binary);
-    ws_.async_write(net::buffer(*current_.data), beast::bind_front_handler(&WsSession::on_write, this->shared_from_this()));
+    ws_.async_write(net::buffer(*current_.data),
+                    beast::bind_front_handler(&WsSession::on_write, this->shared_from_this()));
   }
 
   void on_write(beast::error_code ec, std::size_t) {
@@ -339,10 +372,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   void run() {
     if constexpr (std::is_same_v<Stream, TlsStream>) {
       beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(10));
-      stream_.async_handshake(ssl::stream_base::server, [self = this->shared_from_this()](beast::error_code ec) {
-        if (ec) return;
-        self->do_read();
-      });
+      stream_.async_handshake(ssl::stream_base::server,
+                              [self = this->shared_from_this()](beast::error_code ec) {
+                                if (ec) return;
+                                self->do_read();
+                              });
     } else {
       do_read();
     }
@@ -354,7 +388,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     parser_->header_limit(16 * 1024);
     parser_->body_limit(16 * 1024);
     beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));
-    http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::on_read, this->shared_from_this()));
+    http::async_read(stream_, buffer_, *parser_,
+                     beast::bind_front_handler(&HttpSession::on_read, this->shared_from_this()));
   }
 
   void on_read(beast::error_code ec, std::size_t) {
@@ -363,11 +398,12 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     Request req = parser_->release();
     if (websocket::is_upgrade(req)) return upgrade(std::move(req));
     res_ = std::make_shared<Response>(s_.handle(req));
-    http::async_write(stream_, *res_, [self = this->shared_from_this()](beast::error_code e, std::size_t) {
-      if (e) return;
-      if (self->res_->need_eof()) return self->close();
-      self->do_read();
-    });
+    http::async_write(stream_, *res_,
+                      [self = this->shared_from_this()](beast::error_code e, std::size_t) {
+                        if (e) return;
+                        if (self->res_->need_eof()) return self->close();
+                        self->do_read();
+                      });
   }
 
   void refuse(const Request& req, http::status status, const std::string& why) {
@@ -375,26 +411,32 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     s_.secure_headers(*res_);
     res_->keep_alive(false);
     res_->prepare_payload();
-    http::async_write(stream_, *res_, [self = this->shared_from_this()](beast::error_code, std::size_t) { self->close(); });
+    http::async_write(
+        stream_, *res_,
+        [self = this->shared_from_this()](beast::error_code, std::size_t) { self->close(); });
   }
 
   void upgrade(Request req) {
     const auto path = path_of(std::string(req.target()));
     const bool foxglove = path == "/foxglove";
-    if (path != "/ws" && !foxglove) return refuse(req, http::status::not_found, "no WebSocket at " + path.substr(0, 100));
-    if (foxglove && !s_.opt.foxglove) return refuse(req, http::status::not_found, "the Foxglove WebSocket is off (--foxglove)");
+    if (path != "/ws" && !foxglove)
+      return refuse(req, http::status::not_found, "no WebSocket at " + path.substr(0, 100));
+    if (foxglove && !s_.opt.foxglove)
+      return refuse(req, http::status::not_found, "the Foxglove WebSocket is off (--foxglove)");
     // A page of another site may not use a therapist's log-in (cross-site WebSocket hijacking).
     if (const auto origin = req.find(http::field::origin); origin != req.end()) {
       const std::string o(origin->value());
       const auto host = req.find(http::field::host);
       const auto scheme_end = o.find("://");
-      if (host == req.end() || scheme_end == std::string::npos || o.substr(scheme_end + 3) != std::string(host->value())) {
+      if (host == req.end() || scheme_end == std::string::npos ||
+          o.substr(scheme_end + 3) != std::string(host->value())) {
         s_.log->warn("WebSocket from origin {} refused (not this console)", o.substr(0, 100));
         return refuse(req, http::status::forbidden, "cross-origin WebSocket refused");
       }
     }
     const auto session = s_.session_of(req);
-    if (!session) return refuse(req, http::status::unauthorized, "not logged in (cookie or ?token=)");
+    if (!session)
+      return refuse(req, http::status::unauthorized, "not logged in (cookie or ?token=)");
     const std::string wanted = foxglove ? kFoxgloveSubprotocol : kConsoleSubprotocol;
     std::string proto;
     if (const auto it = req.find(http::field::sec_websocket_protocol); it != req.end()) {
@@ -405,7 +447,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
         while (!p.empty() && p.back() == ' ') p.pop_back();
         if (p == wanted) proto = p;
       }
-      if (proto.empty()) return refuse(req, http::status::bad_request, "subprotocol must be " + wanted);
+      if (proto.empty())
+        return refuse(req, http::status::bad_request, "subprotocol must be " + wanted);
     }
     auto client = std::make_shared<Client>();
     client->kind = foxglove ? Client::Kind::kFoxglove : Client::Kind::kConsole;
@@ -415,9 +458,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       const auto ep = beast::get_lowest_layer(stream_).socket().remote_endpoint(ep_ec);
       if (!ep_ec) client->remote = ep.address().to_string() + ":" + std::to_string(ep.port());
     }
-    s_.log->info("{} viewer {} ({}) connected", foxglove ? "Foxglove" : "console", session->user, role_name(session->role));
+    s_.log->info("{} viewer {} ({}) connected", foxglove ? "Foxglove" : "console", session->user,
+                 role_name(session->role));
     beast::get_lowest_layer(stream_).expires_never();
-    std::make_shared<WsSession<Stream>>(std::move(stream_), s_, std::move(client), proto)->run(std::move(req));
+    std::make_shared<WsSession<Stream>>(std::move(stream_), s_, std::move(client), proto)
+        ->run(std::move(req));
   }
 
   void close() {
@@ -453,7 +498,8 @@ void Server::Impl::accept() {
   });
 }
 
-Server::Server(ServerOptions options, Hub& hub, Authenticator& auth, std::shared_ptr<spdlog::logger> log)
+Server::Server(ServerOptions options, Hub& hub, Authenticator& auth,
+               std::shared_ptr<spdlog::logger> log)
     : impl_(std::make_unique<Impl>(std::move(options), hub, auth, std::move(log))) {}
 
 Server::~Server() { stop(); }
@@ -461,15 +507,18 @@ Server::~Server() { stop(); }
 void Server::start() {
   auto& s = *impl_;
   if (!s.opt.tls_cert.empty() || !s.opt.tls_key.empty()) {
-    if (s.opt.tls_cert.empty() || s.opt.tls_key.empty()) throw std::runtime_error("--tls-cert and --tls-key go together");
+    if (s.opt.tls_cert.empty() || s.opt.tls_key.empty())
+      throw std::runtime_error("--tls-cert and --tls-key go together");
     s.tls = std::make_unique<ssl::context>(ssl::context::tls_server);
-    s.tls->set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 | ssl::context::no_sslv3 |
-                       ssl::context::no_tlsv1 | ssl::context::no_tlsv1_1 | ssl::context::single_dh_use);
+    s.tls->set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 |
+                       ssl::context::no_sslv3 | ssl::context::no_tlsv1 | ssl::context::no_tlsv1_1 |
+                       ssl::context::single_dh_use);
     try {
       s.tls->use_certificate_chain_file(s.opt.tls_cert);
       s.tls->use_private_key_file(s.opt.tls_key, ssl::context::pem);
     } catch (const std::exception& e) {
-      throw std::runtime_error("TLS certificate " + s.opt.tls_cert + " / key " + s.opt.tls_key + ": " + e.what());
+      throw std::runtime_error("TLS certificate " + s.opt.tls_cert + " / key " + s.opt.tls_key +
+                               ": " + e.what());
     }
   }
   beast::error_code ec;
@@ -480,10 +529,13 @@ void Server::start() {
   if (!ec) s.acceptor.set_option(net::socket_base::reuse_address(true), ec);
   if (!ec) s.acceptor.bind(ep, ec);
   if (!ec) s.acceptor.listen(net::socket_base::max_listen_connections, ec);
-  if (ec) throw std::runtime_error("cannot listen on " + s.opt.bind + ":" + std::to_string(s.opt.port) + ": " + ec.message());
+  if (ec)
+    throw std::runtime_error("cannot listen on " + s.opt.bind + ":" + std::to_string(s.opt.port) +
+                             ": " + ec.message());
   s.bound_port = s.acceptor.local_endpoint().port();
   s.accept();
-  for (int i = 0; i < std::max(1, s.opt.threads); ++i) s.threads.emplace_back([&s] { s.ioc.run(); });
+  for (int i = 0; i < std::max(1, s.opt.threads); ++i)
+    s.threads.emplace_back([&s] { s.ioc.run(); });
 }
 
 int Server::port() const { return impl_->bound_port; }

@@ -17,10 +17,14 @@ namespace {
 
 msg::PainClass to_msg(fuzzy::PainClass c) {
   switch (c) {
-    case fuzzy::PainClass::kNone: return msg::PAIN_NONE;
-    case fuzzy::PainClass::kMild: return msg::PAIN_MILD;
-    case fuzzy::PainClass::kModerate: return msg::PAIN_MODERATE;
-    case fuzzy::PainClass::kSevere: return msg::PAIN_SEVERE;
+    case fuzzy::PainClass::kNone:
+      return msg::PAIN_NONE;
+    case fuzzy::PainClass::kMild:
+      return msg::PAIN_MILD;
+    case fuzzy::PainClass::kModerate:
+      return msg::PAIN_MODERATE;
+    case fuzzy::PainClass::kSevere:
+      return msg::PAIN_SEVERE;
   }
   return msg::PAIN_SEVERE;  // unknown: the worst
 }
@@ -28,10 +32,10 @@ namespace fs = std::filesystem;
 
 struct FuzzyConfig {
   std::string block1, block2;
-  int emg_channel = 0;            // which channel's features feed block 1
-  int torque_joint = 0;           // which joint's torque is the resistive torque
-  double torque_scale = 1;        // device torque (or force) → the model's N·m range
-  double rom_goal = 0;            // position (m or rad) that counts as 100 % range of motion
+  int emg_channel = 0;      // which channel's features feed block 1
+  int torque_joint = 0;     // which joint's torque is the resistive torque
+  double torque_scale = 1;  // device torque (or force) → the model's N·m range
+  double rom_goal = 0;      // position (m or rad) that counts as 100 % range of motion
   int resolution = 101;
 };
 
@@ -95,15 +99,19 @@ int run(int argc, char** argv) {
       topics::kEmgFeatures, {[&](const msg::EmgFeatures& f, const auto&) {
         std::lock_guard<std::mutex> lock(mutex);
         if (static_cast<std::size_t>(cfg.emg_channel) >= f.normalised().size()) {
-          if (refused_inputs++ < 5) log->warn("features carry {} channels; configured channel {}", f.normalised().size(), cfg.emg_channel);
+          if (refused_inputs++ < 5)
+            log->warn("features carry {} channels; configured channel {}", f.normalised().size(),
+                      cfg.emg_channel);
           return;
         }
         const auto& n = f.normalised()[static_cast<std::size_t>(cfg.emg_channel)];
-        fuzzy::PainInputs in{n.rms(), n.ssi(), n.v_order(), n.log(), torque,
-                             std::clamp(100.0 * rom_max / cfg.rom_goal, 0.0, 100.0)};
+        fuzzy::PainInputs in{n.rms(),     n.ssi(),
+                             n.v_order(), n.log(),
+                             torque,      std::clamp(100.0 * rom_max / cfg.rom_goal, 0.0, 100.0)};
         fuzzy::PainEstimate est;
         if (model->estimate(in, est) != fuzzy::EvalStatus::kOk) {
-          if (refused_inputs++ < 5) log->warn("non-finite input refused (features {})", f.sequence_number());
+          if (refused_inputs++ < 5)
+            log->warn("non-finite input refused (features {})", f.sequence_number());
           return;
         }
         out.source_timestamp_ns(f.source_timestamp_ns());
@@ -131,8 +139,8 @@ int run(int argc, char** argv) {
         ++estimates;
       }});
 
-  log->info("running: {} + {} (hash {}), resolution {}", cfg.block1, cfg.block2, model->content_hash(),
-            cfg.resolution);
+  log->info("running: {} + {} (hash {}), resolution {}", cfg.block1, cfg.block2,
+            model->content_hash(), cfg.resolution);
   health.set_state(msg::HEALTH_OK);
   std::error_code ec;
   auto mtime1 = fs::last_write_time(cfg.block1, ec);
@@ -149,14 +157,16 @@ int run(int argc, char** argv) {
         mtime2 = m2;
         try {
           auto fresh = std::make_unique<fuzzy::PainModel>(fuzzy::PainModel::from_text(
-              config::read_text_file(cfg.block1), config::read_text_file(cfg.block2), cfg.block1, cfg.block2, options));
+              config::read_text_file(cfg.block1), config::read_text_file(cfg.block2), cfg.block1,
+              cfg.block2, options));
           std::lock_guard<std::mutex> lock(mutex);
           model = std::move(fresh);
           out.fis_hash(model->content_hash());
           health.set_state(msg::HEALTH_OK);
           log->info("reloaded the pain model (hash {})", model->content_hash());
         } catch (const std::exception& e) {
-          health.set_state(msg::HEALTH_DEGRADED, std::string("reload refused, previous model kept: ") + e.what());
+          health.set_state(msg::HEALTH_DEGRADED,
+                           std::string("reload refused, previous model kept: ") + e.what());
           log->error("reload refused, previous model kept: {}", e.what());
         }
       }

@@ -18,11 +18,16 @@ constexpr auto kLinkTimeout = std::chrono::milliseconds(50);
 
 plant::DriveMode to_drive_mode(msg::RobotMode m) {
   switch (m) {
-    case msg::ROBOT_RESIST: return plant::DriveMode::kResist;
-    case msg::ROBOT_ASSIST: return plant::DriveMode::kAssist;
-    case msg::ROBOT_RETURN_TO_START: return plant::DriveMode::kReturnToStart;
-    case msg::ROBOT_SAFE: return plant::DriveMode::kSafe;
-    case msg::ROBOT_HOLD: break;
+    case msg::ROBOT_RESIST:
+      return plant::DriveMode::kResist;
+    case msg::ROBOT_ASSIST:
+      return plant::DriveMode::kAssist;
+    case msg::ROBOT_RETURN_TO_START:
+      return plant::DriveMode::kReturnToStart;
+    case msg::ROBOT_SAFE:
+      return plant::DriveMode::kSafe;
+    case msg::ROBOT_HOLD:
+      break;
   }
   return plant::DriveMode::kHold;
 }
@@ -87,8 +92,8 @@ int run(int argc, char** argv) {
   // the physics advanced), on the odd ones, half an update later, the drive reports its encoders.
   // Written back to back, the encoder reading woke the robot bridge (SCHED_FIFO 20) just as the
   // gateway (15) woke for the chunk, and the bridge took the gateway's CPU: 70 µs more at p50 on
-  // plant->gateway for the chunks an encoder write followed, measured in one bench run (docs/latency.md).
-  // Real devices have clocks of their own; only a simulation lines them up.
+  // plant->gateway for the chunks an encoder write followed, measured in one bench run
+  // (docs/latency.md). Real devices have clocks of their own; only a simulation lines them up.
   const auto update = std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9));
   node::PeriodicLoop loop(update / 2);
   const auto first_deadline = loop.next_deadline();  // wake-up 1 (odd: the encoders)
@@ -113,16 +118,20 @@ int run(int argc, char** argv) {
   // Sample i is acquired at clock_start + i / fs. The clock is placed so that the loop's even
   // wake-ups fall on the acquisition of each chunk's last sample: chunk j (samples jB .. jB+B-1)
   // ends at clock_start + (jB+B-1) / fs = the loop's 2(j+1)-th deadline.
-  const auto clock_start = first_deadline + (update - update / 2) -
-                           std::chrono::duration_cast<SteadyClock::duration>(std::chrono::duration<double>(
-                               (cfg.emg.chunk_samples - 1) / cfg.emg.sample_rate_hz));
+  const auto clock_start =
+      first_deadline + (update - update / 2) -
+      std::chrono::duration_cast<SteadyClock::duration>(
+          std::chrono::duration<double>((cfg.emg.chunk_samples - 1) / cfg.emg.sample_rate_hz));
   const std::int64_t clock_start_ns =
-      now_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(clock_start - SteadyClock::now()).count();
+      now_ns() +
+      std::chrono::duration_cast<std::chrono::nanoseconds>(clock_start - SteadyClock::now())
+          .count();
   while (!node::shutdown_requested()) {
     loop.wait();
     const auto now = SteadyClock::now();
     // The index of the deadline this wake-up is for (1, 2, ...; a late one skips some).
-    const auto tick = static_cast<std::uint64_t>((loop.next_deadline() - first_deadline) / (update / 2));
+    const auto tick =
+        static_cast<std::uint64_t>((loop.next_deadline() - first_deadline) / (update / 2));
     {
       std::lock_guard<std::mutex> lock(mutex);
       const bool drive_lost = now - drive_time > kLinkTimeout;
@@ -139,8 +148,9 @@ int run(int argc, char** argv) {
       }
       plant.set_stimulation(stim_lost ? std::vector<plant::StimChannelOutput>{} : stim);
       if (calibrating != plant.calibrating()) {
-        log->info(calibrating ? "calibration: the patient relaxes and lets the stimulation move the limb"
-                              : "calibration over");
+        log->info(calibrating
+                      ? "calibration: the patient relaxes and lets the stimulation move the limb"
+                      : "calibration over");
         plant.set_calibrating(calibrating);
       }
     }
@@ -149,19 +159,25 @@ int run(int argc, char** argv) {
     // rate in wall-clock time (a rest segment holds all its samples). Bounded per wake-up.
     // As a real amplifier does, a chunk is published once its last sample has been acquired:
     // `acquired` samples have been, the newest at clock_start + (acquired - 1) / fs.
-    // (1e-3 of a sample of tolerance, so a wake-up on the instant itself counts it despite rounding.)
+    // (1e-3 of a sample of tolerance, so a wake-up on the instant itself counts it despite
+    // rounding.)
     const auto acquired = static_cast<std::uint64_t>(
-        std::chrono::duration<double>(SteadyClock::now() - clock_start).count() * cfg.emg.sample_rate_hz + 1.001);
-    for (int k = 0; k < kMaxChunksPerWake &&
-                    plant.emg_samples() + static_cast<std::uint64_t>(cfg.emg.chunk_samples) <= acquired;
+        std::chrono::duration<double>(SteadyClock::now() - clock_start).count() *
+            cfg.emg.sample_rate_hz +
+        1.001);
+    for (int k = 0;
+         k < kMaxChunksPerWake &&
+         plant.emg_samples() + static_cast<std::uint64_t>(cfg.emg.chunk_samples) <= acquired;
          ++k) {
       const auto first_index = plant.emg_samples();
       emg.clear();
       plant.advance(period_s, emg);
       chunk.source_timestamp_ns(clock_start_ns +
-                                static_cast<std::int64_t>(static_cast<double>(first_index) * 1e9 / cfg.emg.sample_rate_hz));
+                                static_cast<std::int64_t>(static_cast<double>(first_index) * 1e9 /
+                                                          cfg.emg.sample_rate_hz));
       chunk.first_sample_index(first_index);
-      chunk.samples_per_channel(static_cast<std::uint32_t>(emg.size() / static_cast<std::size_t>(cfg.emg.channels)));
+      chunk.samples_per_channel(
+          static_cast<std::uint32_t>(emg.size() / static_cast<std::size_t>(cfg.emg.channels)));
       chunk.samples_uv(emg);
       emg_writer->write(chunk);
     }

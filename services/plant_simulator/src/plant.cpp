@@ -7,14 +7,14 @@
 namespace rehab::plant {
 namespace {
 
-constexpr double kStep = 1e-3;                 // physics integration step, s
-constexpr double kActivationTau = 0.05;        // muscle activation time constant, s
-constexpr double kFesTau = 0.08;               // FES force build-up, s
-constexpr double kHoldStiffness = 4000;        // drive position loop, N/m
-constexpr double kHoldDamping = 150;           // N·s/m
-constexpr double kStopStiffness = 20000;       // mechanical end stops
+constexpr double kStep = 1e-3;            // physics integration step, s
+constexpr double kActivationTau = 0.05;   // muscle activation time constant, s
+constexpr double kFesTau = 0.08;          // FES force build-up, s
+constexpr double kHoldStiffness = 4000;   // drive position loop, N/m
+constexpr double kHoldDamping = 150;      // N·s/m
+constexpr double kStopStiffness = 20000;  // mechanical end stops
 constexpr double kStopDamping = 300;
-constexpr double kArtefactTau = 1.5e-3;        // stimulation artefact decay, s
+constexpr double kArtefactTau = 1.5e-3;  // stimulation artefact decay, s
 
 double clamp01(double v) { return std::clamp(v, 0.0, 1.0); }
 
@@ -35,10 +35,14 @@ Behaviour behaviour_from_string(const std::string& s) {
 
 const char* to_string(Behaviour b) {
   switch (b) {
-    case Behaviour::kVoluntary: return "voluntary";
-    case Behaviour::kTriggerThenRelax: return "trigger_then_relax";
-    case Behaviour::kRelaxed: return "relaxed";
-    case Behaviour::kWeak: return "weak";
+    case Behaviour::kVoluntary:
+      return "voluntary";
+    case Behaviour::kTriggerThenRelax:
+      return "trigger_then_relax";
+    case Behaviour::kRelaxed:
+      return "relaxed";
+    case Behaviour::kWeak:
+      return "weak";
   }
   return "?";
 }
@@ -139,8 +143,9 @@ PlantConfig load_plant_config(config::JsonObject root) {
   // At least 50 Hz: the robot bridge faults a drive whose encoders are quiet for 100 ms.
   c.encoder_rate_hz = root.optional_number("encoder_rate_hz", 50, 10000).value_or(update_rate_hz);
   if (c.encoder_rate_hz > update_rate_hz * (1 + 1e-9)) {
-    root.fail("encoder_rate_hz", "above the simulator's update rate, emg.sample_rate_hz / emg.chunk_samples = " +
-                                     std::to_string(update_rate_hz) + " Hz");
+    root.fail("encoder_rate_hz",
+              "above the simulator's update rate, emg.sample_rate_hz / emg.chunk_samples = " +
+                  std::to_string(update_rate_hz) + " Hz");
   }
   root.finish();
   return c;
@@ -213,10 +218,14 @@ double Plant::behaviour_drive(double t_in_rep) const {
   if (calibrating_) return 0.0;  // told to relax
   if (t < 0 || (drive_.mode != DriveMode::kResist && drive_.mode != DriveMode::kAssist)) return 0.0;
   switch (behaviour_) {
-    case Behaviour::kVoluntary: return goal_reached_ ? 0.0 : p.voluntary_effort;
-    case Behaviour::kTriggerThenRelax: return t < p.small_contraction_s ? p.small_contraction : 0.0;
-    case Behaviour::kRelaxed: return 0.0;
-    case Behaviour::kWeak: return t < p.weak_effort_s ? p.weak_effort : 0.0;
+    case Behaviour::kVoluntary:
+      return goal_reached_ ? 0.0 : p.voluntary_effort;
+    case Behaviour::kTriggerThenRelax:
+      return t < p.small_contraction_s ? p.small_contraction : 0.0;
+    case Behaviour::kRelaxed:
+      return 0.0;
+    case Behaviour::kWeak:
+      return t < p.weak_effort_s ? p.weak_effort : 0.0;
   }
   return 0.0;
 }
@@ -236,13 +245,15 @@ void Plant::physics_step(double h) {
   for (std::size_t c = 0; c < stim_.size(); ++c) {
     const auto& s = stim_[c];
     if (s.amplitude_ma <= 0 || s.frequency_hz <= 0) continue;
-    if (p.fes_tolerance_ma > 0) over_tolerance = std::max(over_tolerance, s.amplitude_ma - p.fes_tolerance_ma);
+    if (p.fes_tolerance_ma > 0)
+      over_tolerance = std::max(over_tolerance, s.amplitude_ma - p.fes_tolerance_ma);
     if (c % 2 != 0) continue;  // odd channels: the antagonist, no force along the path
     // Force grows with the charge per pulse above the motor threshold and fuses above ~20 Hz.
     const double recruited = std::max(0.0, s.amplitude_ma - p.fes_motor_threshold_ma);
     fes_drive += recruited * (s.pulse_width_us / 300.0) * std::min(1.0, s.frequency_hz / 30.0);
   }
-  const double fes_response = behaviour_ == Behaviour::kWeak && !calibrating_ ? p.weak_fes_response : 1.0;
+  const double fes_response =
+      behaviour_ == Behaviour::kWeak && !calibrating_ ? p.weak_fes_response : 1.0;
   const double fes_force_target = p.fes_force_per_ma * fes_drive * fes_response;
   act_fes_ += (fes_force_target - act_fes_) * h / kFesTau;
   // Guarding: pain brings co-contraction of the antagonist.
@@ -251,7 +262,8 @@ void Plant::physics_step(double h) {
   for (std::size_t i = 0; i < cfg_.joints.size(); ++i) {
     const auto& j = cfg_.joints[i];
     double f_patient = 0;
-    if (i == 0) f_patient = p.strength * (act_vol_ + act_reflex_ - 0.5 * act_antagonist_) + act_fes_;
+    if (i == 0)
+      f_patient = p.strength * (act_vol_ + act_reflex_ - 0.5 * act_antagonist_) + act_fes_;
     const double gravity = -j.limb_weight;
     // The drive's own controller.
     double f_robot = 0;
@@ -289,8 +301,10 @@ void Plant::physics_step(double h) {
     f_robot = std::clamp(f_robot, -j.max_force, j.max_force);
     force_robot_[i] = f_robot;
     double f_stop = 0;
-    if (pos_[i] < j.min_position) f_stop = kStopStiffness * scale * (j.min_position - pos_[i]) - kStopDamping * scale * vel_[i];
-    if (pos_[i] > j.max_position) f_stop = kStopStiffness * scale * (j.max_position - pos_[i]) - kStopDamping * scale * vel_[i];
+    if (pos_[i] < j.min_position)
+      f_stop = kStopStiffness * scale * (j.min_position - pos_[i]) - kStopDamping * scale * vel_[i];
+    if (pos_[i] > j.max_position)
+      f_stop = kStopStiffness * scale * (j.max_position - pos_[i]) - kStopDamping * scale * vel_[i];
     const double f_total = f_patient + gravity + f_robot + f_stop - j.passive_damping * vel_[i];
     // Semi-implicit Euler with the damping treated implicitly for stability at 1 ms.
     vel_[i] = (vel_[i] + h * (f_total + j.passive_damping * vel_[i]) / j.mass) /
@@ -301,11 +315,13 @@ void Plant::physics_step(double h) {
   if (pos_[0] >= p.goal_position - (j0.linear ? 0.005 : 0.02)) goal_reached_ = true;
   // Pain: past the comfortable limit, and from forcing against a tense muscle.
   const double over = std::max(0.0, pos_[0] - p.comfortable_limit) / p.pain_span;
-  const double forcing = std::max(0.0, std::abs(force_robot_[0] - j0.limb_weight) - 0.3 * j0.max_force) /
-                         (0.7 * j0.max_force);
+  const double forcing =
+      std::max(0.0, std::abs(force_robot_[0] - j0.limb_weight) - 0.3 * j0.max_force) /
+      (0.7 * j0.max_force);
   double target_pain = std::min(10.0, 10.0 * over + 4.0 * forcing);
   if (over_tolerance > 0) {
-    target_pain = std::max(target_pain, std::min(10.0, 7.0 + 6.0 * over_tolerance / p.fes_tolerance_ma));
+    target_pain =
+        std::max(target_pain, std::min(10.0, 7.0 + 6.0 * over_tolerance / p.fes_tolerance_ma));
   }
   pain_ += (target_pain - pain_) * h / 0.3;
   t_ += h;
@@ -328,7 +344,8 @@ void Plant::emg_sample() {
       if (next_pulse_[c] <= ts) next_pulse_[c] = ts + period;  // switched on or fell behind
       for (int k = 0; k < nch; ++k) {
         const double coupling = (static_cast<int>(c % 2) == k) ? 1.0 : 0.3;
-        artefact_[static_cast<std::size_t>(k)] += coupling * p.fes_artefact_uv_per_ma * s.amplitude_ma;
+        artefact_[static_cast<std::size_t>(k)] +=
+            coupling * p.fes_artefact_uv_per_ma * s.amplitude_ma;
       }
     }
   }
@@ -336,7 +353,9 @@ void Plant::emg_sample() {
   const double mains = p.mains_uv * std::sin(2 * M_PI * cfg_.emg.mains_hz * ts);
   for (int k = 0; k < nch; ++k) {
     double activation = 0;
-    if (k == 0) activation = act_vol_ + act_reflex_ + 0.3 * std::min(1.0, act_fes_ / std::max(1e-9, p.strength));
+    if (k == 0)
+      activation =
+          act_vol_ + act_reflex_ + 0.3 * std::min(1.0, act_fes_ / std::max(1e-9, p.strength));
     if (k == 1) activation = act_antagonist_;
     // Muscle EMG: noise whose amplitude follows activation, low-passed (~150 Hz corner at 1 kHz)
     // and rescaled so its RMS matches the profile.

@@ -55,7 +55,8 @@ int run(int argc, char** argv) {
         ev.kind(msg::SAFETY_CLEARED);
         ev.source("robot_bridge");
         ev.subject("robot");
-        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) + " (was: " + previous + ")");
+        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) +
+                  " (was: " + previous + ")");
         safety_writer->write(ev);
       }
       if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
@@ -96,9 +97,11 @@ int run(int argc, char** argv) {
   std::string last_refusal;
   int refusals_since_log = 0;
   // With the mutex held: a sample of `stream` from a writer the bridge does not take it from.
-  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info, const std::string& why) {
+  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info,
+                                  const std::string& why) {
     const auto writer = dds::guid_of(info.publication_handle);
-    if (std::string(stream) != "command") binding.count_foreign();  // a command was counted by check()
+    if (std::string(stream) != "command")
+      binding.count_foreign();  // a command was counted by check()
     if (!binding.first_offence(writer)) return;
     const auto who = participant.announced_identity(writer.guidPrefix);
     log->error("{} from writer {} ({}) refused: {}", stream, dds::to_string(writer),
@@ -113,21 +116,23 @@ int run(int argc, char** argv) {
          std::lock_guard<std::mutex> lock(mutex);
          const auto verdict = binding.check(dds::guid_of(info.publication_handle));
          if (verdict == dds::WriterBinding::Verdict::kForeign) {
-           refuse_foreign("command", info, "a second command writer while bound to " +
-                                               dds::to_string(*binding.writer()));
+           refuse_foreign(
+               "command", info,
+               "a second command writer while bound to " + dds::to_string(*binding.writer()));
            publish_status(false);
            return;
          }
          if (verdict == dds::WriterBinding::Verdict::kBound) {
-           log->info("commands taken from writer {} from now on", dds::to_string(*binding.writer()));
+           log->info("commands taken from writer {} from now on",
+                     dds::to_string(*binding.writer()));
          }
          std::string why;
          const bool was_armed = core.armed();
          if (!core.on_command(c, now_s(), why)) {
            // Log when the reason changes (and every 500th), never every cycle.
            if (why != last_refusal || ++refusals_since_log >= 500) {
-             log->warn("command {} rejected: {} ({} out of envelope so far)", c.sequence_number(), why,
-                       core.rejected());
+             log->warn("command {} rejected: {} ({} out of envelope so far)", c.sequence_number(),
+                       why, core.rejected());
              last_refusal = why;
              refusals_since_log = 0;
            }
@@ -143,7 +148,8 @@ int run(int argc, char** argv) {
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command deadline missed (no command for 50 ms)", msg::SAFE_COMMAND_TIMEOUT);
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)",
+                                     msg::SAFE_COMMAND_TIMEOUT);
          apply_now();
          publish_status(true);
        },
@@ -153,7 +159,8 @@ int run(int argc, char** argv) {
          std::lock_guard<std::mutex> lock(mutex);
          if (!binding.release(dds::guid_of(writer))) return;
          log->warn("command writer {} lost", dds::to_string(dds::guid_of(writer)));
-         core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
+         core.on_command_stream_lost("command writer liveliness lost",
+                                     msg::SAFE_COMMAND_STREAM_LOST);
          apply_now();
          publish_status(true);
        }});
@@ -162,17 +169,19 @@ int run(int argc, char** argv) {
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
-        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(), dds::guid_of(info.publication_handle),
-                                 binding)) {
+        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(),
+                                 dds::guid_of(info.publication_handle), binding)) {
           case dds::EstopGate::Verdict::kEngage:
             core.on_emergency_stop(true, e.issuer() + ": " + e.reason());
             break;
           case dds::EstopGate::Verdict::kForeign:
-            refuse_foreign("emergency-stop reset", info,
-                           "a reset from a writer that is not the coordinator the bridge is bound to");
+            refuse_foreign(
+                "emergency-stop reset", info,
+                "a reset from a writer that is not the coordinator the bridge is bound to");
             break;
           case dds::EstopGate::Verdict::kStale:
-            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays", e.issuer());
+            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays",
+                      e.issuer());
             break;
           case dds::EstopGate::Verdict::kReset:
             core.on_emergency_stop(false, e.issuer() + ": " + e.reason());
@@ -235,7 +244,8 @@ int run(int argc, char** argv) {
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(), command_reader->sequence_gaps());
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     command_reader->sequence_gaps());
     }
   }
   // Leave the robot holding, explicitly — not merely by going quiet.

@@ -13,7 +13,8 @@ RobotBridgeConfig load_robot_config(config::JsonObject root) {
     l.name = j.string("name");
     l.min_position = j.number("min_position", -10, 10);
     l.max_position = j.number("max_position", -10, 10);
-    if (l.max_position <= l.min_position) j.fail("max_position", "must be greater than min_position");
+    if (l.max_position <= l.min_position)
+      j.fail("max_position", "must be greater than min_position");
     l.max_speed = j.number("max_speed", 1e-6, 10);
     l.kt_calibration = j.number("kt_calibration", 1e-6, 1000);
     l.safe_torque = j.number("safe_torque", 1e-6, 10000);
@@ -37,8 +38,10 @@ double EndEffectorVelocity::push(double position_m, double dt_s) {
   }
   const double v = (position_m - last_position_) / dt_s;
   last_position_ = position_m;
-  if (count_ == kWindow) sum_ -= window_[head_];
-  else ++count_;
+  if (count_ == kWindow)
+    sum_ -= window_[head_];
+  else
+    ++count_;
   window_[head_] = v;
   sum_ += v;
   head_ = (head_ + 1) % kWindow;
@@ -59,15 +62,16 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
   const auto reject = [&](const std::string& w) {
     why = w;
     ++rejected_;
-    fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, msg::SAFE_ENVELOPE_VIOLATION, "command " +
-              std::to_string(c.sequence_number()) + " out of envelope: " + w);
+    fail_safe(estop_ ? msg::ROBOT_SAFE : msg::ROBOT_HOLD, msg::SAFE_ENVELOPE_VIOLATION,
+              "command " + std::to_string(c.sequence_number()) + " out of envelope: " + w);
     return false;
   };
   if (c.mode() < msg::ROBOT_HOLD || c.mode() > msg::ROBOT_SAFE) return reject("unknown mode");
   if (!std::isfinite(c.speed_fraction()) || c.speed_fraction() < 0 || c.speed_fraction() > 1) {
     return reject("speed_fraction outside [0, 1]");
   }
-  if (!std::isfinite(c.resistance_fraction()) || c.resistance_fraction() < 0 || c.resistance_fraction() > 1) {
+  if (!std::isfinite(c.resistance_fraction()) || c.resistance_fraction() < 0 ||
+      c.resistance_fraction() > 1) {
     return reject("resistance_fraction outside [0, 1]");
   }
   const bool needs_target = c.mode() == msg::ROBOT_ASSIST;
@@ -110,7 +114,8 @@ bool RobotBridgeCore::on_command(const msg::RobotCommand& c, double now_s, std::
   return true;
 }
 
-void RobotBridgeCore::fail_safe(msg::RobotMode mode, msg::SafeCause cause, const std::string& reason) {
+void RobotBridgeCore::fail_safe(msg::RobotMode mode, msg::SafeCause cause,
+                                const std::string& reason) {
   if (armed_ || applied_.mode != mode) {
     safe_reason_ = reason;
     safe_cause_ = cause;
@@ -148,7 +153,8 @@ bool RobotBridgeCore::at_target(const DeviceReading& r) const {
 }
 
 DriveSetpoint RobotBridgeCore::update(double now_s, const DeviceReading& r) {
-  if (r.fault) fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT, "device fault: " + r.fault_reason);
+  if (r.fault)
+    fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT, "device fault: " + r.fault_reason);
   // A non-finite reading is a broken sensor, and a NaN current would slip past the torque limit.
   const auto check_finite = [&](const std::vector<double>& values, const char* what) {
     for (std::size_t i = 0; i < values.size(); ++i) {
@@ -165,14 +171,17 @@ DriveSetpoint RobotBridgeCore::update(double now_s, const DeviceReading& r) {
   for (std::size_t i = 0; i < r.motor_current_a.size() && i < cfg_.joints.size(); ++i) {
     const double t = torque(i, r.motor_current_a[i]);
     if (std::abs(t) > cfg_.joints[i].safe_torque) {
-      fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT, cfg_.joints[i].name + " torque " + std::to_string(t) +
-                                     " above safe limit " + std::to_string(cfg_.joints[i].safe_torque));
+      fail_safe(msg::ROBOT_SAFE, msg::SAFE_DEVICE_FAULT,
+                cfg_.joints[i].name + " torque " + std::to_string(t) + " above safe limit " +
+                    std::to_string(cfg_.joints[i].safe_torque));
     }
   }
   if (armed_ && have_command_ && now_s - last_command_time_ > cfg_.command_timeout_s) {
-    fail_safe(msg::ROBOT_HOLD, msg::SAFE_COMMAND_TIMEOUT, "no valid command for " +
-                                   std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
-                                   " ms (timeout " + std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) + " ms)");
+    fail_safe(msg::ROBOT_HOLD, msg::SAFE_COMMAND_TIMEOUT,
+              "no valid command for " +
+                  std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
+                  " ms (timeout " +
+                  std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) + " ms)");
   }
   DriveSetpoint sp;
   if (armed_ && have_command_) {

@@ -27,7 +27,9 @@ void SimulatedRobotDevice::apply(const DriveSetpoint& sp) {
   if (gate_.should_write(drive_, SteadyClock::now())) writer_->write(drive_);
 }
 
-SimulatedRobotDevice::~SimulatedRobotDevice() { writer_->wait_for_acks(std::chrono::milliseconds(200)); }
+SimulatedRobotDevice::~SimulatedRobotDevice() {
+  writer_->wait_for_acks(std::chrono::milliseconds(200));
+}
 
 bool SimulatedRobotDevice::read(DeviceReading& out) {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -38,9 +40,10 @@ bool SimulatedRobotDevice::read(DeviceReading& out) {
   const auto age = SteadyClock::now() - latest_time_;
   if (age > kSensorTimeout) {
     out.fault = true;
-    out.fault_reason = "no encoder data for " +
-                       std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(age).count()) +
-                       " ms (device link lost)";
+    out.fault_reason =
+        "no encoder data for " +
+        std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(age).count()) +
+        " ms (device link lost)";
   }
   if (fault::device_fault_armed()) {
     out.fault = true;
@@ -49,7 +52,8 @@ bool SimulatedRobotDevice::read(DeviceReading& out) {
   return true;
 }
 
-std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend, dds::Participant& participant) {
+std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend,
+                                               dds::Participant& participant) {
   if (backend == "simulated") return std::make_unique<SimulatedRobotDevice>(participant);
   throw std::invalid_argument("unknown robot backend '" + backend + "'");
 }

@@ -70,8 +70,9 @@ GatewayConfig load_gateway_config(config::JsonObject root) {
 
 Gateway::Gateway(GatewayConfig config) : cfg_(std::move(config)) {
   if (!(cfg_.input_range_uv > 0) || !std::isfinite(cfg_.input_range_uv)) {
-    throw std::invalid_argument("gateway: input_range_uv (the amplifier's input range) must be a "
-                                "finite number > 0 µV");
+    throw std::invalid_argument(
+        "gateway: input_range_uv (the amplifier's input range) must be a "
+        "finite number > 0 µV");
   }
   counters_.flat.assign(static_cast<std::size_t>(cfg_.channels), false);
   flat_sum_sq_.assign(static_cast<std::size_t>(cfg_.channels), 0.0);

@@ -20,11 +20,11 @@ namespace fs = std::filesystem;
 
 struct RecorderConfig {
   std::string output_dir;
-  std::vector<std::string> topics;        // empty = every topic of the system
+  std::vector<std::string> topics;  // empty = every topic of the system
   std::string compression;
   double flush_interval_ms = 0;
   double queue_mb = 0;
-  std::string patient_id;                 // pseudonymous
+  std::string patient_id;                   // pseudonymous
   std::vector<std::string> metadata_files;  // recorded with their content and hash
 };
 
@@ -69,7 +69,8 @@ class TopicRecorder : public TopicRecorderBase {
                 std::uint16_t schema, std::string bed, bool all_beds)
       : participant_(p), spec_(spec), queue_(queue), schema_(schema), bed_(std::move(bed)) {
     // Archive QoS: a recorder that falls behind must not drop what it has not taken yet.
-    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }}, all_beds, true);
+    reader_ = p.make_reader<T>(spec, {[this](const T& s, const auto& info) { record(s, info); }},
+                               all_beds, true);
   }
   std::uint64_t received() const override { return reader_->counters().samples.load(); }
 
@@ -85,15 +86,18 @@ class TopicRecorder : public TopicRecorderBase {
     const auto it = channels_.find(writer);
     if (it != channels_.end()) return it->second;
     std::string permitted;
-    for (const auto& r : access::writers_of(spec_.name)) permitted += (permitted.empty() ? "" : ",") + r;
+    for (const auto& r : access::writers_of(spec_.name))
+      permitted += (permitted.empty() ? "" : ",") + r;
     const auto identity = participant_.announced_identity(writer.guidPrefix);
-    const auto ch = queue_.add_channel(
-        spec_.name, "cdr", schema_,
-        {{"bed", bed_},
-         {"writer", dds::to_string(writer)},
-         {"writer_identity", identity},
-         {"writer_identity_source", participant_.secure() ? "announced in its DDS Security identity token" : "DDS Security off"},
-         {"permitted_writers", permitted}});
+    const auto ch =
+        queue_.add_channel(spec_.name, "cdr", schema_,
+                           {{"bed", bed_},
+                            {"writer", dds::to_string(writer)},
+                            {"writer_identity", identity},
+                            {"writer_identity_source",
+                             participant_.secure() ? "announced in its DDS Security identity token"
+                                                   : "DDS Security off"},
+                            {"permitted_writers", permitted}});
     channels_.emplace(writer, ch);
     return ch;
   }
@@ -106,8 +110,9 @@ class TopicRecorder : public TopicRecorderBase {
     payload_.pos = 0;
     if (!type_.serialize(const_cast<T*>(&sample), &payload_)) return;
     queue_.try_push(channel_of(info), static_cast<std::uint32_t>(sample.sequence_number()),
-                    static_cast<std::uint64_t>(now_ns()), static_cast<std::uint64_t>(info.source_timestamp.to_ns()),
-                    payload_.data, payload_.length);
+                    static_cast<std::uint64_t>(now_ns()),
+                    static_cast<std::uint64_t>(info.source_timestamp.to_ns()), payload_.data,
+                    payload_.length);
   }
 
   dds::Participant& participant_;
@@ -131,8 +136,9 @@ std::string timestamp_for_file() {
 }
 
 int run(int argc, char** argv) {
-  cli::ArgParser args("session_recorder",
-                      "Records every topic of a bed into a crash-safe MCAP file (omgidl schemas, CDR).");
+  cli::ArgParser args(
+      "session_recorder",
+      "Records every topic of a bed into a crash-safe MCAP file (omgidl schemas, CDR).");
   node::add_service_options(args, true);
   args.option("--out", "FILE", "recording file (default: <output_dir>/<bed>_<UTC time>.mcap)");
   if (!args.parse(argc, argv)) return 0;
@@ -151,12 +157,14 @@ int run(int argc, char** argv) {
     // O_EXCL closes the race with another recorder picking the same name at the same moment.
     const auto stem = (fs::path(cfg.output_dir) / (bed + "_" + timestamp_for_file())).string();
     path = stem + ".mcap";
-    for (int n = 2; fs::exists(path) && n < 1000; ++n) path = stem + "-" + std::to_string(n) + ".mcap";
+    for (int n = 2; fs::exists(path) && n < 1000; ++n)
+      path = stem + "-" + std::to_string(n) + ".mcap";
   }
   mcap::WriterOptions wopt;
   wopt.exclusive = true;
-  wopt.compression = cfg.compression == "zstd" ? mcap::Compression::kZstd
-                     : cfg.compression == "lz4" ? mcap::Compression::kLz4 : mcap::Compression::kNone;
+  wopt.compression = cfg.compression == "zstd"  ? mcap::Compression::kZstd
+                     : cfg.compression == "lz4" ? mcap::Compression::kLz4
+                                                : mcap::Compression::kNone;
   wopt.flush_interval = std::chrono::milliseconds(static_cast<int>(cfg.flush_interval_ms));
   mcap::RecordingQueueOptions qopt;
   qopt.capacity_bytes = static_cast<std::size_t>(cfg.queue_mb * 1024 * 1024);
@@ -165,22 +173,26 @@ int run(int argc, char** argv) {
   bool cannot_write = false;  // the file refused data (a full disk, an I/O error): a fault, kept
   mcap::RecordingQueue queue(path, wopt, qopt, [&](const mcap::RecordingEvent& e) {
     std::lock_guard<std::mutex> lock(event_mutex);
-    loss_detail = std::to_string(e.total_lost) + " messages lost (last: " + std::to_string(e.count) + " " +
-                  mcap::drop_reason_name(e.reason) + (e.detail.empty() ? "" : ", " + e.detail) + ")";
-    if (e.reason == mcap::DropReason::kDiskFull || e.reason == mcap::DropReason::kWriteError) cannot_write = true;
+    loss_detail =
+        std::to_string(e.total_lost) + " messages lost (last: " + std::to_string(e.count) + " " +
+        mcap::drop_reason_name(e.reason) + (e.detail.empty() ? "" : ", " + e.detail) + ")";
+    if (e.reason == mcap::DropReason::kDiskFull || e.reason == mcap::DropReason::kWriteError)
+      cannot_write = true;
   });
 
-  std::map<std::string, std::string> meta{{"software", "hybrid-rehab 0.1.0"},
-                                          {"bed", bed},
-                                          {"domain", args.get("--domain")},
-                                          {"patient_id", cfg.patient_id},
-                                          {"started_utc", timestamp_for_file()},
-                                          {"publish_time", "DDS source timestamp (the writer's write call)"}};
+  std::map<std::string, std::string> meta{
+      {"software", "hybrid-rehab 0.1.0"},
+      {"bed", bed},
+      {"domain", args.get("--domain")},
+      {"patient_id", cfg.patient_id},
+      {"started_utc", timestamp_for_file()},
+      {"publish_time", "DDS source timestamp (the writer's write call)"}};
   queue.write_metadata("session", meta);
   for (const auto& m : cfg.metadata_files) {
     const auto text = config::read_text_file(m);
-    queue.write_metadata("file:" + fs::path(m).filename().string(),
-                         {{"path", m}, {"fnv1a64", fuzzy::to_hex(fuzzy::fnv1a64(text))}, {"content", text}});
+    queue.write_metadata(
+        "file:" + fs::path(m).filename().string(),
+        {{"path", m}, {"fnv1a64", fuzzy::to_hex(fuzzy::fnv1a64(text))}, {"content", text}});
   }
 
   // --rt-priority applies to the DDS threads only (created from here on), not to the queue's file
@@ -193,24 +205,28 @@ int run(int argc, char** argv) {
   std::vector<std::unique_ptr<TopicRecorderBase>> recorders;
   std::map<std::string, std::uint16_t> schema_ids;
   for (const auto* spec : topics::all_topics()) {
-    if (!cfg.topics.empty() && std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) == cfg.topics.end()) {
+    if (!cfg.topics.empty() &&
+        std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) == cfg.topics.end()) {
       continue;
     }
     auto it = schema_ids.find(spec->type_name);
     if (it == schema_ids.end()) {
       const auto text = idl::schema_text(spec->idl_file);
-      it = schema_ids.emplace(spec->type_name, queue.add_schema(spec->type_name, "omgidl", text)).first;
+      it = schema_ids.emplace(spec->type_name, queue.add_schema(spec->type_name, "omgidl", text))
+               .first;
     }
     visit_topic_type(spec->type_name, [&](auto tag) {
       using T = typename decltype(tag)::type;
-      recorders.push_back(std::make_unique<TopicRecorder<T>>(participant, *spec, queue, it->second, bed, false));
+      recorders.push_back(
+          std::make_unique<TopicRecorder<T>>(participant, *spec, queue, it->second, bed, false));
     });
   }
   // Every topic recorded, with its type: a topic without any message is "recorded, empty", not
   // "not in the recording" (a channel exists per writer, once it has written).
   std::map<std::string, std::string> recorded;
   for (const auto* spec : topics::all_topics()) {
-    if (cfg.topics.empty() || std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) != cfg.topics.end()) {
+    if (cfg.topics.empty() ||
+        std::find(cfg.topics.begin(), cfg.topics.end(), spec->name) != cfg.topics.end()) {
       recorded[spec->name] = spec->type_name;
     }
   }
@@ -226,7 +242,8 @@ int run(int argc, char** argv) {
       // A recording that cannot be written is a fault (the coordinator pauses the session for the
       // therapist to see); one that dropped messages under load is degraded.
       if (cannot_write) {
-        health.set_state(msg::HEALTH_FAULT, "cannot write the recording " + path + ": " + loss_detail);
+        health.set_state(msg::HEALTH_FAULT,
+                         "cannot write the recording " + path + ": " + loss_detail);
       } else if (!loss_detail.empty()) {
         health.set_state(msg::HEALTH_DEGRADED, loss_detail);
       }
@@ -251,7 +268,8 @@ int run(int argc, char** argv) {
   const auto status = queue.stop();
   const auto st = queue.stats();
   log->info("stopped: {} messages recorded ({} bytes), {} lost; file {}{}", st.messages_durable,
-            st.bytes_written, st.total_lost(), path, status == mcap::WriteStatus::kOk ? "" : " (write error)");
+            st.bytes_written, st.total_lost(), path,
+            status == mcap::WriteStatus::kOk ? "" : " (write error)");
   std::printf("recording: %s\n", path.c_str());
   return status == mcap::WriteStatus::kOk ? 0 : 1;
 }

@@ -12,9 +12,10 @@ namespace rehab {
 namespace {
 
 int run(int argc, char** argv) {
-  cli::ArgParser args("stimulator_bridge",
-                      "Stimulator bridge: device profile and per-patient amplitude ceiling, ramped\n"
-                      "amplitude, immediate switch-off on timeout, lost commander or emergency stop.");
+  cli::ArgParser args(
+      "stimulator_bridge",
+      "Stimulator bridge: device profile and per-patient amplitude ceiling, ramped\n"
+      "amplitude, immediate switch-off on timeout, lost commander or emergency stop.");
   node::add_service_options(args, true);
   if (!args.parse(argc, argv)) return 0;
   const auto file = args.get("--config");
@@ -77,7 +78,8 @@ int run(int argc, char** argv) {
         ev.kind(msg::SAFETY_CLEARED);
         ev.source("stimulator_bridge");
         ev.subject("stimulator");
-        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) + " (was: " + previous + ")");
+        ev.reason("armed again by command " + std::to_string(core.last_command_sequence()) +
+                  " (was: " + previous + ")");
         safety_writer->write(ev);
       }
       if (const auto kind = safety::event_kind(core.safe_cause()); !last_reason.empty() && kind) {
@@ -95,9 +97,11 @@ int run(int argc, char** argv) {
   std::string last_refusal;
   int refusals_since_log = 0;
   // With the mutex held: a sample of `stream` from a writer the bridge does not take it from.
-  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info, const std::string& why) {
+  const auto refuse_foreign = [&](const char* stream, const dds::fdds::SampleInfo& info,
+                                  const std::string& why) {
     const auto writer = dds::guid_of(info.publication_handle);
-    if (std::string(stream) != "command") binding.count_foreign();  // a command was counted by check()
+    if (std::string(stream) != "command")
+      binding.count_foreign();  // a command was counted by check()
     if (!binding.first_offence(writer)) return;
     const auto who = participant.announced_identity(writer.guidPrefix);
     log->error("{} from writer {} ({}) refused: {}", stream, dds::to_string(writer),
@@ -112,13 +116,15 @@ int run(int argc, char** argv) {
          std::lock_guard<std::mutex> lock(mutex);
          const auto verdict = binding.check(dds::guid_of(info.publication_handle));
          if (verdict == dds::WriterBinding::Verdict::kForeign) {
-           refuse_foreign("command", info, "a second command writer while bound to " +
-                                               dds::to_string(*binding.writer()));
+           refuse_foreign(
+               "command", info,
+               "a second command writer while bound to " + dds::to_string(*binding.writer()));
            apply_now(false);  // nothing changed but the count: the status gate decides
            return;
          }
          if (verdict == dds::WriterBinding::Verdict::kBound) {
-           log->info("commands taken from writer {} from now on", dds::to_string(*binding.writer()));
+           log->info("commands taken from writer {} from now on",
+                     dds::to_string(*binding.writer()));
          }
          std::string why;
          const bool was_armed = core.armed();
@@ -138,17 +144,19 @@ int run(int argc, char** argv) {
        nullptr,
        [&](std::uint32_t) {
          std::lock_guard<std::mutex> lock(mutex);
-         core.on_command_stream_lost("command deadline missed (no command for 50 ms)", msg::SAFE_COMMAND_TIMEOUT);
+         core.on_command_stream_lost("command deadline missed (no command for 50 ms)",
+                                     msg::SAFE_COMMAND_TIMEOUT);
          apply_now(true);
        },
        nullptr,
-       // Only the bound writer's loss counts (a foreign writer that leaves changes nothing); the next
-       // writer to command binds, disarmed, and needs a therapist's arm.
+       // Only the bound writer's loss counts (a foreign writer that leaves changes nothing); the
+       // next writer to command binds, disarmed, and needs a therapist's arm.
        [&](const dds::fdds::InstanceHandle_t& writer) {
          std::lock_guard<std::mutex> lock(mutex);
          if (!binding.release(dds::guid_of(writer))) return;
          log->warn("command writer {} lost", dds::to_string(dds::guid_of(writer)));
-         core.on_command_stream_lost("command writer liveliness lost", msg::SAFE_COMMAND_STREAM_LOST);
+         core.on_command_stream_lost("command writer liveliness lost",
+                                     msg::SAFE_COMMAND_STREAM_LOST);
          apply_now(true);
        }});
   // Engaged by any writer; reset only by the bound coordinator, and only after the latest stop.
@@ -156,17 +164,19 @@ int run(int argc, char** argv) {
   auto estop_reader = participant.make_reader<msg::EmergencyStop>(
       topics::kEmergencyStop, {[&](const msg::EmergencyStop& e, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
-        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(), dds::guid_of(info.publication_handle),
-                                 binding)) {
+        switch (estop_gate.check(e.engaged(), e.source_timestamp_ns(),
+                                 dds::guid_of(info.publication_handle), binding)) {
           case dds::EstopGate::Verdict::kEngage:
             core.on_emergency_stop(true, e.issuer() + ": " + e.reason());
             break;
           case dds::EstopGate::Verdict::kForeign:
-            refuse_foreign("emergency-stop reset", info,
-                           "a reset from a writer that is not the coordinator the bridge is bound to");
+            refuse_foreign(
+                "emergency-stop reset", info,
+                "a reset from a writer that is not the coordinator the bridge is bound to");
             break;
           case dds::EstopGate::Verdict::kStale:
-            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays", e.issuer());
+            log->warn("emergency-stop reset by {} older than the latest stop: the stop stays",
+                      e.issuer());
             break;
           case dds::EstopGate::Verdict::kReset:
             core.on_emergency_stop(false, e.issuer() + ": " + e.reason());
@@ -179,24 +189,29 @@ int run(int argc, char** argv) {
   // The per-patient ceiling of the FES channels from the session's calibration (latched topic, so a
   // restarted bridge takes the current one).
   auto calibration_reader = participant.make_reader<msg::SessionCalibration>(
-      topics::kSessionCalibration, {[&](const msg::SessionCalibration& c, const dds::fdds::SampleInfo& info) {
+      topics::kSessionCalibration,
+      {[&](const msg::SessionCalibration& c, const dds::fdds::SampleInfo& info) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!binding.from_bound_participant(dds::guid_of(info.publication_handle))) {
           // Also before any command: the latched record of a coordinator not yet bound. A ceiling
           // is only ever lowered then, never raised, whoever wrote it.
           bool lowers = true;
           for (const auto ch : c.fes_channels()) {
-            lowers = lowers && ch < core.ceilings().size() && c.amplitude_ceiling_ma() <= core.ceiling(ch);
+            lowers = lowers && ch < core.ceilings().size() &&
+                     c.amplitude_ceiling_ma() <= core.ceiling(ch);
           }
           if (binding.bound() || !lowers) {
-            refuse_foreign("calibration record", info,
-                           binding.bound() ? "a record from a writer that is not the coordinator the bridge is bound to"
-                                           : "it would raise a ceiling before any coordinator commanded");
+            refuse_foreign(
+                "calibration record", info,
+                binding.bound()
+                    ? "a record from a writer that is not the coordinator the bridge is bound to"
+                    : "it would raise a ceiling before any coordinator commanded");
             apply_now(false);
             return;
           }
         }
-        const bool calibrating = c.status() == msg::CALIBRATION_REST || c.status() == msg::CALIBRATION_FES;
+        const bool calibrating =
+            c.status() == msg::CALIBRATION_REST || c.status() == msg::CALIBRATION_FES;
         for (const auto ch : c.fes_channels()) {
           std::string why;
           const bool ok = core.set_patient_ceiling(ch, c.amplitude_ceiling_ma(), calibrating, why);
@@ -204,8 +219,8 @@ int run(int argc, char** argv) {
             log->warn("calibration {}: ceiling {} {} for channel {}: {}", c.calibration(),
                       c.amplitude_ceiling_ma(), cfg.profile.amplitude_unit, ch, why);
           } else {
-            log->info("calibration {}: channel {} ceiling now {} {}", c.calibration(), ch, core.ceiling(ch),
-                      cfg.profile.amplitude_unit);
+            log->info("calibration {}: channel {} ceiling now {} {}", c.calibration(), ch,
+                      core.ceiling(ch), cfg.profile.amplitude_unit);
           }
         }
         apply_now(true);
@@ -215,8 +230,9 @@ int run(int argc, char** argv) {
   auto next_heartbeat = SteadyClock::now();
   health.set_state(msg::HEALTH_OK);
   log->info("running: profile {} ({} ch, max {} {}), ramp {} {}/s, timeout {} ms; disarmed",
-            cfg.profile.name, cfg.profile.channels, cfg.profile.max_amplitude, cfg.profile.amplitude_unit,
-            cfg.ramp_rate_per_s, cfg.profile.amplitude_unit, cfg.command_timeout_s * 1000);
+            cfg.profile.name, cfg.profile.channels, cfg.profile.max_amplitude,
+            cfg.profile.amplitude_unit, cfg.ramp_rate_per_s, cfg.profile.amplitude_unit,
+            cfg.command_timeout_s * 1000);
   while (!node::shutdown_requested()) {
     loop.wait();
     {
@@ -233,7 +249,8 @@ int run(int argc, char** argv) {
     }
     if (SteadyClock::now() >= next_heartbeat) {
       next_heartbeat = SteadyClock::now() + topics::kHeartbeatPeriod;
-      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(), command_reader->sequence_gaps());
+      health.publish(loop.count(), loop.take_max_period_ms(), loop.overruns(),
+                     command_reader->sequence_gaps());
     }
   }
   {

@@ -27,8 +27,9 @@ StimBridgeConfig load_stim_config(config::JsonObject root) {
   StimBridgeConfig c;
   c.profile = device_profile(root.choice("profile", {"upper_limb_voltage", "current_controlled"}));
   root.choice("backend", {"simulated"});
-  c.amplitude_ceiling = root.numbers("amplitude_ceiling", 1, static_cast<std::size_t>(c.profile.channels),
-                                     0, c.profile.max_amplitude);
+  c.amplitude_ceiling =
+      root.numbers("amplitude_ceiling", 1, static_cast<std::size_t>(c.profile.channels), 0,
+                   c.profile.max_amplitude);
   c.amplitude_ceiling.resize(static_cast<std::size_t>(c.profile.channels), 0.0);
   c.ramp_rate_per_s = root.number("ramp_rate_per_s", 0.1, 1000);
   c.command_timeout_s = root.number("command_timeout_ms", 5, 1000) / 1000.0;
@@ -47,7 +48,8 @@ StimBridgeCore::StimBridgeCore(StimBridgeConfig config) : cfg_(std::move(config)
   ceiling_ = cfg_.amplitude_ceiling;
 }
 
-bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, bool calibrating, std::string& why) {
+bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, bool calibrating,
+                                         std::string& why) {
   if (channel >= ceiling_.size()) {
     why = "channel " + std::to_string(channel) + " does not exist";
     return false;
@@ -58,7 +60,8 @@ bool StimBridgeCore::set_patient_ceiling(std::size_t channel, double ceiling, bo
   }
   const double next = std::min(ceiling, cfg_.amplitude_ceiling[channel]);
   if (!calibrating && next > ceiling_[channel]) {
-    why = "would raise the ceiling from " + std::to_string(ceiling_[channel]) + " to " + std::to_string(next) +
+    why = "would raise the ceiling from " + std::to_string(ceiling_[channel]) + " to " +
+          std::to_string(next) +
           " outside a calibration: refused (only a calibration in progress may raise it)";
     return false;
   }
@@ -90,15 +93,17 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
   const auto reject = [&](const std::string& w) {
     why = w;
     ++rejected_;
-    all_off(msg::SAFE_ENVELOPE_VIOLATION, "command " + std::to_string(c.sequence_number()) + " out of envelope: " + w);
+    all_off(msg::SAFE_ENVELOPE_VIOLATION,
+            "command " + std::to_string(c.sequence_number()) + " out of envelope: " + w);
     return false;
   };
   if (c.mode() < msg::STIM_OFF || c.mode() > msg::STIM_FES) return reject("unknown mode");
   // Amplitudes in another unit than the device's (or in none said) would be read wrongly.
   if (c.amplitude_unit() != p.unit()) {
-    return reject(std::string("amplitudes in ") + (c.amplitude_unit() == msg::AMPLITUDE_MA ? "mA"
-                                                   : c.amplitude_unit() == msg::AMPLITUDE_V ? "V"
-                                                                                             : "no unit") +
+    return reject(std::string("amplitudes in ") +
+                  (c.amplitude_unit() == msg::AMPLITUDE_MA  ? "mA"
+                   : c.amplitude_unit() == msg::AMPLITUDE_V ? "V"
+                                                            : "no unit") +
                   ", the device's unit is " + p.amplitude_unit);
   }
   std::vector<ChannelOutput> next(static_cast<std::size_t>(p.channels));
@@ -127,8 +132,8 @@ bool StimBridgeCore::on_command(const msg::StimulationCommand& c, double now_s, 
     if (c.mode() != msg::STIM_FES) continue;
     std::ostringstream bad;
     if (!std::isfinite(ch.amplitude()) || ch.amplitude() < 0 || ch.amplitude() > ceiling) {
-      bad << "channel " << ch.channel() << " amplitude " << ch.amplitude() << " " << p.amplitude_unit
-          << " outside [0, " << ceiling << "] (patient ceiling)";
+      bad << "channel " << ch.channel() << " amplitude " << ch.amplitude() << " "
+          << p.amplitude_unit << " outside [0, " << ceiling << "] (patient ceiling)";
     } else if (!std::isfinite(ch.frequency_hz()) || ch.frequency_hz() < p.min_frequency_hz ||
                ch.frequency_hz() > p.max_frequency_hz) {
       bad << "channel " << ch.channel() << " frequency " << ch.frequency_hz() << " Hz outside ["
@@ -198,8 +203,11 @@ void StimBridgeCore::set_device_fault(bool fault, const std::string& reason) {
 
 const std::vector<ChannelOutput>& StimBridgeCore::update(double now_s) {
   if (armed_ && now_s - last_command_time_ > cfg_.command_timeout_s) {
-    all_off(msg::SAFE_COMMAND_TIMEOUT, "no valid command for " + std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
-            " ms (timeout " + std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) + " ms)");
+    all_off(msg::SAFE_COMMAND_TIMEOUT,
+            "no valid command for " +
+                std::to_string(static_cast<int>((now_s - last_command_time_) * 1000)) +
+                " ms (timeout " + std::to_string(static_cast<int>(cfg_.command_timeout_s * 1000)) +
+                " ms)");
   }
   const double dt = std::max(0.0, now_s - last_update_time_);
   last_update_time_ = now_s;
@@ -208,7 +216,8 @@ const std::vector<ChannelOutput>& StimBridgeCore::update(double now_s) {
   for (std::size_t i = 0; i < output_.size(); ++i) {
     auto& o = output_[i];
     const auto& t = target_[i];
-    o.amplitude = t.amplitude <= o.amplitude ? t.amplitude : std::min(t.amplitude, o.amplitude + step);
+    o.amplitude =
+        t.amplitude <= o.amplitude ? t.amplitude : std::min(t.amplitude, o.amplitude + step);
     o.frequency_hz = o.amplitude > 0 ? t.frequency_hz : 0;
     o.pulse_width_us = o.amplitude > 0 ? t.pulse_width_us : 0;
   }

@@ -18,7 +18,9 @@ void SimulatedStimulator::apply(const std::vector<ChannelOutput>& outputs) {
   if (gate_.should_write(sample_, SteadyClock::now())) writer_->write(sample_);
 }
 
-SimulatedStimulator::~SimulatedStimulator() { writer_->wait_for_acks(std::chrono::milliseconds(200)); }
+SimulatedStimulator::~SimulatedStimulator() {
+  writer_->wait_for_acks(std::chrono::milliseconds(200));
+}
 
 // The simulated output stage has no failure of its own; the fault tests make it report one.
 bool SimulatedStimulator::fault(std::string& reason) {
@@ -27,7 +29,8 @@ bool SimulatedStimulator::fault(std::string& reason) {
   return true;
 }
 
-std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant) {
+std::unique_ptr<Stimulator> make_stimulator(const std::string& backend,
+                                            dds::Participant& participant) {
   if (backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
   throw std::invalid_argument("unknown stimulator backend '" + backend + "'");
 }

@@ -12,9 +12,10 @@ namespace {
 using namespace rehab;
 
 TEST(BedId, RefusesWildcardsPathsQuotesAndControlCharacters) {
-  for (const char* good : {"bed1", "it123_0", "ward-3.bed2", "A"}) EXPECT_EQ(cli::bed_id_problem(good), "") << good;
-  for (const char* bad : {"*", "bed*", "bed?", "bed[1]", "../../x", "a/b", "..", "bed..1", ".hidden", "-x", "bed 1",
-                          "be'd", "be\"d", "", "bed\n1"}) {
+  for (const char* good : {"bed1", "it123_0", "ward-3.bed2", "A"})
+    EXPECT_EQ(cli::bed_id_problem(good), "") << good;
+  for (const char* bad : {"*", "bed*", "bed?", "bed[1]", "../../x", "a/b", "..", "bed..1",
+                          ".hidden", "-x", "bed 1", "be'd", "be\"d", "", "bed\n1"}) {
     EXPECT_NE(cli::bed_id_problem(bad), "") << bad;
   }
   EXPECT_NE(cli::bed_id_problem(std::string(65, 'b')), "");
@@ -28,20 +29,27 @@ TEST(BedId, RefusesWildcardsPathsQuotesAndControlCharacters) {
 }
 
 TEST(Access, OnlyTheCoordinatorWritesCommandsCalibrationAndSessionState) {
-  EXPECT_EQ(access::writers_of(topics::kStimCommand.name), std::vector<std::string>{"aan_coordinator"});
-  EXPECT_EQ(access::writers_of(topics::kRobotCommand.name), std::vector<std::string>{"aan_coordinator"});
-  EXPECT_EQ(access::writers_of(topics::kSessionCalibration.name), std::vector<std::string>{"aan_coordinator"});
+  EXPECT_EQ(access::writers_of(topics::kStimCommand.name),
+            std::vector<std::string>{"aan_coordinator"});
+  EXPECT_EQ(access::writers_of(topics::kRobotCommand.name),
+            std::vector<std::string>{"aan_coordinator"});
+  EXPECT_EQ(access::writers_of(topics::kSessionCalibration.name),
+            std::vector<std::string>{"aan_coordinator"});
   // The session state also by the remote relay, which forwards it to a remote station.
   EXPECT_EQ(access::writers_of(topics::kSessionState.name),
             (std::vector<std::string>{"aan_coordinator", "remote_relay"}));
-  // Therapist commands: therapist stations only; the E-stop also the coordinator (it holds the latch).
-  EXPECT_EQ(access::writers_of(topics::kSessionControl.name), std::vector<std::string>{"therapist"});
+  // Therapist commands: therapist stations only; the E-stop also the coordinator (it holds the
+  // latch).
+  EXPECT_EQ(access::writers_of(topics::kSessionControl.name),
+            std::vector<std::string>{"therapist"});
   auto estop = access::writers_of(topics::kEmergencyStop.name);
   std::sort(estop.begin(), estop.end());
   EXPECT_EQ(estop, (std::vector<std::string>{"aan_coordinator", "therapist"}));
   // Pain estimates and EMG triggers come from the processing services alone.
-  EXPECT_EQ(access::writers_of(topics::kPainEstimate.name), std::vector<std::string>{"fuzzy_inference"});
-  EXPECT_EQ(access::writers_of(topics::kEmgTriggers.name), std::vector<std::string>{"feature_service"});
+  EXPECT_EQ(access::writers_of(topics::kPainEstimate.name),
+            std::vector<std::string>{"fuzzy_inference"});
+  EXPECT_EQ(access::writers_of(topics::kEmgTriggers.name),
+            std::vector<std::string>{"feature_service"});
 }
 
 TEST(Access, MonitorsAndObserversWriteNothingAndOnlyMonitorsSeeEveryBed) {
@@ -50,9 +58,12 @@ TEST(Access, MonitorsAndObserversWriteNothingAndOnlyMonitorsSeeEveryBed) {
     ASSERT_NE(r, nullptr) << name;
     EXPECT_TRUE(r->publish.empty()) << name;
   }
-  EXPECT_EQ(access::partitions(*access::find_role("observer"), "bed2"), std::vector<std::string>{"bed:bed2"});
-  EXPECT_EQ(access::partitions(*access::find_role("aan_coordinator"), "bed2"), std::vector<std::string>{"bed:bed2"});
-  EXPECT_EQ(access::partitions(*access::find_role("monitor"), ""), (std::vector<std::string>{"bed:*", "replay:*"}));
+  EXPECT_EQ(access::partitions(*access::find_role("observer"), "bed2"),
+            std::vector<std::string>{"bed:bed2"});
+  EXPECT_EQ(access::partitions(*access::find_role("aan_coordinator"), "bed2"),
+            std::vector<std::string>{"bed:bed2"});
+  EXPECT_EQ(access::partitions(*access::find_role("monitor"), ""),
+            (std::vector<std::string>{"bed:*", "replay:*"}));
   // A replay never reaches a live bed, and never writes what could drive a device.
   const auto* replay = access::find_role("replay");
   EXPECT_EQ(access::partitions(*replay, ""), std::vector<std::string>{"replay:*"});
@@ -68,7 +79,7 @@ TEST(Access, IdentityNamesCarryTheBedOfBedRoles) {
   EXPECT_EQ(bed, "bed1");
   EXPECT_EQ(access::role_of_identity("monitor", &bed)->name, "monitor");
   EXPECT_EQ(bed, "");
-  EXPECT_EQ(access::role_of_identity("monitor.bed1"), nullptr);       // an every-bed role has no bed
+  EXPECT_EQ(access::role_of_identity("monitor.bed1"), nullptr);  // an every-bed role has no bed
   EXPECT_EQ(access::role_of_identity("stimulator_bridge"), nullptr);  // a bed role needs one
   EXPECT_EQ(access::role_of_identity("stimulator_bridge."), nullptr);
   EXPECT_EQ(access::role_of_identity("intruder.bed1"), nullptr);
@@ -76,16 +87,19 @@ TEST(Access, IdentityNamesCarryTheBedOfBedRoles) {
 }
 
 TEST(Access, RequiredPairsFollowTheTableAndSkipTheReportsThemselves) {
-  const auto pairs = access::required_pairs({"sensor_gateway", "feature_service", "fuzzy_inference", "aan_coordinator"});
+  const auto pairs = access::required_pairs(
+      {"sensor_gateway", "feature_service", "fuzzy_inference", "aan_coordinator"});
   const auto has = [&](const std::string& topic, const std::string& w, const std::string& r) {
-    return std::any_of(pairs.begin(), pairs.end(),
-                       [&](const access::Pair& p) { return p.topic == topic && p.writer == w && p.reader == r; });
+    return std::any_of(pairs.begin(), pairs.end(), [&](const access::Pair& p) {
+      return p.topic == topic && p.writer == w && p.reader == r;
+    });
   };
   EXPECT_TRUE(has("rehab/emg/frames", "sensor_gateway", "feature_service"));
   EXPECT_TRUE(has("rehab/emg/features", "feature_service", "fuzzy_inference"));
   EXPECT_TRUE(has("rehab/pain/estimate", "fuzzy_inference", "aan_coordinator"));
   EXPECT_TRUE(has("rehab/health/heartbeat", "sensor_gateway", "aan_coordinator"));
-  EXPECT_FALSE(has("rehab/emg/frames", "sensor_gateway", "aan_coordinator"));  // it does not read frames
+  EXPECT_FALSE(
+      has("rehab/emg/frames", "sensor_gateway", "aan_coordinator"));  // it does not read frames
   for (const auto& p : pairs) {
     EXPECT_NE(p.topic, topics::kEndpointReport.name);
     EXPECT_NE(p.writer, p.reader);
@@ -107,7 +121,8 @@ TEST(WriterBinding, TheFirstWriterBindsAnotherIsRefusedUntilTheBoundOneIsGone) {
   EXPECT_EQ(b.check(guid(1, 2)), dds::WriterBinding::Verdict::kBound);
   EXPECT_EQ(b.check(guid(1, 2)), dds::WriterBinding::Verdict::kAccepted);
   EXPECT_EQ(b.check(guid(7, 2)), dds::WriterBinding::Verdict::kForeign);
-  EXPECT_EQ(b.check(guid(1, 3)), dds::WriterBinding::Verdict::kForeign);  // another writer of the same participant
+  EXPECT_EQ(b.check(guid(1, 3)),
+            dds::WriterBinding::Verdict::kForeign);  // another writer of the same participant
   EXPECT_EQ(b.foreign_samples(), 2u);
   EXPECT_TRUE(b.first_offence(guid(7, 2)));
   EXPECT_FALSE(b.first_offence(guid(7, 2)));

@@ -3,10 +3,9 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
-#include <cstdio>
-
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -374,25 +373,30 @@ namespace {
 TEST(ParseJson, ADuplicateKeyIsRefusedNamedWhereItIs) {
   // The second ceiling would otherwise silently win.
   auto msg = config_error([] {
-    rehab::config::parse_json_text(R"({"amplitude_ceiling": [40, 40], "amplitude_ceiling": [100, 100]})", "stim.json");
+    rehab::config::parse_json_text(
+        R"({"amplitude_ceiling": [40, 40], "amplitude_ceiling": [100, 100]})", "stim.json");
   });
-  EXPECT_EQ(msg, "stim.json: at amplitude_ceiling: duplicate key 'amplitude_ceiling' (each key once per object: a "
-                 "second one would silently replace the first)");
+  EXPECT_EQ(msg,
+            "stim.json: at amplitude_ceiling: duplicate key 'amplitude_ceiling' (each key once per "
+            "object: a "
+            "second one would silently replace the first)");
   msg = config_error([] {
     rehab::config::parse_json_text(
         R"({"stimulation": {"fes_channels": [{"channel": 1}, {"channel": 2, "muscle": "q", "channel": 3}]}})",
         "s.json");
   });
-  EXPECT_EQ(msg.rfind("s.json: at stimulation.fes_channels[].channel: duplicate key 'channel'", 0), 0u) << msg;
+  EXPECT_EQ(msg.rfind("s.json: at stimulation.fes_channels[].channel: duplicate key 'channel'", 0),
+            0u)
+      << msg;
   // The same key in two objects is no duplicate.
-  const auto j = rehab::config::parse_json_text(R"({"a": {"x": 1}, "b": {"x": 2}, "x": [{"x": 3}, {"x": 4}]})", "t");
+  const auto j = rehab::config::parse_json_text(
+      R"({"a": {"x": 1}, "b": {"x": 2}, "x": [{"x": 3}, {"x": 4}]})", "t");
   EXPECT_EQ(j["x"][1]["x"], 4);
 }
 
 TEST(ParseJson, ANumberBeyondADoubleIsNamedByItsKey) {
-  const auto msg = config_error([] {
-    rehab::config::parse_json_text("{\"robot\": {\"max_speed\": 1e309}}", "robot.json");
-  });
+  const auto msg = config_error(
+      [] { rehab::config::parse_json_text("{\"robot\": {\"max_speed\": 1e309}}", "robot.json"); });
   EXPECT_EQ(msg.rfind("robot.json: at robot.max_speed: ", 0), 0u) << msg;
   EXPECT_NE(msg.find("1e309"), std::string::npos) << msg;
 }

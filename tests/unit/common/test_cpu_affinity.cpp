@@ -1,5 +1,5 @@
-// --cpus LIST: node::parse_cpu_list (what a deployment may name) and node::set_cpu_affinity (that the
-// kernel then runs the thread on exactly those CPUs).
+// --cpus LIST: node::parse_cpu_list (what a deployment may name) and node::set_cpu_affinity (that
+// the kernel then runs the thread on exactly those CPUs).
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <unistd.h>
@@ -32,7 +32,8 @@ TEST(CpuList, SinglesRangesAndDuplicatesComeOutSortedOnce) {
 }
 
 TEST(CpuList, RefusesWhatIsNotAListOfThisHostsCpus) {
-  EXPECT_NE(usage_error("2", 2).find("CPU 2 does not exist (this host has CPUs 0-1)"), std::string::npos)
+  EXPECT_NE(usage_error("2", 2).find("CPU 2 does not exist (this host has CPUs 0-1)"),
+            std::string::npos)
       << usage_error("2", 2);
   EXPECT_NE(usage_error("0-4", 2).find("CPU 4 does not exist"), std::string::npos);
   EXPECT_NE(usage_error("1-0", 2).find("range '1-0' is backwards"), std::string::npos);

@@ -56,7 +56,8 @@ TEST(DdsInstances, ReadersHoldEveryServiceOfEveryBed) {
         if (h.bed_id().rfind(prefix, 0) != 0) return;  // another test's bed on this domain
         std::lock_guard<std::mutex> lock(all.m);
         all.seen.insert(h.bed_id() + "/" + h.service());
-      }}, true);
+      }},
+      true);
   auto own_bed = bed1_reader.make_reader<msg::Heartbeat>(
       topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
         std::lock_guard<std::mutex> lock(one.m);
@@ -68,7 +69,8 @@ TEST(DdsInstances, ReadersHoldEveryServiceOfEveryBed) {
       topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
         std::lock_guard<std::mutex> lock(archived.m);
         archived.seen.insert(h.bed_id() + "/" + h.service());
-      }}, false, true);
+      }},
+      false, true);
 
   std::vector<std::unique_ptr<dds::Participant>> beds;
   std::vector<std::unique_ptr<dds::Writer<msg::Heartbeat>>> writers;
@@ -81,7 +83,8 @@ TEST(DdsInstances, ReadersHoldEveryServiceOfEveryBed) {
   const std::size_t want_all = kBeds * kServicesPerBed;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < until &&
-         (all.size() < want_all || one.size() < kServicesPerBed || archived.size() < kServicesPerBed)) {
+         (all.size() < want_all || one.size() < kServicesPerBed ||
+          archived.size() < kServicesPerBed)) {
     for (std::size_t i = 0; i < writers.size(); ++i) {
       msg::Heartbeat h;
       h.service("service_" + std::to_string(i % kServicesPerBed));
@@ -91,8 +94,10 @@ TEST(DdsInstances, ReadersHoldEveryServiceOfEveryBed) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   EXPECT_EQ(all.size(), want_all) << "keys of every bed held by a reader of every bed";
-  EXPECT_EQ(one.size(), static_cast<std::size_t>(kServicesPerBed)) << "keys of its bed held by a bed's reader";
-  EXPECT_EQ(archived.size(), static_cast<std::size_t>(kServicesPerBed)) << "keys held by an archive reader";
+  EXPECT_EQ(one.size(), static_cast<std::size_t>(kServicesPerBed))
+      << "keys of its bed held by a bed's reader";
+  EXPECT_EQ(archived.size(), static_cast<std::size_t>(kServicesPerBed))
+      << "keys held by an archive reader";
   EXPECT_EQ(every_bed->counters().rejected.load(), 0u);
   EXPECT_EQ(own_bed->counters().rejected.load(), 0u);
 }
@@ -102,18 +107,20 @@ TEST(DdsInstances, KeysBeyondTheLimitAreCountedAsRefused) {
   // and counted, so a heartbeat reports them as lost instead of nothing showing at all.
   dds::Participant reader_side(options(bed_name(7)));
   Keys keys;
-  auto reader = reader_side.make_reader<msg::Heartbeat>(
-      topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
-        std::lock_guard<std::mutex> lock(keys.m);
-        keys.seen.insert(h.service());
-      }});
+  auto reader = reader_side.make_reader<msg::Heartbeat>(topics::kHeartbeat,
+                                                        {[&](const msg::Heartbeat& h, const auto&) {
+                                                          std::lock_guard<std::mutex> lock(keys.m);
+                                                          keys.seen.insert(h.service());
+                                                        }});
   dds::Participant writer_side(options(bed_name(7)));
   std::vector<std::unique_ptr<dds::Writer<msg::Heartbeat>>> writers;
   const int services = dds::kMaxKeysPerBed + 8;
-  for (int s = 0; s < services; ++s) writers.push_back(writer_side.make_writer<msg::Heartbeat>(topics::kHeartbeat));
+  for (int s = 0; s < services; ++s)
+    writers.push_back(writer_side.make_writer<msg::Heartbeat>(topics::kHeartbeat));
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < until &&
-         (keys.size() < static_cast<std::size_t>(dds::kMaxKeysPerBed) || reader->counters().rejected.load() == 0)) {
+         (keys.size() < static_cast<std::size_t>(dds::kMaxKeysPerBed) ||
+          reader->counters().rejected.load() == 0)) {
     for (int s = 0; s < services; ++s) {
       msg::Heartbeat h;
       h.service("service_" + std::to_string(s));
@@ -158,21 +165,25 @@ TEST(DdsInstances, ALateReaderOfADeepWriterRefusesNothing) {
   stop = true;
   pump.join();
   EXPECT_GT(received, 0u);
-  EXPECT_EQ(refused, 0u) << "samples refused by late readers of a writer keeping " << dds::kWriterRepairDepth;
+  EXPECT_EQ(refused, 0u) << "samples refused by late readers of a writer keeping "
+                         << dds::kWriterRepairDepth;
 }
 
 TEST(DdsInstances, ReaderLimitsAreConsistent) {
   // Fast DDS refuses a reader whose max_samples < max_instances x max_samples_per_instance.
   for (const auto* t : topics::all_topics()) {
     for (const bool every_bed : {false, true}) {
-      for (const auto& q : {dds::reader_qos(t->qos, every_bed), dds::archive_reader_qos(t->qos, every_bed)}) {
+      for (const auto& q :
+           {dds::reader_qos(t->qos, every_bed), dds::archive_reader_qos(t->qos, every_bed)}) {
         const auto& rl = q.resource_limits();
-        EXPECT_GE(rl.max_instances, every_bed ? dds::kMaxBeds * dds::kMaxKeysPerBed : dds::kMaxKeysPerBed)
+        EXPECT_GE(rl.max_instances,
+                  every_bed ? dds::kMaxBeds * dds::kMaxKeysPerBed : dds::kMaxKeysPerBed)
             << t->name;
         EXPECT_GE(rl.max_samples_per_instance, q.history().depth) << t->name;
         // Fast DDS refuses a sample while held + missing changes of its writer reach max_samples:
         // room for a writer's whole repair history missing, beyond every key's depth.
-        EXPECT_GE(rl.max_samples, rl.max_instances * rl.max_samples_per_instance + dds::kWriterRepairDepth)
+        EXPECT_GE(rl.max_samples,
+                  rl.max_instances * rl.max_samples_per_instance + dds::kWriterRepairDepth)
             << t->name;
       }
     }

@@ -48,8 +48,9 @@ TEST(FaultHook, RejectsBadSpecsNamingThePart) {
 }
 
 TEST(FaultHook, ProtectsSafetyAndDeviceLinks) {
-  for (const char* t : {"rehab/health/heartbeat", "rehab/safety/events", "rehab/safety/estop",
-                        "rehab/session/control", "rehab/sim/robot_drive", "rehab/sim/stim_output"}) {
+  for (const char* t :
+       {"rehab/health/heartbeat", "rehab/safety/events", "rehab/safety/estop",
+        "rehab/session/control", "rehab/sim/robot_drive", "rehab/sim/stim_output"}) {
     EXPECT_TRUE(fault::is_protected(t)) << t;
   }
   EXPECT_FALSE(fault::is_protected("rehab/robot/command"));
@@ -65,7 +66,8 @@ TEST(FaultHook, CorruptedCommandsLeaveEveryEnvelope) {
     rc.target_position({0.1});
     rc.speed_fraction(0.5);
     fault::corrupt(rc, c);
-    EXPECT_TRUE(!std::isfinite(rc.target_position()[0]) || std::abs(rc.target_position()[0]) >= 1e3);
+    EXPECT_TRUE(!std::isfinite(rc.target_position()[0]) ||
+                std::abs(rc.target_position()[0]) >= 1e3);
     EXPECT_TRUE(!std::isfinite(rc.speed_fraction()) || rc.speed_fraction() > 1);
     rehab::msg::StimulationCommand sc;
     sc.mode(rehab::msg::STIM_OFF);  // even an "off" command must become one the bridge rejects

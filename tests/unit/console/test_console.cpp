@@ -27,7 +27,8 @@ OutMessage text(const std::string& s, bool critical = false) {
   return OutMessage{std::make_shared<const std::string>(s), false, critical, 0};
 }
 
-msg::EmgFrame frame(std::uint64_t first, std::size_t per, unsigned channels, double rate, float value) {
+msg::EmgFrame frame(std::uint64_t first, std::size_t per, unsigned channels, double rate,
+                    float value) {
   msg::EmgFrame f;
   f.bed_id("bed1");
   f.first_sample_index(first);
@@ -66,7 +67,8 @@ TEST(ConsoleCredentials, AddUserThenVerifyAndRefuseAWrongPassword) {
   ASSERT_EQ(again.size(), 2u);
   EXPECT_NE(again[1].salt_hex, users[0].salt_hex);
   EXPECT_THROW(add_user(f, "carol", Role::kTherapist, {}, "short", 10000), CredentialsError);
-  EXPECT_THROW(add_user(f, "bad name", Role::kTherapist, {}, "long enough", 10000), CredentialsError);
+  EXPECT_THROW(add_user(f, "bad name", Role::kTherapist, {}, "long enough", 10000),
+               CredentialsError);
   std::remove(f.c_str());
 }
 
@@ -81,11 +83,15 @@ TEST(ConsoleCredentials, MalformedFilesAreRefusedNamingTheField) {
   };
   EXPECT_NE(err("{").find("not JSON"), std::string::npos);
   EXPECT_NE(err(R"({"version":2,"users":[]})").find("version"), std::string::npos);
-  const std::string good = R"({"name":"a","role":"therapist","salt":"00112233445566778899aabbccddeeff","iterations":10000,"hash":")" +
-                           std::string(64, 'a') + "\"";
+  const std::string good =
+      R"({"name":"a","role":"therapist","salt":"00112233445566778899aabbccddeeff","iterations":10000,"hash":")" +
+      std::string(64, 'a') + "\"";
   EXPECT_EQ(err(R"({"version":1,"users":[)" + good + "}]}"), "accepted");
-  EXPECT_NE(err(R"({"version":1,"users":[)" + good + R"(,"extra":1}]})").find("unknown key 'extra'"), std::string::npos);
-  EXPECT_NE(err(R"({"version":1,"users":[)" + good + R"(},)" + good + "}]}").find("appears twice"), std::string::npos);
+  EXPECT_NE(
+      err(R"({"version":1,"users":[)" + good + R"(,"extra":1}]})").find("unknown key 'extra'"),
+      std::string::npos);
+  EXPECT_NE(err(R"({"version":1,"users":[)" + good + R"(},)" + good + "}]}").find("appears twice"),
+            std::string::npos);
   auto bad_role = good;
   bad_role.replace(bad_role.find("therapist"), 9, "admin");
   EXPECT_NE(err(R"({"version":1,"users":[)" + bad_role + "}]}").find("role"), std::string::npos);
@@ -108,15 +114,18 @@ TEST(ConsoleCredentials, LoginSessionsAndLockOut) {
   ASSERT_TRUE(auth.session(s.token, t0).has_value());
   EXPECT_FALSE(auth.session(s.token, t0 + std::chrono::hours(13)).has_value());  // expired
   // Another token of the same length (its first digit changed, whatever it was).
-  EXPECT_FALSE(auth.session(std::string(1, s.token[0] == '0' ? '1' : '0') + s.token.substr(1), t0).has_value());
+  EXPECT_FALSE(auth.session(std::string(1, s.token[0] == '0' ? '1' : '0') + s.token.substr(1), t0)
+                   .has_value());
   auth.logout(s.token);
   EXPECT_FALSE(auth.session(s.token, t0).has_value());
   for (int i = 0; i < Authenticator::kMaxFailures; ++i) {
     EXPECT_EQ(auth.login("alice", "wrong", s, t0), Authenticator::Result::kWrongCredentials);
   }
   // Locked out, even with the right password, until the window has passed.
-  EXPECT_EQ(auth.login("alice", "right password", s, t0 + std::chrono::seconds(1)), Authenticator::Result::kLockedOut);
-  EXPECT_EQ(auth.login("alice", "right password", s, t0 + std::chrono::seconds(61)), Authenticator::Result::kOk);
+  EXPECT_EQ(auth.login("alice", "right password", s, t0 + std::chrono::seconds(1)),
+            Authenticator::Result::kLockedOut);
+  EXPECT_EQ(auth.login("alice", "right password", s, t0 + std::chrono::seconds(61)),
+            Authenticator::Result::kOk);
   EXPECT_EQ(auth.login("mallory", "x", s, t0), Authenticator::Result::kWrongCredentials);
 }
 
@@ -148,45 +157,71 @@ TEST(ConsoleOutbox, ByteBudgetAndStalledClose) {
 }
 
 TEST(ConsoleProtocol, ParsesCommandsAndNamesWhatIsWrong) {
-  auto m = parse_client_message(R"({"type":"command","id":4,"bed":"bed1","command":"set_pain_threshold","value":6.5})");
+  auto m = parse_client_message(
+      R"({"type":"command","id":4,"bed":"bed1","command":"set_pain_threshold","value":6.5})");
   ASSERT_EQ(m.kind, ClientMessage::Kind::kCommand);
   EXPECT_EQ(m.command.command, msg::CMD_SET_PAIN_THRESHOLD);
   EXPECT_DOUBLE_EQ(m.command.value, 6.5);
   EXPECT_EQ(m.command.id, 4);
-  m = parse_client_message(R"({"type":"command","id":5,"bed":"bed1","command":"set_stim_mode","mode":"STIM_PAIN_RELIEF"})");
+  m = parse_client_message(
+      R"({"type":"command","id":5,"bed":"bed1","command":"set_stim_mode","mode":"STIM_PAIN_RELIEF"})");
   ASSERT_EQ(m.kind, ClientMessage::Kind::kCommand);
   EXPECT_EQ(m.command.mode, msg::STIM_PAIN_RELIEF);
-  m = parse_client_message(R"({"type":"command","id":6,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_MANUAL"})");
+  m = parse_client_message(
+      R"({"type":"command","id":6,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_MANUAL"})");
   ASSERT_EQ(m.kind, ClientMessage::Kind::kCommand);
   EXPECT_EQ(m.command.command, msg::CMD_SET_STIM_ACTIVATION);
   EXPECT_EQ(m.command.activation, msg::STIM_ACTIVATION_MANUAL);
-  m = parse_client_message(R"({"type":"command","id":7,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_AUTOMATIC"})");
+  m = parse_client_message(
+      R"({"type":"command","id":7,"bed":"bed1","command":"set_stim_activation","activation":"STIM_ACTIVATION_AUTOMATIC"})");
   EXPECT_EQ(m.command.activation, msg::STIM_ACTIVATION_AUTOMATIC);
   const auto error = [](const std::string& t) { return parse_client_message(t).error; };
   EXPECT_EQ(error("nope"), "not JSON");
   EXPECT_EQ(error("[1]"), "not a JSON object");
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"launch_missiles"})").find("unknown command"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_pain_threshold"})").find("'value'"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_mode","mode":"STIM_FES"})").find("'mode'"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation"})").find("'activation'"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation","activation":"manual"})").find("'activation'"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"*","command":"pause"})").find("bed"), std::string::npos);
-  EXPECT_NE(error(R"({"type":"command","id":"x","bed":"bed1","command":"pause"})").find("'id'"), std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"launch_missiles"})")
+                .find("unknown command"),
+            std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_pain_threshold"})")
+                .find("'value'"),
+            std::string::npos);
+  EXPECT_NE(
+      error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_mode","mode":"STIM_FES"})")
+          .find("'mode'"),
+      std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation"})")
+                .find("'activation'"),
+            std::string::npos);
+  EXPECT_NE(
+      error(
+          R"({"type":"command","id":1,"bed":"bed1","command":"set_stim_activation","activation":"manual"})")
+          .find("'activation'"),
+      std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":1,"bed":"*","command":"pause"})").find("bed"),
+            std::string::npos);
+  EXPECT_NE(error(R"({"type":"command","id":"x","bed":"bed1","command":"pause"})").find("'id'"),
+            std::string::npos);
   EXPECT_NE(error(R"({"type":"shutdown"})").find("unknown type"), std::string::npos);
-  EXPECT_EQ(parse_client_message(R"({"type":"watch","bed":null})").kind, ClientMessage::Kind::kWatch);
-  EXPECT_EQ(parse_client_message(R"({"type":"estop","id":9,"bed":"bed1"})").kind, ClientMessage::Kind::kEstop);
+  EXPECT_EQ(parse_client_message(R"({"type":"watch","bed":null})").kind,
+            ClientMessage::Kind::kWatch);
+  EXPECT_EQ(parse_client_message(R"({"type":"estop","id":9,"bed":"bed1"})").kind,
+            ClientMessage::Kind::kEstop);
 }
 
 TEST(ConsoleProtocol, TheConsoleRefusesByRoleBedPermissionAndRange) {
   const Viewer therapist{"alice", Role::kTherapist, {"bed1"}};
   const Viewer observer{"bob", Role::kObserver, {}};
   EXPECT_FALSE(refuse_command(therapist, "bed1", msg::CMD_PAUSE, 0, true, "bed1").has_value());
-  EXPECT_NE(refuse_command(observer, "bed1", msg::CMD_PAUSE, 0, true, "bed1")->find("observer"), std::string::npos);
-  EXPECT_NE(refuse_command(therapist, "bed2", msg::CMD_PAUSE, 0, true, "bed2")->find("bed bed2"), std::string::npos);
-  EXPECT_NE(refuse_command(therapist, "bed1", msg::CMD_PAUSE, 0, false, "bed1")->find("read-only"), std::string::npos);
-  EXPECT_NE(refuse_command(therapist, "bed1", msg::CMD_SET_PAIN_THRESHOLD, 10.5, true, "bed1")->find("out of range"),
+  EXPECT_NE(refuse_command(observer, "bed1", msg::CMD_PAUSE, 0, true, "bed1")->find("observer"),
             std::string::npos);
-  EXPECT_FALSE(refuse_command(therapist, "bed1", msg::CMD_SET_PAIN_THRESHOLD, 10, true, "bed1").has_value());
+  EXPECT_NE(refuse_command(therapist, "bed2", msg::CMD_PAUSE, 0, true, "bed2")->find("bed bed2"),
+            std::string::npos);
+  EXPECT_NE(refuse_command(therapist, "bed1", msg::CMD_PAUSE, 0, false, "bed1")->find("read-only"),
+            std::string::npos);
+  EXPECT_NE(refuse_command(therapist, "bed1", msg::CMD_SET_PAIN_THRESHOLD, 10.5, true, "bed1")
+                ->find("out of range"),
+            std::string::npos);
+  EXPECT_FALSE(
+      refuse_command(therapist, "bed1", msg::CMD_SET_PAIN_THRESHOLD, 10, true, "bed1").has_value());
 }
 
 TEST(ConsoleProtocol, OverviewSaysWhenAServiceFallsSilent) {
@@ -233,7 +268,7 @@ TEST(ConsoleProtocol, EmgDecimationKeepsThePeakOfEachBucket) {
   EXPECT_EQ((*out)["channel_count"], 2);
   EXPECT_DOUBLE_EQ((*out)["rate_hz"].get<double>(), 250.0);
   const auto& ch1 = (*out)["samples"][1];
-  EXPECT_EQ(ch1.size(), 25u);  // 100 samples / 4
+  EXPECT_EQ(ch1.size(), 25u);                     // 100 samples / 4
   EXPECT_FLOAT_EQ(ch1[10].get<float>(), -50.0f);  // bucket 10 holds samples 40-43
   EXPECT_FLOAT_EQ(ch1[9].get<float>(), 1.0f);
   // A gap in sample indices starts afresh rather than joining unrelated samples.
@@ -272,10 +307,14 @@ TEST(ConsoleFoxglove, MessageFrameLayoutAndRequests) {
   auto r = parse_foxglove_request(R"({"op":"subscribe","subscriptions":[{"id":7,"channelId":3}]})");
   ASSERT_EQ(r.kind, FoxgloveRequest::Kind::kSubscribe);
   EXPECT_EQ(r.subscribe[0], std::make_pair(7u, 3u));
-  EXPECT_EQ(parse_foxglove_request(R"({"op":"advertise","channels":[]})").kind, FoxgloveRequest::Kind::kRefused);
-  EXPECT_EQ(parse_foxglove_request(R"({"op":"subscribe","subscriptions":[{"id":-1,"channelId":3}]})").kind,
-            FoxgloveRequest::Kind::kInvalid);
-  const auto adv = foxglove_advertise({{1, "/bed1/rehab/session/state", "rehab::msg::SessionState", "struct X {};"}});
+  EXPECT_EQ(parse_foxglove_request(R"({"op":"advertise","channels":[]})").kind,
+            FoxgloveRequest::Kind::kRefused);
+  EXPECT_EQ(
+      parse_foxglove_request(R"({"op":"subscribe","subscriptions":[{"id":-1,"channelId":3}]})")
+          .kind,
+      FoxgloveRequest::Kind::kInvalid);
+  const auto adv = foxglove_advertise(
+      {{1, "/bed1/rehab/session/state", "rehab::msg::SessionState", "struct X {};"}});
   EXPECT_EQ(adv["channels"][0]["encoding"], "cdr");
   EXPECT_EQ(adv["channels"][0]["schemaEncoding"], "omgidl");
 }
@@ -333,6 +372,7 @@ TEST(ConsoleAudit, AFileThatCannotBeOpenedIsNamed) {
     AuditLog log("/nonexistent-dir/audit.jsonl");
     FAIL() << "opened";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/audit.jsonl"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/audit.jsonl"), std::string::npos)
+        << e.what();
   }
 }

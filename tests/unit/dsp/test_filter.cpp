@@ -21,13 +21,13 @@ namespace {
 
 using rehab::dsp::BandType;
 using rehab::dsp::Biquad;
+using rehab::dsp::design_chain;
 using rehab::dsp::FilterChain;
 using rehab::dsp::FilterChainConfig;
 using rehab::dsp::FrameError;
+using rehab::dsp::l1_gain;
 using rehab::dsp::MainsFilter;
 using rehab::dsp::SosFilter;
-using rehab::dsp::design_chain;
-using rehab::dsp::l1_gain;
 
 struct Case {
   std::string name;

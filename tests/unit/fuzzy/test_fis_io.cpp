@@ -86,8 +86,8 @@ TEST(FisIo, CommentLinesAboveARuleAreItsRationale) {
 TEST(FisIo, EmptyCommentLinesAroundARationaleAreDropped) {
   // "%" lines before and after the text (as a rationale ending in an empty '#' line has): the
   // rationale is the text between, with its inner empty line, and survives a write and a read.
-  const std::string text = replace(kValid, "% low x gives low y\n",
-                                   "%\n# low x\n#\n% gives low y\n%\n#\n");
+  const std::string text =
+      replace(kValid, "% low x gives low y\n", "%\n# low x\n#\n% gives low y\n%\n#\n");
   const FisSystem s = parse_fis(text);
   EXPECT_EQ(s.rules[0].rationale, "low x\n\ngives low y");
   const FisSystem back = parse_fis(write_fis(s));

@@ -87,7 +87,8 @@ TEST(GatewayConfig, RejectsBadValuesNamingTheKey) {
   EXPECT_NE(error("{" + base + R"(, "channels": 2, "gain": 1})").find("at gain: unknown key"),
             std::string::npos);
   EXPECT_NE(
-      error(R"({"source": "simulated", "channels": 2, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})")
+      error(
+          R"({"source": "simulated", "channels": 2, "frame_samples": 5, "flat_channel_uv": 0.5, "input_range_uv": 5000})")
           .find("at sample_rate_hz: missing required key"),
       std::string::npos);
   EXPECT_NE(
@@ -101,12 +102,15 @@ TEST(GatewayConfig, RejectsBadValuesNamingTheKey) {
           .find("allowed [200, 10000]"),
       std::string::npos);
   EXPECT_NE(
-      error(R"({"source": "simulated", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5})")
+      error(
+          R"({"source": "simulated", "channels": 2, "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5})")
           .find("at input_range_uv: missing required key"),
       std::string::npos);
-  EXPECT_NE(error(R"({"source": "simulated", "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "channels": 2, "input_range_uv": 1e7})")
-                .find("at input_range_uv: value"),
-            std::string::npos);
+  EXPECT_NE(
+      error(
+          R"({"source": "simulated", "sample_rate_hz": 1000, "frame_samples": 5, "flat_channel_uv": 0.5, "channels": 2, "input_range_uv": 1e7})")
+          .find("at input_range_uv: value"),
+      std::string::npos);
 }
 
 TEST(Gateway, ReframesContiguousBlocksExactly) {

@@ -138,7 +138,8 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
   int silent_loss = 0, refused = 0, intact = 0, skipped_named = 0;
   for (int k = 0; k < 60; ++k) {
     std::string copy = bytes;
-    const std::size_t at = 8 + (copy.size() - 16) * static_cast<std::size_t>(k) / 60;  // past the magic
+    const std::size_t at =
+        8 + (copy.size() - 16) * static_cast<std::size_t>(k) / 60;  // past the magic
     copy[at] = static_cast<char>(copy[at] ^ (1 << (k % 8)));
     const std::string flipped = dir + "/flip.mcap";
     {
@@ -148,7 +149,8 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
     const std::string out = dir + "/flip.json";
     std::remove(out.c_str());
     testing::internal::CaptureStderr();
-    const int rc = run({"export", flipped, "--topic", "rehab/test/sample", "--json", "--out", out, "--quiet"});
+    const int rc =
+        run({"export", flipped, "--topic", "rehab/test/sample", "--json", "--out", out, "--quiet"});
     const std::string err = testing::internal::GetCapturedStderr();
     if (rc == 0) {
       const auto j = nlohmann::json::parse(slurp(out));
@@ -168,8 +170,10 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
       if (err.find("skipped bytes ") != std::string::npos) ++skipped_named;
     }
   }
-  std::printf("bit flips: %d refused with a message (%d naming the skipped bytes), %d read intact, %d silent\n",
-              refused, skipped_named, intact, silent_loss);
+  std::printf(
+      "bit flips: %d refused with a message (%d naming the skipped bytes), %d read intact, %d "
+      "silent\n",
+      refused, skipped_named, intact, silent_loss);
   EXPECT_EQ(silent_loss, 0);
   EXPECT_GT(skipped_named, 30);  // most flips land in a chunk's compressed records
   // --allow-damaged: the same damaged file exports what can be read, exit 0, still saying so.
@@ -180,8 +184,8 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
     f << copy;
   }
   testing::internal::CaptureStderr();
-  EXPECT_EQ(run({"export", dir + "/flip.mcap", "--topic", "rehab/test/sample", "--json", "--out", dir + "/a.json",
-                 "--quiet", "--allow-damaged"}),
+  EXPECT_EQ(run({"export", dir + "/flip.mcap", "--topic", "rehab/test/sample", "--json", "--out",
+                 dir + "/a.json", "--quiet", "--allow-damaged"}),
             0);
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("skipped bytes "), std::string::npos) << err;
@@ -208,11 +212,12 @@ TEST(Cli, NoReadOfABitFlippedRecordingIsSilent) {
     f << copy;
   }
   testing::internal::CaptureStderr();
-  EXPECT_EQ(run({"export", dir + "/len.mcap", "--topic", "rehab/test/sample", "--json", "--out", dir + "/l.json",
-                 "--quiet"}),
+  EXPECT_EQ(run({"export", dir + "/len.mcap", "--topic", "rehab/test/sample", "--json", "--out",
+                 dir + "/l.json", "--quiet"}),
             1);
   const std::string len_err = testing::internal::GetCapturedStderr();
-  EXPECT_NE(len_err.find("unreadable records (a damaged record length?)"), std::string::npos) << len_err;
+  EXPECT_NE(len_err.find("unreadable records (a damaged record length?)"), std::string::npos)
+      << len_err;
   const auto resumed = nlohmann::json::parse(slurp(dir + "/l.json"));
   EXPECT_GT(resumed.size(), 2800u);  // all but one chunk's messages
   EXPECT_LT(resumed.size(), 3000u);

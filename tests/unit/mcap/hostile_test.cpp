@@ -83,7 +83,8 @@ INSTANTIATE_TEST_SUITE_P(
         // Was a stack overflow (SIGSEGV) in the IDL parser.
         Case{"schema_nested_sequence_20000.mcap", true, "sequences nested more than 64 deep"},
         // Was std::bad_alloc after exhausting memory: 10^8 empty structs from a 4-byte payload.
-        Case{"schema_empty_struct_array_1e8.mcap", false, "more than 1024 values in a payload of 0 bytes"},
+        Case{"schema_empty_struct_array_1e8.mcap", false,
+             "more than 1024 values in a payload of 0 bytes"},
         // Was an allocation of the declared count.
         Case{"schema_struct_seq_ffffffff.mcap", false, "element count 4294967295 exceeds payload"},
         Case{"schema_string_len_ffffffff.mcap", false, "string length 4294967295 exceeds payload"},
@@ -122,7 +123,8 @@ TEST(Hostile, ReplayDoesNotWaitForALogTimeJump) {
   {
     Writer w;
     w.open(path, {});
-    const uint16_t sc = w.add_schema("rehab::msg::SessionState", "omgidl", "struct SessionState { long x; };");
+    const uint16_t sc =
+        w.add_schema("rehab::msg::SessionState", "omgidl", "struct SessionState { long x; };");
     const uint16_t ch = w.add_channel("rehab/session/state", "cdr", sc);
     const std::vector<uint8_t> payload = {0, 1, 0, 0, 1, 0, 0, 0};
     w.write_message(ch, 1, 1000, 1000, payload.data(), payload.size());
@@ -130,8 +132,9 @@ TEST(Hostile, ReplayDoesNotWaitForALogTimeJump) {
     w.close();
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const std::string cmd = std::string(MCAP_TEST_REHAB) + " replay --insecure --domain 232 --bed jump" +
-                          std::to_string(::getpid()) + " --wait-ms 0 " + path + " > " + dir + "/out.txt 2>&1";
+  const std::string cmd =
+      std::string(MCAP_TEST_REHAB) + " replay --insecure --domain 232 --bed jump" +
+      std::to_string(::getpid()) + " --wait-ms 0 " + path + " > " + dir + "/out.txt 2>&1";
   const int status = std::system(cmd.c_str());
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::ifstream in(dir + "/out.txt");
@@ -154,7 +157,8 @@ TEST(Idl, NestingIsBoundedEverywhereTheParserRecurses) {
     idl::Schema::parse(modules + "struct S { long x; }; " + close, "deep.idl");
     ADD_FAILURE() << "100 nested modules accepted";
   } catch (const idl::ParseError& e) {
-    EXPECT_NE(std::string(e.what()).find("modules nested more than 64 deep"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("modules nested more than 64 deep"), std::string::npos)
+        << e.what();
   }
   std::string dims;
   for (int i = 0; i < 65; ++i) dims += "[1]";
@@ -162,7 +166,8 @@ TEST(Idl, NestingIsBoundedEverywhereTheParserRecurses) {
     idl::Schema::parse("struct S { long x" + dims + "; };", "dims.idl");
     ADD_FAILURE() << "65 array dimensions accepted";
   } catch (const idl::ParseError& e) {
-    EXPECT_NE(std::string(e.what()).find("more than 64 array dimensions"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("more than 64 array dimensions"), std::string::npos)
+        << e.what();
   }
   // 64 deep is still a schema.
   std::string seq = "long";

@@ -93,12 +93,19 @@ TEST(PlantConfig, LoadsTheDeployedPatient) {
 TEST(PlantConfig, EncoderRateIsOptionalAndAtMostTheUpdateRate) {
   auto j = patient_json();
   j["script"] = {"voluntary"};
-  // 1 kHz in chunks of 5: the simulator updates at 200 Hz, the most (and by default) the drive reports.
-  EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 200.0);
+  // 1 kHz in chunks of 5: the simulator updates at 200 Hz, the most (and by default) the drive
+  // reports.
+  EXPECT_EQ(
+      rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz,
+      200.0);
   j["encoder_rate_hz"] = 100;
-  EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 100.0);
+  EXPECT_EQ(
+      rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz,
+      100.0);
   j["encoder_rate_hz"] = 200;
-  EXPECT_EQ(rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz, 200.0);
+  EXPECT_EQ(
+      rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json")).encoder_rate_hz,
+      200.0);
   j["encoder_rate_hz"] = 49;
   try {
     rehab::plant::load_plant_config(rehab::config::JsonObject(j, "sim.json"));

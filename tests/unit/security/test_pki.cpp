@@ -37,8 +37,8 @@ class Pki : public ::testing::Test {
     dir_ = temp_dir("store");
     pki::Store store(dir_);
     store.init(pki::StoreSettings{});
-    for (const auto* id : {"aan_coordinator.bedA", "stimulator_bridge.bedA", "sensor_gateway.bedA", "monitor",
-                           "therapist.bedB"}) {
+    for (const auto* id : {"aan_coordinator.bedA", "stimulator_bridge.bedA", "sensor_gateway.bedA",
+                           "monitor", "therapist.bedB"}) {
       ASSERT_TRUE(store.issue(id, 30, false));
     }
   }
@@ -50,20 +50,27 @@ std::string Pki::dir_;
 TEST_F(Pki, OpensslVerifiesEveryCertificateAgainstTheCaAndItsRevocationList) {
   for (const auto* id : {"aan_coordinator.bedA", "monitor"}) {
     const auto cert = dir_ + "/identities/" + id + "/cert.pem";
-    EXPECT_EQ(run("openssl verify -CAfile " + dir_ + "/ca/ca.crt -crl_check -CRLfile " + dir_ + "/ca/crl.pem " + cert), 0)
+    EXPECT_EQ(run("openssl verify -CAfile " + dir_ + "/ca/ca.crt -crl_check -CRLfile " + dir_ +
+                  "/ca/crl.pem " + cert),
+              0)
         << id;
-    EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ + "/identities/" + id +
-                  "/permissions.p7s"),
+    EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ +
+                  "/identities/" + id + "/permissions.p7s"),
               0)
         << id;
   }
-  EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ + "/governance.p7s"), 0);
-  EXPECT_EQ(run("openssl crl -noout -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ + "/ca/crl.pem"), 0);
+  EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ +
+                "/governance.p7s"),
+            0);
+  EXPECT_EQ(run("openssl crl -noout -CAfile " + dir_ + "/ca/ca.crt -in " + dir_ + "/ca/crl.pem"),
+            0);
   // The verification can fail: another CA's certificate is refused.
   const auto other = temp_dir("other");
   pki::Store(other).init(pki::StoreSettings{});
   ASSERT_TRUE(pki::Store(other).issue("monitor", 30, false));
-  EXPECT_NE(run("openssl verify -CAfile " + dir_ + "/ca/ca.crt " + other + "/identities/monitor/cert.pem"), 0);
+  EXPECT_NE(run("openssl verify -CAfile " + dir_ + "/ca/ca.crt " + other +
+                "/identities/monitor/cert.pem"),
+            0);
   fs::remove_all(other);
 }
 
@@ -88,7 +95,8 @@ TEST_F(Pki, PrivateKeysAreTheOwnersOnlyAndABundleHoldsOnlyItsIdentities) {
     security::locate(b, "stimulator_bridge.bedA");
     FAIL() << "no error";
   } catch (const security::SecurityError& e) {
-    EXPECT_NE(std::string(e.what()).find("readable by others (mode 0644)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("readable by others (mode 0644)"), std::string::npos)
+        << e.what();
   }
   fs::remove_all(b);
 }
@@ -98,18 +106,22 @@ TEST_F(Pki, PermissionsAreTheAccessTableInTheBedsPartitionOnly) {
   std::stringstream s;
   s << in.rdbuf();
   const auto xml = s.str();
-  EXPECT_NE(xml.find("<subject_name>CN=stimulator_bridge.bedA, O=Hybrid Rehab Clinic, C=DE</subject_name>"),
-            std::string::npos);
+  EXPECT_NE(
+      xml.find(
+          "<subject_name>CN=stimulator_bridge.bedA, O=Hybrid Rehab Clinic, C=DE</subject_name>"),
+      std::string::npos);
   EXPECT_NE(xml.find("<partition>bed:bedA</partition>"), std::string::npos);
   EXPECT_EQ(xml.find("bed:*"), std::string::npos);
-  const auto publish = xml.substr(xml.find("<publish>"), xml.find("</publish>") - xml.find("<publish>"));
+  const auto publish =
+      xml.substr(xml.find("<publish>"), xml.find("</publish>") - xml.find("<publish>"));
   EXPECT_NE(publish.find("<topic>rehab/stim/status</topic>"), std::string::npos);
   EXPECT_EQ(publish.find("<topic>rehab/stim/command</topic>"), std::string::npos);
   EXPECT_NE(xml.find("<default>DENY</default>"), std::string::npos);
   EXPECT_THROW(pki::permissions_xml("intruder.bedA", "CN=x", 0, 1), std::runtime_error);
 }
 
-dds::ParticipantOptions secured(const std::string& dir, const std::string& identity, const std::string& bed) {
+dds::ParticipantOptions secured(const std::string& dir, const std::string& identity,
+                                const std::string& bed) {
   dds::ParticipantOptions o;
   o.domain_id = 100 + static_cast<int>(::getpid() % 100);
   o.bed_id = bed;
@@ -155,12 +167,13 @@ TEST_F(Pki, ARevokedOrExpiredIdentityIsRefused) {
   fs::copy(dir + "/identities/therapist.bedA", dir + "/kept", fs::copy_options::recursive);
   store.revoke("therapist.bedA");
   EXPECT_FALSE(store.has_identity("therapist.bedA"));
-  EXPECT_NE(run("openssl verify -CAfile " + dir + "/ca/ca.crt -crl_check -CRLfile " + dir + "/ca/crl.pem " + dir +
-                "/kept/cert.pem"),
+  EXPECT_NE(run("openssl verify -CAfile " + dir + "/ca/ca.crt -crl_check -CRLfile " + dir +
+                "/ca/crl.pem " + dir + "/kept/cert.pem"),
             0);
   fs::rename(dir + "/kept", dir + "/identities/therapist.bedA");
   EXPECT_THROW(dds::Participant(secured(dir, "therapist.bedA", "bedA")), dds::DdsError);
-  EXPECT_NO_THROW(dds::Participant(secured(dir, "observer.bedA", "bedA")));  // the others stay valid
+  EXPECT_NO_THROW(
+      dds::Participant(secured(dir, "observer.bedA", "bedA")));  // the others stay valid
   // Expired: refused before Fast DDS, with the date and what to run.
   ASSERT_TRUE(store.issue("observer.bedB", 1, false, 5));
   try {
@@ -183,36 +196,44 @@ TEST_F(Pki, AStoreOfAnOlderVersionFollowsTheAccessTable) {
   std::ofstream(dir + "/identities/observer.bedA/permissions.xml") << "<dds/>";
   EXPECT_EQ(store.refresh({"observer.bedA"}), "governance, permissions of observer.bedA");
   EXPECT_EQ(store.refresh({"observer.bedA"}), "");
-  EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir + "/ca/ca.crt -in " + dir + "/governance.p7s"), 0);
-  dds::Participant p(secured(dir, "observer.bedA", "bedA"));  // Fast DDS takes the rewritten documents
+  EXPECT_EQ(run("openssl smime -verify -text -CAfile " + dir + "/ca/ca.crt -in " + dir +
+                "/governance.p7s"),
+            0);
+  dds::Participant p(
+      secured(dir, "observer.bedA", "bedA"));  // Fast DDS takes the rewritten documents
   EXPECT_TRUE(p.secure());
   fs::remove_all(dir);
 }
 
 TEST(Pairs, UnmatchedPairsAreNamedAndOneSideOfEachIsRestarted) {
-  const auto report = [](const std::string& service, const std::string& participant,
-                         std::vector<std::tuple<std::string, bool, std::vector<std::string>>> endpoints) {
-    msg::EndpointReport r;
-    r.service(service);
-    r.participant(participant);
-    for (auto& [topic, writer, matched] : endpoints) {
-      msg::EndpointMatch m;
-      m.topic(topic);
-      m.writer(writer);
-      m.matched(matched);
-      r.endpoints().push_back(m);
-    }
-    return r;
-  };
-  const std::vector<access::Pair> pairs{{"rehab/emg/frames", "sensor_gateway", "feature_service"},
-                                        {"rehab/emg/features", "feature_service", "fuzzy_inference"},
-                                        {"rehab/pain/estimate", "fuzzy_inference", "aan_coordinator"}};
+  const auto report =
+      [](const std::string& service, const std::string& participant,
+         std::vector<std::tuple<std::string, bool, std::vector<std::string>>> endpoints) {
+        msg::EndpointReport r;
+        r.service(service);
+        r.participant(participant);
+        for (auto& [topic, writer, matched] : endpoints) {
+          msg::EndpointMatch m;
+          m.topic(topic);
+          m.writer(writer);
+          m.matched(matched);
+          r.endpoints().push_back(m);
+        }
+        return r;
+      };
+  const std::vector<access::Pair> pairs{
+      {"rehab/emg/frames", "sensor_gateway", "feature_service"},
+      {"rehab/emg/features", "feature_service", "fuzzy_inference"},
+      {"rehab/pain/estimate", "fuzzy_inference", "aan_coordinator"}};
   std::map<std::string, msg::EndpointReport> reports{
       {"sensor_gateway", report("sensor_gateway", "g", {{"rehab/emg/frames", true, {"f"}}})},
-      {"feature_service", report("feature_service", "f", {{"rehab/emg/frames", false, {"g"}},
-                                                          {"rehab/emg/features", true, {}}})},
-      {"fuzzy_inference", report("fuzzy_inference", "z", {{"rehab/emg/features", false, {"f"}},
-                                                          {"rehab/pain/estimate", true, {}}}),
+      {"feature_service",
+       report("feature_service", "f",
+              {{"rehab/emg/frames", false, {"g"}}, {"rehab/emg/features", true, {}}})},
+      {
+          "fuzzy_inference",
+          report("fuzzy_inference", "z",
+                 {{"rehab/emg/features", false, {"f"}}, {"rehab/pain/estimate", true, {}}}),
       }};
   const auto status = launch::check_pairs(pairs, reports);
   ASSERT_EQ(status.size(), 3u);
@@ -222,11 +243,14 @@ TEST(Pairs, UnmatchedPairsAreNamedAndOneSideOfEachIsRestarted) {
   EXPECT_FALSE(status[2].matched());
   EXPECT_EQ(status[2].why, "no endpoint report from aan_coordinator");
   const auto text = launch::describe_unmatched(status);
-  EXPECT_NE(text.find("feature_service -> fuzzy_inference on rehab/emg/features"), std::string::npos) << text;
+  EXPECT_NE(text.find("feature_service -> fuzzy_inference on rehab/emg/features"),
+            std::string::npos)
+      << text;
   EXPECT_EQ(text.find("sensor_gateway ->"), std::string::npos) << text;
   // fuzzy_inference is in both unmatched pairs: restarting it alone covers them.
   std::vector<access::Pair> left;
-  EXPECT_EQ(launch::choose_restarts(status, {"feature_service", "fuzzy_inference", "aan_coordinator"}, &left),
+  EXPECT_EQ(launch::choose_restarts(
+                status, {"feature_service", "fuzzy_inference", "aan_coordinator"}, &left),
             std::vector<std::string>{"fuzzy_inference"});
   EXPECT_TRUE(left.empty());
   // A pair between services of other hosts cannot be recovered here.

@@ -392,7 +392,8 @@ TEST(Calibration, CheckpointKeepsASucceededCalibration) {
   Limb lb(b);
   const auto r = b.restore(0.0, p);
   ASSERT_TRUE(r.accepted) << r.reason;
-  EXPECT_NE(r.reason.find("calibration 1 kept (FES 20.0 mA, ceiling 20.0 mA)"), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("calibration 1 kept (FES 20.0 mA, ceiling 20.0 mA)"), std::string::npos)
+      << r.reason;
   EXPECT_EQ(b.calibration().record().status, CalibrationStatus::kSucceeded);
   EXPECT_GT(b.calibration().record().revision, 0u);  // published again
   EXPECT_DOUBLE_EQ(b.calibrated_fes_amplitude_ma(), 20.0);

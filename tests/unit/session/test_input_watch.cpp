@@ -1,9 +1,9 @@
-#include "rehab/session/input_watch.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <stdexcept>
+
+#include "rehab/session/input_watch.hpp"
 
 namespace rehab::session {
 namespace {

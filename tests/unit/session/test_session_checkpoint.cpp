@@ -22,13 +22,15 @@ SessionConfig four_repetitions() {
 }
 
 // Runs a session until `done` repetitions are completed and returns its progress.
-SessionProgress after_repetitions(const SessionConfig& c, int done, double velocity_threshold_mm_s = 0.0) {
+SessionProgress after_repetitions(const SessionConfig& c, int done,
+                                  double velocity_threshold_mm_s = 0.0) {
   Session s(c);
   PathLoop loop(s);
   voluntary(loop);
   EXPECT_TRUE(s.command(0.0, Command::start()).accepted);
   if (velocity_threshold_mm_s > 0.0) {
-    EXPECT_TRUE(s.command(0.0, Command::set_velocity_threshold_mm_s(velocity_threshold_mm_s)).accepted);
+    EXPECT_TRUE(
+        s.command(0.0, Command::set_velocity_threshold_mm_s(velocity_threshold_mm_s)).accepted);
   }
   EXPECT_TRUE(loop.run_until([&] { return s.outputs().repetitions_completed >= done; }, 120.0));
   return s.progress();
@@ -89,11 +91,13 @@ TEST(SessionCheckpoint, ParametersTheTherapistSetAreKept) {
 }
 
 // Every refusal leaves the session idle, as it was, with the reason in the audit trail.
-void expect_refused(const SessionProgress& p, const std::string& why, SessionConfig c = four_repetitions()) {
+void expect_refused(const SessionProgress& p, const std::string& why,
+                    SessionConfig c = four_repetitions()) {
   Session s(c);
   const auto r = s.restore(0.0, p);
   EXPECT_FALSE(r.accepted);
-  EXPECT_NE(r.reason.find(why), std::string::npos) << "reason: " << r.reason << "; expected: " << why;
+  EXPECT_NE(r.reason.find(why), std::string::npos)
+      << "reason: " << r.reason << "; expected: " << why;
   EXPECT_EQ(s.outputs().phase, Phase::kIdle);
   EXPECT_EQ(s.outputs().repetitions_completed, 0);
   EXPECT_TRUE(test::has_event(s, EventKind::kCommandRejected, "checkpoint refused"));

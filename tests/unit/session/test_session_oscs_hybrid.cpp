@@ -118,7 +118,8 @@ TEST(SessionOscs, TheTherapistSwitchesBetweenAutomaticAndManualActivation) {
   ASSERT_EQ(s.outputs().phase, Phase::kRunning);
   EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kPainRelief);  // pain 8 >= 6: the pain mode
   // Manual: the therapist's mode at once, whatever the pain.
-  const auto manual = s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kManual));
+  const auto manual =
+      s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kManual));
   ASSERT_TRUE(manual.accepted) << manual.reason;
   EXPECT_NE(manual.reason.find("automatic -> manual"), std::string::npos) << manual.reason;
   EXPECT_EQ(s.stim_activation(), StimActivation::kManual);
@@ -128,11 +129,13 @@ TEST(SessionOscs, TheTherapistSwitchesBetweenAutomaticAndManualActivation) {
   EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kMassage);
   EXPECT_EQ(s.progress().activation, StimActivation::kManual);  // the checkpoint keeps it
   // Automatic again, pain low: the next estimate releases the pain mode (below 6 - hysteresis).
-  ASSERT_TRUE(s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kAutomatic)).accepted);
+  ASSERT_TRUE(
+      s.command(loop.now_s(), Command::set_stim_activation(StimActivation::kAutomatic)).accepted);
   loop.pain = fresh_pain(1.0, loop.now_s());
   loop.step();
   EXPECT_EQ(s.outputs().stimulation.mode, StimMode::kOff);
-  EXPECT_TRUE(test::has_event(s, EventKind::kParameterChanged, "therapist changed the stimulation activation"));
+  EXPECT_TRUE(test::has_event(s, EventKind::kParameterChanged,
+                              "therapist changed the stimulation activation"));
   // A restored session keeps the activation the therapist chose.
   SessionProgress p = s.progress();
   p.activation = StimActivation::kManual;

@@ -66,7 +66,8 @@ std::uint32_t serialized_size(T& sample) {
 // ping-pong measured 146 µs at p50 every 1 ms, 259 µs every 50 ms).
 struct StreamPeriods {
   long emg_frame = 5000, window = 50000;  // the plant's chunks; the feature service's hop
-  long command = std::chrono::duration_cast<std::chrono::microseconds>(topics::kCommandRefreshPeriod).count();
+  long command =
+      std::chrono::duration_cast<std::chrono::microseconds>(topics::kCommandRefreshPeriod).count();
   long estop = 0;  // the bench's own E-stop cycle
 };
 
@@ -83,13 +84,15 @@ StreamPeriods stream_periods(const std::string& deployment) {
       if (!svc.contains("config")) continue;
       const auto name = svc.value("name", std::string());
       if (name != "plant_simulator" && name != "feature_service") continue;
-      const auto cfg = config::load_json_file(config::resolve_relative(deployment, svc.at("config").get<std::string>()));
+      const auto cfg = config::load_json_file(
+          config::resolve_relative(deployment, svc.at("config").get<std::string>()));
       if (name == "plant_simulator" && cfg.contains("emg")) {
         const double fs = cfg["emg"].value("sample_rate_hz", 0.0);
         const int chunk = cfg["emg"].value("chunk_samples", 0);
         if (fs > 0 && chunk > 0) p.emg_frame = std::lround(chunk * 1e6 / fs);
       }
-      if (name == "feature_service" && cfg.value("hop_ms", 0.0) > 0) p.window = std::lround(cfg.value("hop_ms", 0.0) * 1000);
+      if (name == "feature_service" && cfg.value("hop_ms", 0.0) > 0)
+        p.window = std::lround(cfg.value("hop_ms", 0.0) * 1000);
     }
   }
   return p;
@@ -160,10 +163,12 @@ std::string baseline_topics(const std::string& bed, const StreamPeriods& periods
   auto m = sample_messages(bed);
   auto& [chunk, frame, features, pain, stim, robot, estop] = m;
   // The readers' depth is the contract's; the writers' is what our writers keep (dds::writer_qos).
-  const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec, long period_us) {
+  const auto entry = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec,
+                        long period_us) {
     const auto one = [&](const std::string& n, long us) {
-      return n + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" + std::to_string(spec.qos.history_depth) +
-             ":" + std::to_string(dds::writer_qos(spec.qos).history().depth) + ":" + std::to_string(us);
+      return n + ":" + std::to_string(std::max<std::uint32_t>(size, 16)) + ":" +
+             std::to_string(spec.qos.history_depth) + ":" +
+             std::to_string(dds::writer_qos(spec.qos).history().depth) + ":" + std::to_string(us);
     };
     return one(name, period_us) + "," + one(std::string(name) + kHotSuffix, 1000);
   };
@@ -172,8 +177,8 @@ std::string baseline_topics(const std::string& bed, const StreamPeriods& periods
          entry("features", serialized_size(features), topics::kEmgFeatures, periods.window) + "," +
          entry("pain", serialized_size(pain), topics::kPainEstimate, periods.window) + "," +
          entry("stim_command", serialized_size(stim), topics::kStimCommand, periods.command) + "," +
-         entry("robot_command", serialized_size(robot), topics::kRobotCommand, periods.command) + "," +
-         entry("estop", serialized_size(estop), topics::kEmergencyStop, periods.estop);
+         entry("robot_command", serialized_size(robot), topics::kRobotCommand, periods.command) +
+         "," + entry("estop", serialized_size(estop), topics::kEmergencyStop, periods.estop);
 }
 
 // The raw chain (bench_raw_pingpong --chain) shaped as our EMG path: the simulated amplifier's
@@ -184,10 +189,12 @@ std::string baseline_chain(const std::string& bed, const StreamPeriods& periods)
   auto& [chunk, frame, features, pain, stim, robot, estop] = m;
   (void)robot;
   (void)estop;
-  const auto stage = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec, long period_us) {
+  const auto stage = [](const char* name, std::uint32_t size, const topics::TopicSpec& spec,
+                        long period_us) {
     return std::string(name) + ":" + std::to_string(std::max<std::uint32_t>(size, 24)) + ":" +
-           std::to_string(spec.qos.history_depth) + ":" + std::to_string(dds::writer_qos(spec.qos).history().depth) +
-           ":" + std::to_string(period_us);
+           std::to_string(spec.qos.history_depth) + ":" +
+           std::to_string(dds::writer_qos(spec.qos).history().depth) + ":" +
+           std::to_string(period_us);
   };
   return stage("emg_chunk", serialized_size(chunk), topics::kSimEmg, periods.emg_frame) + "," +
          stage("emg_frame", serialized_size(frame), topics::kEmgFrames, periods.emg_frame) + "," +
@@ -267,15 +274,20 @@ std::string read_tail(const std::string& file, std::size_t bytes) {
 }
 
 // The deployment with absolute config paths and the recorder writing into `dir`.
-std::string prepare_deployment(const std::string& file, const std::string& dir, const std::string& session) {
+std::string prepare_deployment(const std::string& file, const std::string& dir,
+                               const std::string& session) {
   auto dep = config::load_json_file(file);
   for (auto& host : dep.at("hosts")) {
     // Services given by a command line (the console) watch the chain but are not part of it; the
     // bench measures the chain as the control loop runs it, so they are not started.
     auto& services = host.at("services");
     for (auto it = services.begin(); it != services.end();) {
-      if (it->contains("config")) { ++it; continue; }
-      std::printf("  not started in the bench: %s (not in the measured chain)\n", it->value("name", "?").c_str());
+      if (it->contains("config")) {
+        ++it;
+        continue;
+      }
+      std::printf("  not started in the bench: %s (not in the measured chain)\n",
+                  it->value("name", "?").c_str());
       it = services.erase(it);
     }
     for (auto& s : services) {
@@ -291,7 +303,8 @@ std::string prepare_deployment(const std::string& file, const std::string& dir, 
       if (s.at("name") == "session_recorder") {
         auto rec = config::load_json_file(cfg);
         rec["output_dir"] = dir;
-        for (auto& m : rec["metadata_files"]) m = config::resolve_relative(cfg, m.get<std::string>());
+        for (auto& m : rec["metadata_files"])
+          m = config::resolve_relative(cfg, m.get<std::string>());
         const auto out = dir + "/recorder.json";
         std::ofstream(out) << rec.dump(1);
         cfg = out;
@@ -326,17 +339,34 @@ int writer_heartbeat_ms() {
   return static_cast<int>(hb.seconds * 1000 + hb.nanosec / 1000000);
 }
 
-Baseline start_baseline(const std::string& exe, const std::string& topics, const std::string& chain, int samples, int domain,
-                        const std::string& dir, const std::string& tag, int rt_priority, const std::string& cpus) {
+Baseline start_baseline(const std::string& exe, const std::string& topics, const std::string& chain,
+                        int samples, int domain, const std::string& dir, const std::string& tag,
+                        int rt_priority, const std::string& cpus) {
   Baseline b;
   b.json_file = dir + "/baseline_" + tag + ".json";
   // At the SCHED_FIFO priority (and on the CPUs) of our EMG chain, as our hops run.
   b.log = dir + "/baseline_" + tag + ".log";
-  std::vector<std::string> argv{exe, "--topics", topics, "--samples", std::to_string(samples), "--domain", std::to_string(domain),
-                                "--fanout", std::to_string(kFanout), "--rt-priority", std::to_string(rt_priority),
-                                "--heartbeat-ms", std::to_string(writer_heartbeat_ms()),
-                                "--json", b.json_file, "--dds-profiles", dds::default_profiles_file(),
-                                "--chain", chain, "--chains", std::to_string(samples)};
+  std::vector<std::string> argv{exe,
+                                "--topics",
+                                topics,
+                                "--samples",
+                                std::to_string(samples),
+                                "--domain",
+                                std::to_string(domain),
+                                "--fanout",
+                                std::to_string(kFanout),
+                                "--rt-priority",
+                                std::to_string(rt_priority),
+                                "--heartbeat-ms",
+                                std::to_string(writer_heartbeat_ms()),
+                                "--json",
+                                b.json_file,
+                                "--dds-profiles",
+                                dds::default_profiles_file(),
+                                "--chain",
+                                chain,
+                                "--chains",
+                                std::to_string(samples)};
   if (!cpus.empty()) {
     argv.push_back("--cpus");
     argv.push_back(cpus);
@@ -351,89 +381,122 @@ bool baseline_done(Baseline& b) {
 }
 
 void finish_baseline(Baseline& b) {
-  if (b.pid == 0) throw std::runtime_error("the baseline under load never started (the session never ran)");
+  if (b.pid == 0)
+    throw std::runtime_error("the baseline under load never started (the session never ran)");
   const int rc = b.exit != -1 ? b.exit : wait_for(b.pid, std::chrono::minutes(30));
   // Exit 1 with its JSON written: every figure is there, but some exchange got no answer within 1 s
   // (the table and the JSON say which topic); reported, not fatal, since the figures still compare.
   const bool lost_only = rc == 1 && fs::exists(b.json_file);
   if (lost_only)
-    std::fprintf(stderr, "rehab bench latency: warning: the baseline lost samples:\n%s\n", read_tail(b.log, 2000).c_str());
+    std::fprintf(stderr, "rehab bench latency: warning: the baseline lost samples:\n%s\n",
+                 read_tail(b.log, 2000).c_str());
   else if (rc != 0 || !fs::exists(b.json_file))
-    throw std::runtime_error("the baseline failed (exit " + std::to_string(rc) + "): " + read_tail(b.log, 2000));
+    throw std::runtime_error("the baseline failed (exit " + std::to_string(rc) +
+                             "): " + read_tail(b.log, 2000));
   b.raw = config::load_json_file(b.json_file);
   for (const auto& t : b.raw.at("topics")) b.by_topic[t.at("topic").get<std::string>()] = t;
 }
 
 // What the read-only participant keeps of each sample (dds: the DDS source timestamp).
 // newest_ts: the acquisition time of the frame's newest sample (latency::newest_sample_ns).
-struct FrameRec { std::int64_t source_ts, dds, newest_ts; };  // also the plant's EMG chunks
-struct FeatRec { std::int64_t source_ts, frame_ts, dds; };
-struct PainRec { std::int64_t source_ts, dds; };
-struct CmdRec { std::uint64_t seq; std::int64_t cause, dds; };
+struct FrameRec {
+  std::int64_t source_ts, dds, newest_ts;
+};  // also the plant's EMG chunks
+struct FeatRec {
+  std::int64_t source_ts, frame_ts, dds;
+};
+struct PainRec {
+  std::int64_t source_ts, dds;
+};
+struct CmdRec {
+  std::uint64_t seq;
+  std::int64_t cause, dds;
+};
 using latency::Stamped;
 
 class Observer {
  public:
   Observer(dds::Participant& p, std::size_t cap) : cap_(cap) {
-    chunks_r_ = p.make_reader<sim::SimEmgChunk>(topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && chunks_.size() < cap_ * 12)
-        chunks_.push_back({c.source_timestamp_ns(), dds_ns(i),
-                           latency::newest_sample_ns(c.source_timestamp_ns(), c.samples_per_channel(), c.sample_rate_hz())});
-    }});
-    frames_r_ = p.make_reader<msg::EmgFrame>(topics::kEmgFrames, {[this](const msg::EmgFrame& f, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && frames_.size() < cap_ * 12)
-        frames_.push_back({f.source_timestamp_ns(), dds_ns(i),
-                           latency::newest_sample_ns(f.source_timestamp_ns(), f.samples_per_channel(), f.sample_rate_hz())});
-    }});
-    feats_r_ = p.make_reader<msg::EmgFeatures>(topics::kEmgFeatures, {[this](const msg::EmgFeatures& f, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && feats_.size() < cap_ * 2) feats_.push_back({f.source_timestamp_ns(), f.emg_frame_timestamp_ns(), dds_ns(i)});
-    }});
-    pain_r_ = p.make_reader<msg::PainEstimate>(topics::kPainEstimate, {[this](const msg::PainEstimate& e, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && pain_.size() < cap_ * 2) pain_.push_back({e.source_timestamp_ns(), dds_ns(i)});
-    }});
-    stim_cmd_r_ = p.make_reader<msg::StimulationCommand>(topics::kStimCommand, {[this](const msg::StimulationCommand& c, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && stim_cmd_.size() < cap_ * 8) stim_cmd_.push_back({c.sequence_number(), c.cause_timestamp_ns(), dds_ns(i)});
-    }});
-    robot_cmd_r_ = p.make_reader<msg::RobotCommand>(topics::kRobotCommand, {[this](const msg::RobotCommand& c, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && robot_cmd_.size() < cap_ * 8) robot_cmd_.push_back({c.sequence_number(), 0, dds_ns(i)});
-    }});
-    stim_st_r_ = p.make_reader<msg::StimulatorStatus>(topics::kStimStatus, {[this](const msg::StimulatorStatus& s, const auto& i) {
-      bool zero = s.estop_latched();
-      released_ = !s.estop_latched();
-      for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0.0;
-      {
-        std::lock_guard<std::mutex> l(m_);
-        if ((running_ || estop_phase_) && stim_st_.size() < cap_ * 24) stim_st_.push_back({s.last_command_sequence(), dds_ns(i)});
-        if (zero && dds_ns(i) > estop_ts_) estop_seen_ = dds_ns(i);
-        stim_status_seen_ = true;
-      }
-      cv_.notify_all();
-    }});
-    robot_st_r_ = p.make_reader<msg::RobotStatus>(topics::kRobotStatus, {[this](const msg::RobotStatus& s, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (running_ && robot_st_.size() < cap_ * 24) robot_st_.push_back({s.last_command_sequence(), dds_ns(i)});
-    }});
+    chunks_r_ = p.make_reader<sim::SimEmgChunk>(
+        topics::kSimEmg, {[this](const sim::SimEmgChunk& c, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && chunks_.size() < cap_ * 12)
+            chunks_.push_back(
+                {c.source_timestamp_ns(), dds_ns(i),
+                 latency::newest_sample_ns(c.source_timestamp_ns(), c.samples_per_channel(),
+                                           c.sample_rate_hz())});
+        }});
+    frames_r_ = p.make_reader<msg::EmgFrame>(
+        topics::kEmgFrames, {[this](const msg::EmgFrame& f, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && frames_.size() < cap_ * 12)
+            frames_.push_back(
+                {f.source_timestamp_ns(), dds_ns(i),
+                 latency::newest_sample_ns(f.source_timestamp_ns(), f.samples_per_channel(),
+                                           f.sample_rate_hz())});
+        }});
+    feats_r_ = p.make_reader<msg::EmgFeatures>(
+        topics::kEmgFeatures, {[this](const msg::EmgFeatures& f, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && feats_.size() < cap_ * 2)
+            feats_.push_back({f.source_timestamp_ns(), f.emg_frame_timestamp_ns(), dds_ns(i)});
+        }});
+    pain_r_ = p.make_reader<msg::PainEstimate>(
+        topics::kPainEstimate, {[this](const msg::PainEstimate& e, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && pain_.size() < cap_ * 2)
+            pain_.push_back({e.source_timestamp_ns(), dds_ns(i)});
+        }});
+    stim_cmd_r_ = p.make_reader<msg::StimulationCommand>(
+        topics::kStimCommand, {[this](const msg::StimulationCommand& c, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && stim_cmd_.size() < cap_ * 8)
+            stim_cmd_.push_back({c.sequence_number(), c.cause_timestamp_ns(), dds_ns(i)});
+        }});
+    robot_cmd_r_ = p.make_reader<msg::RobotCommand>(
+        topics::kRobotCommand, {[this](const msg::RobotCommand& c, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && robot_cmd_.size() < cap_ * 8)
+            robot_cmd_.push_back({c.sequence_number(), 0, dds_ns(i)});
+        }});
+    stim_st_r_ = p.make_reader<msg::StimulatorStatus>(
+        topics::kStimStatus, {[this](const msg::StimulatorStatus& s, const auto& i) {
+          bool zero = s.estop_latched();
+          released_ = !s.estop_latched();
+          for (const auto& o : s.outputs()) zero = zero && o.amplitude() == 0.0;
+          {
+            std::lock_guard<std::mutex> l(m_);
+            if ((running_ || estop_phase_) && stim_st_.size() < cap_ * 24)
+              stim_st_.push_back({s.last_command_sequence(), dds_ns(i)});
+            if (zero && dds_ns(i) > estop_ts_) estop_seen_ = dds_ns(i);
+            stim_status_seen_ = true;
+          }
+          cv_.notify_all();
+        }});
+    robot_st_r_ = p.make_reader<msg::RobotStatus>(
+        topics::kRobotStatus, {[this](const msg::RobotStatus& s, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (running_ && robot_st_.size() < cap_ * 24)
+            robot_st_.push_back({s.last_command_sequence(), dds_ns(i)});
+        }});
     // Our own E-stops, delivered in-process: their DDS write timestamps.
-    estop_r_ = p.make_reader<msg::EmergencyStop>(topics::kEmergencyStop, {[this](const msg::EmergencyStop& e, const auto& i) {
-      std::lock_guard<std::mutex> l(m_);
-      if (e.engaged() && e.source_timestamp_ns() == estop_ts_) estop_dds_ = dds_ns(i);
-    }});
-    state_r_ = p.make_reader<msg::SessionState>(topics::kSessionState, {[this](const msg::SessionState& s, const auto&) {
-      std::lock_guard<std::mutex> l(m_);
-      phase_ = s.phase();
-      state_seen_ = true;
-    }});
+    estop_r_ = p.make_reader<msg::EmergencyStop>(
+        topics::kEmergencyStop, {[this](const msg::EmergencyStop& e, const auto& i) {
+          std::lock_guard<std::mutex> l(m_);
+          if (e.engaged() && e.source_timestamp_ns() == estop_ts_) estop_dds_ = dds_ns(i);
+        }});
+    state_r_ = p.make_reader<msg::SessionState>(topics::kSessionState,
+                                                {[this](const msg::SessionState& s, const auto&) {
+                                                  std::lock_guard<std::mutex> l(m_);
+                                                  phase_ = s.phase();
+                                                  state_seen_ = true;
+                                                }});
   }
   std::mutex m_;
   std::condition_variable cv_;
   std::size_t cap_;
-  bool running_ = false, estop_phase_ = false, stim_status_seen_ = false, state_seen_ = false, released_ = true;
+  bool running_ = false, estop_phase_ = false, stim_status_seen_ = false, state_seen_ = false,
+       released_ = true;
   msg::SessionPhase phase_ = msg::PHASE_IDLE;
   std::int64_t estop_ts_ = 0, estop_dds_ = 0, estop_seen_ = 0;
   std::vector<FrameRec> chunks_, frames_;
@@ -461,17 +524,20 @@ struct ChainParts {
   std::int64_t total;
   std::array<std::int64_t, 5> part;
 };
-constexpr std::array<const char*, 5> kChainPartNames = {"amplifier", "plant->gateway", "gateway->feature",
-                                                        "feature->fuzzy", "fuzzy->coordinator"};
+constexpr std::array<const char*, 5> kChainPartNames = {
+    "amplifier", "plant->gateway", "gateway->feature", "feature->fuzzy", "fuzzy->coordinator"};
 
 // Where the tail goes: the mean of each part over the slowest 1 % of chains (at least one), next to
 // its median over all of them. Printed, and returned for the JSON.
 json print_tail_attribution(std::vector<ChainParts> chains) {
   if (chains.empty()) return json::object();
-  std::sort(chains.begin(), chains.end(), [](const ChainParts& a, const ChainParts& b) { return a.total > b.total; });
+  std::sort(chains.begin(), chains.end(),
+            [](const ChainParts& a, const ChainParts& b) { return a.total > b.total; });
   const std::size_t slow = std::max<std::size_t>(1, chains.size() / 100);
-  std::printf("  EMG sample->stim command, slowest %zu of %zu chains: mean of each part (us) | median over all\n",
-              slow, chains.size());
+  std::printf(
+      "  EMG sample->stim command, slowest %zu of %zu chains: mean of each part (us) | median over "
+      "all\n",
+      slow, chains.size());
   json out = {{"chains", chains.size()}, {"slowest", slow}, {"parts", json::array()}};
   for (std::size_t k = 0; k < kChainPartNames.size(); ++k) {
     double mean = 0;
@@ -479,10 +545,12 @@ json print_tail_attribution(std::vector<ChainParts> chains) {
     mean /= static_cast<double>(slow);
     std::vector<std::int64_t> all;
     for (const auto& c : chains) all.push_back(c.part[k]);
-    std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2), all.end());
+    std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2),
+                     all.end());
     const double median = static_cast<double>(all[all.size() / 2]) / 1e3;
     std::printf("    %-24s %9.1f | %9.1f\n", kChainPartNames[k], mean, median);
-    out["parts"].push_back({{"part", kChainPartNames[k]}, {"slowest_mean_us", mean}, {"median_us", median}});
+    out["parts"].push_back(
+        {{"part", kChainPartNames[k]}, {"slowest_mean_us", mean}, {"median_us", median}});
   }
   return out;
 }
@@ -490,7 +558,8 @@ json print_tail_attribution(std::vector<ChainParts> chains) {
 struct Hop {
   std::string name, link, baseline_topic;
   Stats stats;
-  std::vector<std::string> baseline_chain;  // baseline topics whose one-ways the hop is compared with
+  std::vector<std::string>
+      baseline_chain;  // baseline topics whose one-ways the hop is compared with
 };
 
 int run_security_ab(int argc, char** argv, int pairs);
@@ -500,63 +569,94 @@ int run_latency(int argc, char** argv) {
   cli::ArgParser args(
       "rehab bench latency",
       "The latency budget in one run: a raw Fast DDS ping-pong with our message sizes and QoS\n"
-      "(the baseline; each topic at its stream's rate, then every 1 ms), then each hop of ours on the real services (the deployment started with\n"
-      "`rehab launch` on a private domain, observed read-only), then end to end. Hops (one-way, DDS\n"
+      "(the baseline; each topic at its stream's rate, then every 1 ms), then each hop of ours on "
+      "the real services (the deployment started with\n"
+      "`rehab launch` on a private domain, observed read-only), then end to end. Hops (one-way, "
+      "DDS\n"
       "write timestamp upstream -> DDS write timestamp of the sample it caused):\n"
-      "  gateway->feature    EMG frame -> the feature window it completed (emg_frame_timestamp_ns)\n"
+      "  gateway->feature    EMG frame -> the feature window it completed "
+      "(emg_frame_timestamp_ns)\n"
       "  feature->fuzzy      features -> pain estimate with the same source_timestamp_ns\n"
-      "  fuzzy->coordinator  pain estimate -> stimulation command with cause_timestamp_ns = its source ts\n"
-      "  coordinator->stim   stimulation command -> first stimulator status with last_command_sequence = it\n"
+      "  fuzzy->coordinator  pain estimate -> stimulation command with cause_timestamp_ns = its "
+      "source ts\n"
+      "  coordinator->stim   stimulation command -> first stimulator status with "
+      "last_command_sequence = it\n"
       "  coordinator->robot  robot command -> first robot status with last_command_sequence = it\n"
       "  EMG->stim command   newest sample of the EMG frame completing the window -> the command\n"
-      "  estop->stim zero    E-stop source timestamp -> first status with every channel at 0 (E-stop reason)\n"
+      "  estop->stim zero    E-stop source timestamp -> first status with every channel at 0 "
+      "(E-stop reason)\n"
       "Prints p50/p99/p99.9/max and each hop's ratio to the baseline, the EMG path against a raw\n"
-      "chain of its shape (a timer and 4 relay processes, bench_raw_pingpong --chain), and where the\n"
+      "chain of its shape (a timer and 4 relay processes, bench_raw_pingpong --chain), and where "
+      "the\n"
       "slowest 1 % of those paths spent their time; never fails on time.\n"
       "Exit 1 when a figure could not be measured.");
-  args.option("--samples", "N", "pain estimates to observe in the running session (bounds every hop)", std::string("600"));
-  args.option("--baseline-samples", "N", "ping-pong exchanges per baseline topic (each topic as often as\n"
-              "our system writes it, then every 1 ms: 600 take about 2 min)", std::string("600"));
+  args.option("--samples", "N",
+              "pain estimates to observe in the running session (bounds every hop)",
+              std::string("600"));
+  args.option("--baseline-samples", "N",
+              "ping-pong exchanges per baseline topic (each topic as often as\n"
+              "our system writes it, then every 1 ms: 600 take about 2 min)",
+              std::string("600"));
   args.option("--estops", "N", "emergency stop / reset cycles", std::string("100"));
-  args.option("--deployment", "FILE", "deployment to start", std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
-  args.option("--session", "FILE", "the coordinator's session instead of the deployment's (e.g. one without\n"
+  args.option("--deployment", "FILE", "deployment to start",
+              std::string(REHAB_BENCH_DEFAULT_DEPLOYMENT));
+  args.option("--session", "FILE",
+              "the coordinator's session instead of the deployment's (e.g. one without\n"
               "calibration, so that the hops are collected sooner)");
   args.option("--domain", "N", "DDS domain (default: 100 + pid % 100)");
-  args.option("--baseline-domain", "N", "DDS domain of the baseline (default: the session's + 1). Apart from\n"
-              "the session's, so that the baseline's participants coming and going never enter the\n"
-              "services' discovery");
+  args.option(
+      "--baseline-domain", "N",
+      "DDS domain of the baseline (default: the session's + 1). Apart from\n"
+      "the session's, so that the baseline's participants coming and going never enter the\n"
+      "services' discovery");
   args.option("--bed", "ID", "bed id (default: bench<pid>)");
-  args.option("--rt-priority", "N", "SCHED_FIFO priority of the baseline's processes (0: normal); the\n"
-              "default deployment runs the EMG chain at 15", std::string("15"));
-  args.option("--baseline-cpus", "LIST", "CPUs of the baseline's processes (default: those of the\n"
+  args.option("--rt-priority", "N",
+              "SCHED_FIFO priority of the baseline's processes (0: normal); the\n"
+              "default deployment runs the EMG chain at 15",
+              std::string("15"));
+  args.option("--baseline-cpus", "LIST",
+              "CPUs of the baseline's processes (default: those of the\n"
               "deployment's sensor gateway, --cpus, as our EMG chain runs; none: any)");
   args.option("--timeout-s", "S", "give up collecting after this long", std::string("300"));
   args.option("--json", "FILE", "write every figure as JSON");
-  args.option("--keep", "DIR", "keep logs, baseline JSON and the recording in DIR (default: a temporary folder, removed)");
-  args.flag("--insecure", "run the system in the unsecured development mode (no DDS Security, this host only)");
-  args.option("--security-ab", "N", "N pairs of whole runs, the secured default and --insecure alternately (each a\n"
-              "`rehab bench latency` of its own with these options), then each hop's p50/p99 and the\n"
-              "services' CPU secured against unsecured, pair by pair and their median");
+  args.option(
+      "--keep", "DIR",
+      "keep logs, baseline JSON and the recording in DIR (default: a temporary folder, removed)");
+  args.flag("--insecure",
+            "run the system in the unsecured development mode (no DDS Security, this host only)");
+  args.option(
+      "--security-ab", "N",
+      "N pairs of whole runs, the secured default and --insecure alternately (each a\n"
+      "`rehab bench latency` of its own with these options), then each hop's p50/p99 and the\n"
+      "services' CPU secured against unsecured, pair by pair and their median");
   if (!args.parse(argc, argv)) return 0;
-  if (args.has("--security-ab")) return run_security_ab(argc, argv, args.get_int("--security-ab", 1, 100));
+  if (args.has("--security-ab"))
+    return run_security_ab(argc, argv, args.get_int("--security-ab", 1, 100));
   const bool insecure = args.get_flag("--insecure");
   const auto samples = static_cast<std::size_t>(args.get_int("--samples", 10, 1000000));
   const int baseline_samples = args.get_int("--baseline-samples", 10, 1000000);
   const int estops = args.get_int("--estops", 1, 10000);
   const int timeout_s = args.get_int("--timeout-s", 10, 86400);
   const int rt_priority = args.get_int("--rt-priority", 0, 99);
-  const int domain = args.has("--domain") ? args.get_int("--domain", 0, 232) : 100 + static_cast<int>(::getpid() % 100);
-  const int baseline_domain = args.has("--baseline-domain") ? args.get_int("--baseline-domain", 0, 232)
+  const int domain = args.has("--domain") ? args.get_int("--domain", 0, 232)
+                                          : 100 + static_cast<int>(::getpid() % 100);
+  const int baseline_domain = args.has("--baseline-domain")
+                                  ? args.get_int("--baseline-domain", 0, 232)
                                   : (domain < 232 ? domain + 1 : domain - 1);
-  if (baseline_domain == domain) throw cli::UsageError("--baseline-domain: must differ from the session's domain " + std::to_string(domain));
-  const std::string bed = args.has("--bed") ? args.get("--bed") : "bench" + std::to_string(::getpid());
+  if (baseline_domain == domain)
+    throw cli::UsageError("--baseline-domain: must differ from the session's domain " +
+                          std::to_string(domain));
+  const std::string bed =
+      args.has("--bed") ? args.get("--bed") : "bench" + std::to_string(::getpid());
   const auto deployment = args.get("--deployment");
   if (!fs::exists(deployment)) throw cli::UsageError("--deployment: file not found: " + deployment);
 
   std::error_code ec;
   const auto bin = fs::read_symlink("/proc/self/exe", ec).parent_path();
   const auto pingpong = (bin / "bench_raw_pingpong").string();
-  if (!fs::exists(pingpong)) throw std::runtime_error("bench_raw_pingpong not found beside rehab (" + pingpong + "); build it");
+  if (!fs::exists(pingpong))
+    throw std::runtime_error("bench_raw_pingpong not found beside rehab (" + pingpong +
+                             "); build it");
   std::string dir = args.has("--keep") ? args.get("--keep") : std::string();
   const bool remove_dir = dir.empty();
   if (dir.empty()) {
@@ -567,25 +667,29 @@ int run_latency(int argc, char** argv) {
   fs::create_directories(dir);
 
   // 1. Baseline, alone on this side of the machine.
-  std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n", baseline_samples,
-               baseline_domain);
+  std::fprintf(stderr, "[1/3] raw Fast DDS baseline (%d exchanges per topic, domain %d)...\n",
+               baseline_samples, baseline_domain);
   const auto topics_arg = baseline_topics(bed, stream_periods(deployment));
   const auto chain_arg = baseline_chain(bed, stream_periods(deployment));
-  auto baseline_cpus = args.has("--baseline-cpus") ? args.get("--baseline-cpus") : chain_cpus(deployment);
+  auto baseline_cpus =
+      args.has("--baseline-cpus") ? args.get("--baseline-cpus") : chain_cpus(deployment);
   if (baseline_cpus == "none") baseline_cpus.clear();
   if (!baseline_cpus.empty()) {
-    node::parse_cpu_list(baseline_cpus, static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
-    std::fprintf(stderr, "      baseline on CPUs %s, as the deployment's EMG chain\n", baseline_cpus.c_str());
+    node::parse_cpu_list(baseline_cpus,
+                         static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
+    std::fprintf(stderr, "      baseline on CPUs %s, as the deployment's EMG chain\n",
+                 baseline_cpus.c_str());
   }
-  Baseline quiet = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples, baseline_domain, dir, "quiet", rt_priority,
-                                  baseline_cpus);
+  Baseline quiet = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples,
+                                  baseline_domain, dir, "quiet", rt_priority, baseline_cpus);
   finish_baseline(quiet);
   std::fputs(read_tail(quiet.log, 4000).c_str(), stderr);
   // ... and again while our system runs, so that it meets the same load as our hops.
   Baseline loaded;
 
   // 2. Our system, observed.
-  std::fprintf(stderr, "[2/3] starting %s on domain %d, bed %s...\n", deployment.c_str(), domain, bed.c_str());
+  std::fprintf(stderr, "[2/3] starting %s on domain %d, bed %s...\n", deployment.c_str(), domain,
+               bed.c_str());
   const auto dep = prepare_deployment(deployment, dir, args.get("--session"));
   dds::ParticipantOptions po;
   po.domain_id = domain;
@@ -595,9 +699,12 @@ int run_latency(int argc, char** argv) {
   if (!insecure) {
     // The bed's identities (and this observer's: the bed's therapist station, which writes the
     // E-stops and asks the coordinator to release them) before anything starts.
-    const pid_t issue = spawn({(bin / "rehab").string(), "security", "deployment", dep, "--bed", bed}, dir + "/security.log");
+    const pid_t issue =
+        spawn({(bin / "rehab").string(), "security", "deployment", dep, "--bed", bed},
+              dir + "/security.log");
     if (wait_for(issue, std::chrono::seconds(60)) != 0) {
-      throw std::runtime_error("rehab security deployment failed: " + read_tail(dir + "/security.log", 2000));
+      throw std::runtime_error("rehab security deployment failed: " +
+                               read_tail(dir + "/security.log", 2000));
     }
     po.identity = "therapist." + bed;
   }
@@ -605,7 +712,8 @@ int run_latency(int argc, char** argv) {
   Observer obs(participant, samples);
   auto estop_writer = participant.make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
   auto control_writer = participant.make_writer<msg::SessionControl>(topics::kSessionControl);
-  std::vector<std::string> launch_argv{(bin / "rehab").string(), "launch", dep, "--domain", std::to_string(domain), "--bed", bed};
+  std::vector<std::string> launch_argv{(bin / "rehab").string(), "launch", dep, "--domain",
+                                       std::to_string(domain),   "--bed",  bed};
   if (insecure) launch_argv.push_back("--insecure");
   const pid_t launcher = spawn(launch_argv, dir + "/launch.log");
   // The services' CPU over the collection window (the launcher and every process under it).
@@ -637,9 +745,10 @@ int run_latency(int argc, char** argv) {
           cpu_end_t = SteadyClock::now();
         }
         if (collected && loaded.pid == 0) {
-          std::fprintf(stderr, "\n  our hops collected; the baseline again, while our system runs...\n");
-          loaded = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples, baseline_domain, dir, "loaded", rt_priority,
-                                  baseline_cpus);
+          std::fprintf(stderr,
+                       "\n  our hops collected; the baseline again, while our system runs...\n");
+          loaded = start_baseline(pingpong, topics_arg, chain_arg, baseline_samples,
+                                  baseline_domain, dir, "loaded", rt_priority, baseline_cpus);
         }
         n_pain = obs.pain_.size();
         n_feat = obs.feats_.size();
@@ -649,14 +758,19 @@ int run_latency(int argc, char** argv) {
       // One line every 2 s (rewritten in place on a terminal).
       if (++ticks % 8 == 0) {
         std::fprintf(stderr, "%s  %s: frames %zu, features %zu, pain %zu/%zu, stim commands %zu%s",
-                     tty ? "\r" : "", collected ? "baseline running; collected" : running ? "collecting" : "waiting for the session to run", n_frames, n_feat,
-                     n_pain, samples, n_cmd, tty ? "   " : "\n");
+                     tty ? "\r" : "",
+                     collected ? "baseline running; collected"
+                     : running ? "collecting"
+                               : "waiting for the session to run",
+                     n_frames, n_feat, n_pain, samples, n_cmd, tty ? "   " : "\n");
       }
       if (collected && baseline_done(loaded)) break;
       if (wait_for(launcher, std::chrono::milliseconds(0)) != -1)
-        throw std::runtime_error("rehab launch exited early: " + read_tail(dir + "/launch.log", 3000));
+        throw std::runtime_error("rehab launch exited early: " +
+                                 read_tail(dir + "/launch.log", 3000));
       if (SteadyClock::now() > deadline) {
-        std::fprintf(stderr, "\n  timeout after %d s: figures from what was collected\n", timeout_s);
+        std::fprintf(stderr, "\n  timeout after %d s: figures from what was collected\n",
+                     timeout_s);
         rc = 1;
         break;
       }
@@ -675,10 +789,12 @@ int run_latency(int argc, char** argv) {
       sched_param sp{};
       sp.sched_priority = rt_priority;
       if (const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); err != 0)
-        std::fprintf(stderr, "  SCHED_FIFO %d for the E-stop writer not set: %s\n", rt_priority, std::strerror(err));
+        std::fprintf(stderr, "  SCHED_FIFO %d for the E-stop writer not set: %s\n", rt_priority,
+                     std::strerror(err));
     }
     estop_writer->wait_for_matched(2, std::chrono::seconds(10));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // discovery of the status readers settles
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(300));  // discovery of the status readers settles
     std::vector<std::int64_t> estop_ns;
     msg::EmergencyStop e;
     e.issuer("rehab bench latency");
@@ -697,8 +813,8 @@ int run_latency(int argc, char** argv) {
       estop_writer->write(e);
       {
         std::unique_lock<std::mutex> l(obs.m_);
-        // From the E-stop's DDS write timestamp, as every other hop (its source timestamp, taken just
-        // before write(), would also count a preemption of this process in between).
+        // From the E-stop's DDS write timestamp, as every other hop (its source timestamp, taken
+        // just before write(), would also count a preemption of this process in between).
         if (obs.cv_.wait_for(l, std::chrono::seconds(2), [&] { return obs.estop_seen_ != 0; }))
           estop_ns.push_back(obs.estop_seen_ - (obs.estop_dds_ != 0 ? obs.estop_dds_ : ts));
       }
@@ -722,7 +838,8 @@ int run_latency(int argc, char** argv) {
 
     // Figures.
     std::lock_guard<std::mutex> l(obs.m_);
-    std::unordered_map<std::int64_t, std::int64_t> frame_dds, frame_newest, feat_dds, feat_frame_ts, pain_dds;
+    std::unordered_map<std::int64_t, std::int64_t> frame_dds, frame_newest, feat_dds, feat_frame_ts,
+        pain_dds;
     for (const auto& f : obs.frames_) {
       frame_dds.emplace(f.source_ts, f.dds);
       frame_newest.emplace(f.source_ts, f.newest_ts);
@@ -766,9 +883,10 @@ int run_latency(int argc, char** argv) {
       const auto chunk = chunk_dds.find(fr->second);
       if (chunk == chunk_dds.end()) continue;
       const std::int64_t frame_w = frame_dds.at(fr->second), feat_w = feat_dds.at(c.cause);
-      e2e_parts.push_back({c.dds - newest->second,
-                           {chunk->second - newest->second, frame_w - chunk->second, feat_w - frame_w,
-                            pain_dds.at(c.cause) - feat_w, c.dds - pain_dds.at(c.cause)}});
+      e2e_parts.push_back(
+          {c.dds - newest->second,
+           {chunk->second - newest->second, frame_w - chunk->second, feat_w - frame_w,
+            pain_dds.at(c.cause) - feat_w, c.dds - pain_dds.at(c.cause)}});
     }
     const auto commands = [](const std::vector<CmdRec>& v) {
       std::vector<Stamped> out;
@@ -779,37 +897,86 @@ int run_latency(int argc, char** argv) {
     const auto c2r = latency::command_to_status(commands(obs.robot_cmd_), obs.robot_st_);
 
     std::vector<Hop> hops = {
-        {"amplifier (simulated)", "newest sample's acquisition (plant's clock) -> SimEmgChunk written: the simulated device, part of EMG sample->stim command", "", percentiles(a2p), {}},
-        {"plant->gateway", "EmgFrame.source_timestamp_ns = SimEmgChunk.source_timestamp_ns (first frame of a chunk)", "emg_frame", percentiles(p2g), {"emg_frame"}},
-        {"gateway->feature", "EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns", "emg_frame", percentiles(g2f), {"emg_frame"}},
-        {"feature->fuzzy", "PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns", "features", percentiles(f2z), {"features"}},
-        {"fuzzy->coordinator", "StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns", "pain", percentiles(z2c), {"pain"}},
-        {"coordinator->stim", "first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number", "stim_command", percentiles(c2s), {"stim_command"}},
-        {"coordinator->robot", "first RobotStatus.last_command_sequence = RobotCommand.sequence_number", "robot_command", percentiles(c2r), {"robot_command"}},
-        {"EMG sample->stim command", "acquisition of the newest sample of the frame that completed the window (EmgFrame.source_timestamp_ns + (samples_per_channel - 1) / fs, plant's clock) -> StimulationCommand via the chain above", "", percentiles(e2e), {"emg_frame", "emg_frame", "features", "pain"}},
-        {"estop->stim zero", "EmergencyStop.source_timestamp_ns -> first StimulatorStatus, E-stop reason, every channel 0", "", percentiles(estop_ns), {"estop"}},
+        {"amplifier (simulated)",
+         "newest sample's acquisition (plant's clock) -> SimEmgChunk written: the simulated "
+         "device, part of EMG sample->stim command",
+         "",
+         percentiles(a2p),
+         {}},
+        {"plant->gateway",
+         "EmgFrame.source_timestamp_ns = SimEmgChunk.source_timestamp_ns (first frame of a chunk)",
+         "emg_frame",
+         percentiles(p2g),
+         {"emg_frame"}},
+        {"gateway->feature",
+         "EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns",
+         "emg_frame",
+         percentiles(g2f),
+         {"emg_frame"}},
+        {"feature->fuzzy",
+         "PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns",
+         "features",
+         percentiles(f2z),
+         {"features"}},
+        {"fuzzy->coordinator",
+         "StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns",
+         "pain",
+         percentiles(z2c),
+         {"pain"}},
+        {"coordinator->stim",
+         "first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number",
+         "stim_command",
+         percentiles(c2s),
+         {"stim_command"}},
+        {"coordinator->robot",
+         "first RobotStatus.last_command_sequence = RobotCommand.sequence_number",
+         "robot_command",
+         percentiles(c2r),
+         {"robot_command"}},
+        {"EMG sample->stim command",
+         "acquisition of the newest sample of the frame that completed the window "
+         "(EmgFrame.source_timestamp_ns + (samples_per_channel - 1) / fs, plant's clock) -> "
+         "StimulationCommand via the chain above",
+         "",
+         percentiles(e2e),
+         {"emg_frame", "emg_frame", "features", "pain"}},
+        {"estop->stim zero",
+         "EmergencyStop.source_timestamp_ns -> first StimulatorStatus, E-stop reason, every "
+         "channel 0",
+         "",
+         percentiles(estop_ns),
+         {"estop"}},
     };
-    std::printf("\nlatency budget in one run (us; one-way = DDS write upstream -> DDS write of what it caused)\n");
-    std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s | %7s %7s\n", "", "n", "p50", "p99", "p99.9", "max", "x p50",
-                "x p99", "x p50", "x p99");
+    std::printf(
+        "\nlatency budget in one run (us; one-way = DDS write upstream -> DDS write of what it "
+        "caused)\n");
+    std::printf("  %-26s %6s %9s %9s %9s %9s | %7s %7s | %7s %7s\n", "", "n", "p50", "p99", "p99.9",
+                "max", "x p50", "x p99", "x p50", "x p99");
     for (const auto* b : {&quiet, &loaded}) {
-      std::printf("  raw Fast DDS baseline, %s (%d extra readers per writer, SCHED_FIFO %d, CPUs %s):\n",
-                  b == &quiet ? "before our system started" : "while our system ran", kFanout, rt_priority,
-                  baseline_cpus.empty() ? "any" : baseline_cpus.c_str());
+      std::printf(
+          "  raw Fast DDS baseline, %s (%d extra readers per writer, SCHED_FIFO %d, CPUs %s):\n",
+          b == &quiet ? "before our system started" : "while our system ran", kFanout, rt_priority,
+          baseline_cpus.empty() ? "any" : baseline_cpus.c_str());
       for (const auto& [name, t] : b->by_topic) {
         const auto w = latency::from_json(t.at("one_way"));
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d, every %g ms\n", name.c_str(), w.count,
-                    w.p50, w.p99, w.p999, w.max, t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
-                    t.value("writer_depth", t.at("depth").get<int>()), t.value("period_us", 0) / 1000.0);
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %u B, depth %d/%d, every %g ms\n",
+                    name.c_str(), w.count, w.p50, w.p99, w.p999, w.max,
+                    t.at("bytes").get<unsigned>(), t.at("depth").get<int>(),
+                    t.value("writer_depth", t.at("depth").get<int>()),
+                    t.value("period_us", 0) / 1000.0);
       }
       if (b->raw.contains("chain")) {
         const auto& c = b->raw.at("chain");
         const auto w = latency::from_json(c.at("from_deadline"));
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | deadline -> %d relays' writes (as amplifier ... coordinator)\n",
-                    "chain", w.count, w.p50, w.p99, w.p999, w.max, c.at("relays").get<int>());
+        std::printf(
+            "    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | deadline -> %d relays' writes (as amplifier "
+            "... coordinator)\n",
+            "chain", w.count, w.p50, w.p99, w.p999, w.max, c.at("relays").get<int>());
       }
     }
-    std::printf("  our hops: ratios to the baseline measured while our system ran, at our streams' rates | every 1 ms:\n");
+    std::printf(
+        "  our hops: ratios to the baseline measured while our system ran, at our streams' rates | "
+        "every 1 ms:\n");
     json jhops = json::array();
     for (const auto& h : hops) {
       // The sum over the hop's baseline chain, p50 and p99: (baseline, suffix) -> figures.
@@ -822,16 +989,19 @@ int run_latency(int argc, char** argv) {
         }
         return sum;
       };
-      const Stats b = chain(loaded, ""), bh = chain(loaded, kHotSuffix), q = chain(quiet, ""), qh = chain(quiet, kHotSuffix);
+      const Stats b = chain(loaded, ""), bh = chain(loaded, kHotSuffix), q = chain(quiet, ""),
+                  qh = chain(quiet, kHotSuffix);
       const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
       const double r50 = ratio(h.stats.p50, b.p50), r99 = ratio(h.stats.p99, b.p99);
       const double h50 = ratio(h.stats.p50, bh.p50), h99 = ratio(h.stats.p99, bh.p99);
       if (h.baseline_chain.empty()) {
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f |       -       - |       -       -\n", h.name.c_str(),
-                    h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max);
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f |       -       - |       -       -\n",
+                    h.name.c_str(), h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999,
+                    h.stats.max);
       } else {
-        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx | %6.2fx %6.2fx\n", h.name.c_str(),
-                    h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999, h.stats.max, r50, r99, h50, h99);
+        std::printf("    %-24s %6zu %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx | %6.2fx %6.2fx\n",
+                    h.name.c_str(), h.stats.count, h.stats.p50, h.stats.p99, h.stats.p999,
+                    h.stats.max, r50, r99, h50, h99);
       }
       if (h.stats.count == 0) rc = 1;
       jhops.push_back({{"hop", h.name},
@@ -863,32 +1033,48 @@ int run_latency(int argc, char** argv) {
     {
       const auto& e = stats_of("EMG sample->stim command");
       const auto ratio = [](double x, double y) { return y > 0 ? x / y : 0.0; };
-      std::printf("  EMG sample->stim command against the raw chain (timer + 4 relays, nothing of ours):");
+      std::printf(
+          "  EMG sample->stim command against the raw chain (timer + 4 relays, nothing of ours):");
       for (const auto* b : {&loaded, &quiet}) {
         if (!b->raw.contains("chain")) continue;
         const auto w = latency::from_json(b->raw.at("chain").at("from_deadline"));
         const char* tag = b == &loaded ? "while our system ran" : "before";
-        std::printf(" %s %.2fx p50 %.2fx p99%s", tag, ratio(e.p50, w.p50), ratio(e.p99, w.p99), b == &loaded ? ";" : "\n");
-        vs_chain[b == &loaded ? "loaded" : "quiet"] = {{"chain_p50_us", w.p50}, {"chain_p99_us", w.p99},
-                                                      {"ratio_p50", ratio(e.p50, w.p50)}, {"ratio_p99", ratio(e.p99, w.p99)}};
+        std::printf(" %s %.2fx p50 %.2fx p99%s", tag, ratio(e.p50, w.p50), ratio(e.p99, w.p99),
+                    b == &loaded ? ";" : "\n");
+        vs_chain[b == &loaded ? "loaded" : "quiet"] = {{"chain_p50_us", w.p50},
+                                                       {"chain_p99_us", w.p99},
+                                                       {"ratio_p50", ratio(e.p50, w.p50)},
+                                                       {"ratio_p99", ratio(e.p99, w.p99)}};
       }
     }
     const json tail = print_tail_attribution(e2e_parts);
     const auto& e2s = stats_of("EMG sample->stim command");
     const auto& es = stats_of("estop->stim zero");
-    std::printf("  targets: each hop <= 1.10x at p50 and <= 1.25x at p99; EMG sample->stim command %.2f ms at p99\n"
-                "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with the baseline\n"
-                "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
-                e2s.p99 / 1000, es.p99 / 1000);
+    std::printf(
+        "  targets: each hop <= 1.10x at p50 and <= 1.25x at p99; EMG sample->stim command %.2f ms "
+        "at p99\n"
+        "  (target 2 ms); estop->stim zero %.2f ms at p99 (target 5 ms). A hop is compared with "
+        "the baseline\n"
+        "  one-way of its upstream topic, an end-to-end path with the sum over its DDS hops.\n",
+        e2s.p99 / 1000, es.p99 / 1000);
     const double window_s = std::chrono::duration<double>(cpu_end_t - cpu_start_t).count();
     const double cores = window_s > 0 ? (cpu_end_s - cpu_start_s) / window_s : 0;
-    std::printf("  the services' CPU while the hops were collected: %.3f cores over %.1f s (%s)\n", cores, window_s,
-                insecure ? "unsecured development mode" : "DDS Security on");
-    out = {{"benchmark", "rehab_bench_latency"}, {"domain", domain}, {"baseline_domain", baseline_domain}, {"bed", bed},
-           {"security", insecure ? "off (--insecure)" : "on"}, {"services_cpu_cores", cores}, {"cpu_window_s", window_s},
-           {"deployment", deployment},           {"baseline_rt_priority", rt_priority},
-           {"baseline_cpus", baseline_cpus.empty() ? "any" : baseline_cpus},           {"baseline_quiet", quiet.raw}, {"baseline_loaded", loaded.raw},
-           {"hops", jhops},                      {"emg_to_stim_tail", tail},
+    std::printf("  the services' CPU while the hops were collected: %.3f cores over %.1f s (%s)\n",
+                cores, window_s, insecure ? "unsecured development mode" : "DDS Security on");
+    out = {{"benchmark", "rehab_bench_latency"},
+           {"domain", domain},
+           {"baseline_domain", baseline_domain},
+           {"bed", bed},
+           {"security", insecure ? "off (--insecure)" : "on"},
+           {"services_cpu_cores", cores},
+           {"cpu_window_s", window_s},
+           {"deployment", deployment},
+           {"baseline_rt_priority", rt_priority},
+           {"baseline_cpus", baseline_cpus.empty() ? "any" : baseline_cpus},
+           {"baseline_quiet", quiet.raw},
+           {"baseline_loaded", loaded.raw},
+           {"hops", jhops},
+           {"emg_to_stim_tail", tail},
            {"emg_to_stim_vs_raw_chain", vs_chain},
            {"complete", rc == 0}};
   } catch (...) {
@@ -941,22 +1127,32 @@ int run_security_ab(int argc, char** argv, int pairs) {
     // Alternate which goes first, so a drift of the machine's load favours neither.
     for (int j = 0; j < 2; ++j) {
       const bool insecure = (j == 0) == (k % 2 == 1);
-      const auto file = dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".json";
+      const auto file =
+          dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".json";
       std::vector<std::string> cmd{self, "bench", "latency", "--json", file};
       cmd.insert(cmd.end(), passed.begin(), passed.end());
       if (insecure) cmd.push_back("--insecure");
-      std::fprintf(stderr, "[security A/B %d/%d] %s\n", k + 1, pairs, insecure ? "unsecured (--insecure)" : "secured");
-      const pid_t pid = spawn(cmd, dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".log");
+      std::fprintf(stderr, "[security A/B %d/%d] %s\n", k + 1, pairs,
+                   insecure ? "unsecured (--insecure)" : "secured");
+      const pid_t pid = spawn(
+          cmd, dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".log");
       wait_for(pid, std::chrono::hours(2));
       std::ifstream in(file);
-      if (!in) throw std::runtime_error("run " + std::to_string(k) + " wrote no JSON: " + read_tail(dir + "/run" + std::to_string(k) + (insecure ? "-insecure" : "-secure") + ".log", 3000));
+      if (!in)
+        throw std::runtime_error("run " + std::to_string(k) + " wrote no JSON: " +
+                                 read_tail(dir + "/run" + std::to_string(k) +
+                                               (insecure ? "-insecure" : "-secure") + ".log",
+                                           3000));
       both[insecure ? 1 : 0] = json::parse(in);
     }
     runs.emplace_back(both[0], both[1]);
   }
-  std::printf("\nDDS Security on against the unsecured development mode, %d run pairs (us; ratio secured/unsecured)\n",
-              pairs);
-  std::printf("  %-26s %9s %9s %9s %9s | %7s %7s\n", "", "on p50", "off p50", "on p99", "off p99", "x p50", "x p99");
+  std::printf(
+      "\nDDS Security on against the unsecured development mode, %d run pairs (us; ratio "
+      "secured/unsecured)\n",
+      pairs);
+  std::printf("  %-26s %9s %9s %9s %9s | %7s %7s\n", "", "on p50", "off p50", "on p99", "off p99",
+              "x p50", "x p99");
   json table = json::array();
   const auto median = [](std::vector<double> v) {
     if (v.empty()) return 0.0;
@@ -983,10 +1179,15 @@ int run_security_ab(int argc, char** argv, int pairs) {
       r50.push_back(ratio_of(on50.back(), off50.back()));
       r99.push_back(ratio_of(on99.back(), off99.back()));
     }
-    std::printf("  %-26s %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", name.c_str(), median(on50), median(off50),
-                median(on99), median(off99), median(r50), median(r99));
-    table.push_back({{"hop", name}, {"on_p50_us", on50}, {"off_p50_us", off50}, {"on_p99_us", on99}, {"off_p99_us", off99},
-                     {"ratio_p50_median", median(r50)}, {"ratio_p99_median", median(r99)}});
+    std::printf("  %-26s %9.1f %9.1f %9.1f %9.1f | %6.2fx %6.2fx\n", name.c_str(), median(on50),
+                median(off50), median(on99), median(off99), median(r50), median(r99));
+    table.push_back({{"hop", name},
+                     {"on_p50_us", on50},
+                     {"off_p50_us", off50},
+                     {"on_p99_us", on99},
+                     {"off_p99_us", off99},
+                     {"ratio_p50_median", median(r50)},
+                     {"ratio_p99_median", median(r99)}});
   }
   std::vector<double> cpu_on, cpu_off, cpu_ratio;
   for (const auto& [on, off] : runs) {
@@ -994,17 +1195,23 @@ int run_security_ab(int argc, char** argv, int pairs) {
     cpu_off.push_back(off.value("services_cpu_cores", 0.0));
     cpu_ratio.push_back(ratio_of(cpu_on.back(), cpu_off.back()));
   }
-  std::printf("  %-26s %9.3f %9.3f %19s | %6.2fx   (cores, median of the pairs)\n", "services' CPU", median(cpu_on),
-              median(cpu_off), "", median(cpu_ratio));
+  std::printf("  %-26s %9.3f %9.3f %19s | %6.2fx   (cores, median of the pairs)\n", "services' CPU",
+              median(cpu_on), median(cpu_off), "", median(cpu_ratio));
   if (!json_out.empty()) {
     std::ofstream f(json_out);
-    f << json{{"benchmark", "rehab_bench_latency_security_ab"}, {"pairs", pairs}, {"hops", table},
-              {"cpu_on_cores", cpu_on}, {"cpu_off_cores", cpu_off}, {"cpu_ratio", cpu_ratio},
-              {"runs", [&] {
+    f << json{{"benchmark", "rehab_bench_latency_security_ab"},
+              {"pairs", pairs},
+              {"hops", table},
+              {"cpu_on_cores", cpu_on},
+              {"cpu_off_cores", cpu_off},
+              {"cpu_ratio", cpu_ratio},
+              {"runs",
+               [&] {
                  json r = json::array();
                  for (const auto& [on, off] : runs) r.push_back({{"on", on}, {"off", off}});
                  return r;
-               }()}}.dump(2)
+               }()}}
+             .dump(2)
       << "\n";
   }
   fs::remove_all(dir, ec);
@@ -1025,7 +1232,9 @@ int cli_main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string what = argv[1];
-  if (what == "latency") return cli::guarded_main("rehab bench latency", [&] { return run_latency(argc - 1, argv + 1); });
+  if (what == "latency")
+    return cli::guarded_main("rehab bench latency",
+                             [&] { return run_latency(argc - 1, argv + 1); });
   std::fprintf(stderr, "rehab bench: unknown benchmark '%s'\n%s", what.c_str(), kHelp);
   return 2;
 }

@@ -18,11 +18,11 @@ struct StoreSettings {
 
 struct IdentityInfo {
   std::string name;
-  std::string serial;            // hex
+  std::string serial;  // hex
   std::int64_t not_before_s = 0;
   std::int64_t not_after_s = 0;
   bool revoked = false;
-  bool has_key = false;          // its private key is in this store
+  bool has_key = false;  // its private key is in this store
 };
 
 // One identity store on disk. Every change takes an exclusive lock of DIR/.lock, so two launchers
@@ -32,10 +32,10 @@ class Store {
   explicit Store(std::string dir);
 
   const std::string& dir() const { return dir_; }
-  bool exists() const;         // a CA certificate is there
-  bool has_ca_key() const;     // and its private key (the CA's host)
-  // Creates the CA, an empty revocation list and the signed governance. Refused (std::runtime_error)
-  // when the folder already holds a CA.
+  bool exists() const;      // a CA certificate is there
+  bool has_ca_key() const;  // and its private key (the CA's host)
+  // Creates the CA, an empty revocation list and the signed governance. Refused
+  // (std::runtime_error) when the folder already holds a CA.
   void init(const StoreSettings& settings);
   // init() unless a CA is there already (two launchers of one host may both find none): true when
   // it created one.
@@ -58,7 +58,8 @@ class Store {
   // names and IP addresses in `hosts` (subjectAltName; at least one), for `days` days: writes
   // `out_dir`/console.crt (the certificate, then the CA's) and `out_dir`/console.key (0600).
   // A browser that trusts the clinic CA (ca/ca.crt) then trusts the console.
-  void issue_tls_server(const std::vector<std::string>& hosts, int days, const std::string& out_dir) const;
+  void issue_tls_server(const std::vector<std::string>& hosts, int days,
+                        const std::string& out_dir) const;
   bool has_identity(const std::string& name) const;
 
  private:
@@ -67,8 +68,8 @@ class Store {
 
 // The permissions document of an identity (XML, unsigned) and the governance document: exposed for
 // the tests, which check them against the access table.
-std::string permissions_xml(const std::string& identity, const std::string& subject, std::int64_t not_before_s,
-                            std::int64_t not_after_s);
+std::string permissions_xml(const std::string& identity, const std::string& subject,
+                            std::int64_t not_before_s, std::int64_t not_after_s);
 std::string governance_xml();
 
 }  // namespace rehab::pki

@@ -14,10 +14,14 @@ namespace fs = std::filesystem;
 
 const char* to_string(ServiceKind k) {
   switch (k) {
-    case ServiceKind::kService: return "service";
-    case ServiceKind::kActuator: return "actuator";
-    case ServiceKind::kDevice: return "device";
-    case ServiceKind::kInfrastructure: return "infrastructure";
+    case ServiceKind::kService:
+      return "service";
+    case ServiceKind::kActuator:
+      return "actuator";
+    case ServiceKind::kDevice:
+      return "device";
+    case ServiceKind::kInfrastructure:
+      return "infrastructure";
   }
   return "?";
 }
@@ -25,9 +29,11 @@ const char* to_string(ServiceKind k) {
 namespace {
 
 bool valid_variable_name(const std::string& name) {
-  if (name.empty() || name.size() > 64 || std::isdigit(static_cast<unsigned char>(name[0]))) return false;
+  if (name.empty() || name.size() > 64 || std::isdigit(static_cast<unsigned char>(name[0])))
+    return false;
   for (const char c : name) {
-    if (!(std::isupper(static_cast<unsigned char>(c)) || std::isdigit(static_cast<unsigned char>(c)) || c == '_')) {
+    if (!(std::isupper(static_cast<unsigned char>(c)) ||
+          std::isdigit(static_cast<unsigned char>(c)) || c == '_')) {
       return false;
     }
   }
@@ -40,7 +46,8 @@ Variables read_variables(config::JsonObject& o) {
   const auto& raw = o.raw("variables");
   if (!raw.is_object()) o.fail("variables", "must be an object of NAME: \"value\" strings");
   for (const auto& [name, value] : raw.items()) {
-    if (!valid_variable_name(name)) o.fail("variables", "'" + name + "' is not a variable name (A-Z, 0-9, _)");
+    if (!valid_variable_name(name))
+      o.fail("variables", "'" + name + "' is not a variable name (A-Z, 0-9, _)");
     if (!value.is_string()) o.fail("variables." + name, "must be a string");
     vars[name] = value.get<std::string>();
   }
@@ -49,7 +56,8 @@ Variables read_variables(config::JsonObject& o) {
 
 // A bed id becomes a DDS partition, a security identity and a file name (cli::bed_id_problem).
 void check_bed(config::JsonObject& o, const std::string& key, const std::string& bed) {
-  if (const auto problem = cli::bed_id_problem(bed); !problem.empty()) o.fail(key, "'" + bed + "' " + problem);
+  if (const auto problem = cli::bed_id_problem(bed); !problem.empty())
+    o.fail(key, "'" + bed + "' " + problem);
 }
 
 }  // namespace
@@ -86,24 +94,29 @@ Deployment load_deployment(const std::string& file) {
     for (auto s : h.objects("services", 1, 32)) {
       ServiceEntry e;
       e.name = s.string("name");
-      if (!names.insert(host.name + "/" + e.name).second) s.fail("name", "duplicate service name '" + e.name + "'");
+      if (!names.insert(host.name + "/" + e.name).second)
+        s.fail("name", "duplicate service name '" + e.name + "'");
       if (s.has("command")) {
         if (s.has("executable") || s.has("config")) {
-          s.fail("command", "a service has either a command or an executable and a config, not both");
+          s.fail("command",
+                 "a service has either a command or an executable and a config, not both");
         }
         e.command = s.strings("command", 1, 64);
       } else {
-        e.executable = s.choice("executable", {"plant_simulator", "sensor_gateway", "feature_service",
-                                                "fuzzy_inference", "aan_coordinator", "robot_bridge",
-                                                "stimulator_bridge", "session_recorder"});
+        e.executable =
+            s.choice("executable",
+                     {"plant_simulator", "sensor_gateway", "feature_service", "fuzzy_inference",
+                      "aan_coordinator", "robot_bridge", "stimulator_bridge", "session_recorder"});
         const auto cfg = s.string("config");
         e.config = config::resolve_relative(file, cfg);
         if (!fs::exists(e.config)) s.fail("config", "file not found: " + e.config);
       }
       if (const auto profile = s.optional_string("dds_profile")) e.dds_profile = *profile;
       if (const auto role = s.optional_string("role")) {
-        if (!e.executable.empty()) s.fail("role", "an executable runs as its own role; \"role\" is for a command");
-        if (access::find_role(*role) == nullptr) s.fail("role", "unknown DDS Security role '" + *role + "'");
+        if (!e.executable.empty())
+          s.fail("role", "an executable runs as its own role; \"role\" is for a command");
+        if (access::find_role(*role) == nullptr)
+          s.fail("role", "unknown DDS Security role '" + *role + "'");
         e.role = *role;
         if (const auto own_bed = s.optional_string("bed")) {
           if (access::find_role(*role)->scope != access::Scope::kBed) {
@@ -115,11 +128,14 @@ Deployment load_deployment(const std::string& file) {
       } else if (!e.executable.empty()) {
         e.role = e.executable;
       }
-      if (s.has("args")) e.args = s.strings("args", 0, 64);
-      else s.optional_string("args");
+      if (s.has("args"))
+        e.args = s.strings("args", 0, 64);
+      else
+        s.optional_string("args");
       const auto restart = s.choice("restart", {"never", "on-failure", "always"});
-      e.restart = restart == "never" ? RestartPolicy::kNever
-                  : restart == "always" ? RestartPolicy::kAlways : RestartPolicy::kOnFailure;
+      e.restart = restart == "never"    ? RestartPolicy::kNever
+                  : restart == "always" ? RestartPolicy::kAlways
+                                        : RestartPolicy::kOnFailure;
       e.max_restarts = static_cast<int>(s.integer("max_restarts", 0, 1000));
       const auto kind = s.choice("kind", {"service", "actuator", "device", "infrastructure"});
       e.kind = kind == "actuator"         ? ServiceKind::kActuator
@@ -140,10 +156,11 @@ Deployment load_deployment(const std::string& file) {
     const auto bed = h.bed.empty() ? d.bed : h.bed;
     for (const auto& s : h.services) {
       if (s.executable.empty() || s.executable == "session_recorder") continue;
-      const auto [it, inserted] = single.emplace(std::make_pair(bed, s.executable), h.name + "/" + s.name);
+      const auto [it, inserted] =
+          single.emplace(std::make_pair(bed, s.executable), h.name + "/" + s.name);
       if (!inserted) {
-        throw config::ConfigError(file + ": hosts: bed " + bed + " has two " + s.executable + " services (" +
-                                  it->second + " and " + h.name + "/" + s.name +
+        throw config::ConfigError(file + ": hosts: bed " + bed + " has two " + s.executable +
+                                  " services (" + it->second + " and " + h.name + "/" + s.name +
                                   "); a bed has one of each, only the recorder may run twice");
       }
     }
@@ -165,10 +182,12 @@ std::string bed_of(const Deployment& d, const HostEntry& h, const std::string& o
 std::string identity_of(const ServiceEntry& s, const std::string& bed) {
   if (s.role.empty()) return "";
   const auto* role = access::find_role(s.role);
-  return role == nullptr ? std::string() : access::identity_name(*role, s.bed.empty() ? bed : s.bed);
+  return role == nullptr ? std::string()
+                         : access::identity_name(*role, s.bed.empty() ? bed : s.bed);
 }
 
-std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEntry& s, const std::string& host_bed) {
+std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEntry& s,
+                        const std::string& host_bed) {
   if (s.bed.empty()) return "";
   const auto where = d.file + ": host " + h.name + ": service " + s.name + ": bed";
   const auto bed = expand(s.bed, host_variables(d, h, {{"REHAB_BED", host_bed}}), where);
@@ -178,8 +197,8 @@ std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEn
   return bed;
 }
 
-std::vector<std::string> identities_for(const Deployment& d, const HostEntry& h, const std::string& bed,
-                                       bool drives_session) {
+std::vector<std::string> identities_for(const Deployment& d, const HostEntry& h,
+                                        const std::string& bed, bool drives_session) {
   std::set<std::string> ids;
   for (auto s : h.services) {
     s.bed = service_bed(d, h, s, bed);
@@ -219,12 +238,14 @@ std::string expand(const std::string& text, const Variables& vars, const std::st
     const auto start = text.find("${", pos);
     if (start == std::string::npos) break;
     const auto end = text.find('}', start);
-    if (end == std::string::npos) throw config::ConfigError(where + ": unterminated '${' in \"" + text + "\"");
+    if (end == std::string::npos)
+      throw config::ConfigError(where + ": unterminated '${' in \"" + text + "\"");
     const auto name = text.substr(start + 2, end - start - 2);
     const auto it = vars.find(name);
     if (it == vars.end()) {
-      throw config::ConfigError(where + ": ${" + name +
-                                "} is not defined (add it to the deployment's \"variables\" or the host's)");
+      throw config::ConfigError(
+          where + ": ${" + name +
+          "} is not defined (add it to the deployment's \"variables\" or the host's)");
     }
     out.append(text, pos, start - pos).append(it->second);
     pos = end + 1;

@@ -20,13 +20,13 @@ using Variables = std::map<std::string, std::string>;
 
 struct ServiceEntry {
   std::string name;
-  std::string executable;            // in the folder of the rehab binary ("" for a command)
-  std::string config;                // absolute (resolved against the deployment file)
+  std::string executable;  // in the folder of the rehab binary ("" for a command)
+  std::string config;      // absolute (resolved against the deployment file)
   std::vector<std::string> args;
   // A program that is not a Hybrid Rehab service (a monitoring station's
   // `rehab monitor`): run as given, after ${NAME} expansion, without --config/--bed/--domain.
   std::vector<std::string> command;
-  std::string dds_profile;           // "" = the host's
+  std::string dds_profile;  // "" = the host's
   // The DDS Security role a command runs as ("monitor", "observer", "remote_relay", ...; a
   // bed role gets the host's bed). An executable runs as its own role.
   std::string role;
@@ -36,14 +36,14 @@ struct ServiceEntry {
   RestartPolicy restart = RestartPolicy::kNever;
   int max_restarts = 0;
   ServiceKind kind = ServiceKind::kService;
-  bool required = true;              // the session cannot run without it
+  bool required = true;  // the session cannot run without it
 };
 
 struct HostEntry {
   std::string name;
-  std::vector<std::string> match;    // host names that run this part ("*" = any)
-  std::string bed;                   // "" = the deployment's (a clinic runs one bed per host)
-  std::string dds_profile;           // "" = the deployment's
+  std::vector<std::string> match;  // host names that run this part ("*" = any)
+  std::string bed;                 // "" = the deployment's (a clinic runs one bed per host)
+  std::string dds_profile;         // "" = the deployment's
   Variables variables;
   std::vector<ServiceEntry> services;
 };
@@ -72,13 +72,14 @@ const char* to_string(ServiceKind k);
 std::string bed_of(const Deployment& d, const HostEntry& h, const std::string& override_bed = "");
 // The DDS Security identities the services of one host run as (a bed role gets `bed`), plus the
 // therapist station of the bed when the host drives its session.
-std::vector<std::string> identities_for(const Deployment& d, const HostEntry& h, const std::string& bed,
-                                       bool drives_session);
+std::vector<std::string> identities_for(const Deployment& d, const HostEntry& h,
+                                        const std::string& bed, bool drives_session);
 // The identity one service runs as ("" for a command without a role); `bed` is the host's, used
 // unless the service names its own (already expanded, as plan_host leaves it).
 std::string identity_of(const ServiceEntry& s, const std::string& bed);
 // A service's own "bed" with the host's variables expanded and checked ("" when it has none).
-std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEntry& s, const std::string& host_bed);
+std::string service_bed(const Deployment& d, const HostEntry& h, const ServiceEntry& s,
+                        const std::string& host_bed);
 
 // The variables of one host: the deployment's, overridden by the host's, overridden by the
 // environment, plus `builtin` (REHAB_BIN, REHAB_DOMAIN, …), which nothing overrides.

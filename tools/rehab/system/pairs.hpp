@@ -16,7 +16,7 @@ struct PairStatus {
   access::Pair pair;
   bool writer_sees_reader = false;  // the writer's report lists the reader's participant
   bool reader_sees_writer = false;
-  std::string why;                  // when unmatched: which side is missing what
+  std::string why;  // when unmatched: which side is missing what
   bool matched() const { return writer_sees_reader && reader_sees_writer; }
 };
 
@@ -28,9 +28,11 @@ std::string describe_unmatched(const std::vector<PairStatus>& status);
 // The services to give a fresh participant so that every unmatched pair has one side restarted:
 // few, and of those this host runs (`local`): the one in most unmatched pairs first, ties broken
 // towards services whose restart disturbs least before a session (the processing services, then
-// the devices, the bridges, the coordinator, and the recorder last: a fresh one starts a new file). Pairs with no local side are left
+// the devices, the bridges, the coordinator, and the recorder last: a fresh one starts a new file).
+// Pairs with no local side are left
 // (`unrecoverable`).
-std::vector<std::string> choose_restarts(const std::vector<PairStatus>& status, const std::vector<std::string>& local,
+std::vector<std::string> choose_restarts(const std::vector<PairStatus>& status,
+                                         const std::vector<std::string>& local,
                                          std::vector<access::Pair>* unrecoverable = nullptr);
 
 }  // namespace rehab::launch

@@ -43,7 +43,9 @@ class TypedReplayChannel : public ReplayChannel {
     if (!type_.deserialize(&payload_, &sample_)) return false;
     return writer_->write(sample_);  // source timestamps are kept; bed and sequence are ours
   }
-  std::uint64_t matched() const override { return static_cast<std::uint64_t>(writer_->counters().matched.load()); }
+  std::uint64_t matched() const override {
+    return static_cast<std::uint64_t>(writer_->counters().matched.load());
+  }
 
  private:
   std::unique_ptr<dds::Writer<T>> writer_;
@@ -55,22 +57,27 @@ class TypedReplayChannel : public ReplayChannel {
 }  // namespace
 
 int cmd_replay(int argc, char** argv) {
-  cli::ArgParser args("rehab replay",
-                      "Republish a recorded session to DDS at its recorded pace (or faster), into the replay\n"
-                      "partition replay:<bed>, which no live bed's process joins (watch it with `rehab monitor\n"
-                      "--replay`, run a service on it with --replay). --live publishes into the bed itself, and\n"
-                      "only when no process of that bed is heard on the domain. Robot and stimulation commands,\n"
-                      "emergency stops, therapist commands, calibration and the simulated device links are never\n"
-                      "replayed. Runs as DDS Security identity `replay` (which may write only replay:*).");
+  cli::ArgParser args(
+      "rehab replay",
+      "Republish a recorded session to DDS at its recorded pace (or faster), into the replay\n"
+      "partition replay:<bed>, which no live bed's process joins (watch it with `rehab monitor\n"
+      "--replay`, run a service on it with --replay). --live publishes into the bed itself, and\n"
+      "only when no process of that bed is heard on the domain. Robot and stimulation commands,\n"
+      "emergency stops, therapist commands, calibration and the simulated device links are never\n"
+      "replayed. Runs as DDS Security identity `replay` (which may write only replay:*).");
   args.positional("FILE", "recording (.mcap)");
   args.option("--rate", "R", "speed factor, 0.1..100", std::string("1"));
-  args.option("--topics", "LIST", "comma-separated topics to replay (default: every replayable one)");
+  args.option("--topics", "LIST",
+              "comma-separated topics to replay (default: every replayable one)");
   args.option("--bed", "ID", "bed to publish as (default: the recording's bed)");
   args.option("--domain", "N", "DDS domain id", std::string("0"));
   args.option("--dds-profiles", "FILE", "Fast DDS XML profiles");
   args.option("--dds-profile", "NAME", "participant profile", std::string("rehab_participant"));
-  args.option("--wait-ms", "MS", "wait this long for subscribers before starting", std::string("1000"));
-  args.flag("--live", "publish into the live bed's partition (refused while any process of the bed is heard)");
+  args.option("--wait-ms", "MS", "wait this long for subscribers before starting",
+              std::string("1000"));
+  args.flag(
+      "--live",
+      "publish into the live bed's partition (refused while any process of the bed is heard)");
   node::add_security_options(args);
   if (!args.parse(argc, argv)) return 0;
   const double rate = args.get_double("--rate", 0.1, 100);
@@ -89,8 +96,11 @@ int cmd_replay(int argc, char** argv) {
       const auto comma = list.find(',', pos);
       const auto t = list.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
       if (!t.empty()) {
-        if (topics::find_topic(t) == nullptr) throw cli::UsageError("--topics: unknown topic '" + t + "'");
-        if (never_replayed(t)) throw cli::UsageError("--topics: '" + t + "' is an actuator or control stream and is never replayed");
+        if (topics::find_topic(t) == nullptr)
+          throw cli::UsageError("--topics: unknown topic '" + t + "'");
+        if (never_replayed(t))
+          throw cli::UsageError("--topics: '" + t +
+                                "' is an actuator or control stream and is never replayed");
         wanted.insert(t);
       }
       if (comma == std::string::npos) break;
@@ -107,10 +117,12 @@ int cmd_replay(int argc, char** argv) {
   po.partition_kind = live ? "bed" : "replay";
   node::apply_security_options(args, po, "replay");
   if (live && !po.insecure) {
-    // Its identity may publish into replay:* only (docs/security.md): refused before Fast DDS would.
-    throw cli::UsageError("--live: under DDS Security a replay publishes into replay:" + bed +
-                          " only (identity `replay`); replay into a bed's own partition is a development setup "
-                          "(--insecure, on a host where that bed does not run)");
+    // Its identity may publish into replay:* only (docs/security.md): refused before Fast DDS
+    // would.
+    throw cli::UsageError(
+        "--live: under DDS Security a replay publishes into replay:" + bed +
+        " only (identity `replay`); replay into a bed's own partition is a development setup "
+        "(--insecure, on a host where that bed does not run)");
   }
   if (live) {
     // A live bed would take the replay for its own (heartbeats fault its session, EMG frames
@@ -120,7 +132,8 @@ int cmd_replay(int argc, char** argv) {
     dds::Participant probe(probe_options);
     std::mutex m;
     std::set<std::string> heard;
-    auto hb = probe.make_reader<msg::Heartbeat>(topics::kHeartbeat, {[&](const msg::Heartbeat& h, const auto&) {
+    auto hb = probe.make_reader<msg::Heartbeat>(topics::kHeartbeat,
+                                                {[&](const msg::Heartbeat& h, const auto&) {
                                                   std::lock_guard<std::mutex> lock(m);
                                                   heard.insert(h.service());
                                                 }});
@@ -130,7 +143,8 @@ int cmd_replay(int argc, char** argv) {
       std::string names;
       for (const auto& n : heard) names += (names.empty() ? "" : ", ") + n;
       throw cli::UsageError("--live: bed " + bed + " on domain " + std::to_string(po.domain_id) +
-                            " is live (heartbeats of " + names + "); replay into its replay partition instead (no --live)");
+                            " is live (heartbeats of " + names +
+                            "); replay into its replay partition instead (no --live)");
     }
   }
   dds::Participant participant(po);
@@ -138,7 +152,9 @@ int cmd_replay(int argc, char** argv) {
   std::vector<std::uint16_t> ids;
   for (const auto& [id, ch] : reader.channels()) {
     const auto* spec = topics::find_topic(ch.topic);
-    if (spec == nullptr || never_replayed(ch.topic) || (!wanted.empty() && wanted.count(ch.topic) == 0)) continue;
+    if (spec == nullptr || never_replayed(ch.topic) ||
+        (!wanted.empty() && wanted.count(ch.topic) == 0))
+      continue;
     visit_topic_type(spec->type_name, [&](auto tag) {
       using T = typename decltype(tag)::type;
       channels[id] = std::make_unique<TypedReplayChannel<T>>(participant, *spec);
@@ -148,9 +164,11 @@ int cmd_replay(int argc, char** argv) {
   if (channels.empty()) throw cli::UsageError("nothing to replay in " + args.get("FILE"));
   std::this_thread::sleep_for(std::chrono::milliseconds(args.get_int("--wait-ms", 0, 60000)));
   node::install_signal_handlers();
-  std::fprintf(stderr, "replaying %zu topics of %s into partition %s:%s on domain %d at %.2fx%s\n", channels.size(),
-               args.get("FILE").c_str(), po.partition_kind.c_str(), bed.c_str(), po.domain_id, rate,
-               live ? " (the live bed's partition: no process of it was heard)" : " (no live bed reads it)");
+  std::fprintf(
+      stderr, "replaying %zu topics of %s into partition %s:%s on domain %d at %.2fx%s\n",
+      channels.size(), args.get("FILE").c_str(), po.partition_kind.c_str(), bed.c_str(),
+      po.domain_id, rate,
+      live ? " (the live bed's partition: no process of it was heard)" : " (no live bed reads it)");
   // Paced by the recorded log times, step by step: a step backwards or longer than kMaxStep (a
   // flipped bit in a log time, near 2^64) is not waited for but reported, and the pace goes on
   // from there. The recorder's heartbeats alone make every real step far shorter.
@@ -166,7 +184,8 @@ int cmd_replay(int argc, char** argv) {
           if (m.log_time_ns < prev_log || m.log_time_ns - prev_log > kMaxStepNs) {
             if (jumps++ < 5) {
               std::fprintf(stderr,
-                           "rehab replay: message %llu of %s: log time %llu ns is %s the previous one (%llu ns); "
+                           "rehab replay: message %llu of %s: log time %llu ns is %s the previous "
+                           "one (%llu ns); "
                            "published without waiting\n",
                            static_cast<unsigned long long>(m.sequence), m.channel->topic.c_str(),
                            static_cast<unsigned long long>(m.log_time_ns),
@@ -179,22 +198,27 @@ int cmd_replay(int argc, char** argv) {
         }
         first = false;
         prev_log = m.log_time_ns;
-        const auto due = start + std::chrono::nanoseconds(static_cast<std::int64_t>(elapsed_ns / rate));
+        const auto due =
+            start + std::chrono::nanoseconds(static_cast<std::int64_t>(elapsed_ns / rate));
         // In slices, so that Ctrl-C is heard within one.
         while (SteadyClock::now() < due && !node::shutdown_requested()) {
-          std::this_thread::sleep_until(std::min(due, SteadyClock::now() + std::chrono::milliseconds(200)));
+          std::this_thread::sleep_until(
+              std::min(due, SteadyClock::now() + std::chrono::milliseconds(200)));
         }
         auto it = channels.find(m.channel->id);
         if (it != channels.end()) {
-          if (it->second->publish(m.data, m.size)) ++published;
-          else ++failed;
+          if (it->second->publish(m.data, m.size))
+            ++published;
+          else
+            ++failed;
         }
         return true;
       },
       ids);
-  std::printf("replayed %llu messages (%llu could not be decoded, %llu log-time jumps not waited for)\n",
-              static_cast<unsigned long long>(published), static_cast<unsigned long long>(failed),
-              static_cast<unsigned long long>(jumps));
+  std::printf(
+      "replayed %llu messages (%llu could not be decoded, %llu log-time jumps not waited for)\n",
+      static_cast<unsigned long long>(published), static_cast<unsigned long long>(failed),
+      static_cast<unsigned long long>(jumps));
   return failed == 0 && jumps == 0 ? 0 : 1;
 }
 

@@ -1,7 +1,5 @@
 #include "supervisor.hpp"
 
-#include "rehab/common/node.hpp"
-
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
@@ -13,6 +11,8 @@
 #include <cstdio>
 #include <cstring>
 #include <thread>
+
+#include "rehab/common/node.hpp"
 
 namespace rehab::launch {
 namespace {
@@ -43,9 +43,15 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
     argv.insert(argv.end(), e.args.begin(), e.args.end());
     return argv;
   }
-  std::vector<std::string> argv{options_.bin_dir + "/" + e.executable, "--config", e.config, "--bed",
-                                options_.bed, "--domain", std::to_string(options_.domain),
-                                "--dds-profile", e.dds_profile.empty() ? options_.dds_profile : e.dds_profile};
+  std::vector<std::string> argv{options_.bin_dir + "/" + e.executable,
+                                "--config",
+                                e.config,
+                                "--bed",
+                                options_.bed,
+                                "--domain",
+                                std::to_string(options_.domain),
+                                "--dds-profile",
+                                e.dds_profile.empty() ? options_.dds_profile : e.dds_profile};
   if (!options_.dds_profiles_file.empty()) {
     argv.push_back("--dds-profiles");
     argv.push_back(options_.dds_profiles_file);
@@ -59,7 +65,8 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
     argv.push_back(identity_of(e, options_.bed));
   }
   // A service this launcher restarts may ask to be restarted after a freeze (node.hpp).
-  if (e.restart != RestartPolicy::kNever && e.max_restarts > 0) argv.push_back("--restart-after-freeze");
+  if (e.restart != RestartPolicy::kNever && e.max_restarts > 0)
+    argv.push_back("--restart-after-freeze");
   // A restarted service never takes a shared-memory port again (node.cpp, --no-shared-memory).
   if (no_shared_memory) argv.push_back("--no-shared-memory");
   argv.insert(argv.end(), e.args.begin(), e.args.end());
@@ -68,7 +75,8 @@ std::vector<std::string> Supervisor::argv_for(const ServiceEntry& e, bool no_sha
 
 void Supervisor::spawn(Child& c) {
   int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  if (::pipe2(fds, O_CLOEXEC) != 0)
+    throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
   const auto argv = argv_for(c.entry, c.restarts > 0 && c.entry.command.empty());
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
@@ -142,17 +150,20 @@ void Supervisor::drain(Child& c, bool flush_partial) {
 void Supervisor::on_exit(Child& c, int status) {
   drain(c, true);
   c.pid = -1;
-  std::string how = WIFEXITED(status) ? "exited with status " + std::to_string(WEXITSTATUS(status))
-                                      : std::string("killed by signal ") + std::to_string(WTERMSIG(status));
-  if (WIFEXITED(status) && WEXITSTATUS(status) == node::kExitRestart) how += " (it asked to be restarted)";
+  std::string how = WIFEXITED(status)
+                        ? "exited with status " + std::to_string(WEXITSTATUS(status))
+                        : std::string("killed by signal ") + std::to_string(WTERMSIG(status));
+  if (WIFEXITED(status) && WEXITSTATUS(status) == node::kExitRestart)
+    how += " (it asked to be restarted)";
   const bool failed = !(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   if (c.restart_requested && !stopping_) {
     c.restart_requested = false;
     c.stopping = false;
     c.restart_pending = true;
     c.restart_at = SteadyClock::now() + std::chrono::milliseconds(300);
-    print_line("launch", c.entry.name + " stopped (" + how + "); starting it again as asked" +
-                             (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
+    print_line("launch",
+               c.entry.name + " stopped (" + how + "); starting it again as asked" +
+                   (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
     ++c.restarts;  // the new process takes no shared-memory port (node.cpp)
     return;
   }
@@ -166,9 +177,10 @@ void Supervisor::on_exit(Child& c, int status) {
     ++c.restarts;
     c.restart_pending = true;
     c.restart_at = SteadyClock::now() + std::chrono::milliseconds(300);
-    print_line("launch", c.entry.name + " " + how + "; restarting (" + std::to_string(c.restarts) + "/" +
-                             std::to_string(c.entry.max_restarts) + ")" +
-                             (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
+    print_line("launch",
+               c.entry.name + " " + how + "; restarting (" + std::to_string(c.restarts) + "/" +
+                   std::to_string(c.entry.max_restarts) + ")" +
+                   (c.entry.command.empty() ? ", over UDPv4 only (no shared memory)" : ""));
   } else {
     c.failed_permanently = failed;
     print_line("launch", c.entry.name + " " + how + (restart ? "; restart limit reached" : ""));
@@ -180,8 +192,10 @@ void Supervisor::poll(int timeout_ms) {
   for (auto& c : children_) {
     if (c.out_fd >= 0) fds.push_back({c.out_fd, POLLIN, 0});
   }
-  if (!fds.empty()) ::poll(fds.data(), fds.size(), timeout_ms);
-  else std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+  if (!fds.empty())
+    ::poll(fds.data(), fds.size(), timeout_ms);
+  else
+    std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
   for (auto& c : children_) drain(c, false);
   for (auto& c : children_) {
     if (c.pid <= 0) continue;
@@ -212,8 +226,10 @@ void Supervisor::stop_group(ServiceKind kind) {
       if (c->pid <= 0) continue;
       drain(*c, false);
       int status = 0;
-      if (::waitpid(c->pid, &status, WNOHANG) == c->pid) on_exit(*c, status);
-      else any = true;
+      if (::waitpid(c->pid, &status, WNOHANG) == c->pid)
+        on_exit(*c, status);
+      else
+        any = true;
     }
     if (!any) break;
     if (SteadyClock::now() > deadline) {

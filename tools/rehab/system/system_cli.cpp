@@ -125,8 +125,8 @@ void add_target_options(cli::ArgParser& args) {
 
 // The tools' participants: security from the options, else from the environment a launcher gives
 // its commands (REHAB_IDENTITY, REHAB_INSECURE), else the default identity `role`(.<bed>).
-dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::string& who, const std::string& role,
-                                       bool all_beds = false) {
+dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::string& who,
+                                       const std::string& role, bool all_beds = false) {
   dds::ParticipantOptions o;
   o.domain_id = args.get_int("--domain", 0, 232);
   o.bed_id = args.get("--bed");
@@ -136,11 +136,14 @@ dds::ParticipantOptions target_options(const cli::ArgParser& args, const std::st
   o.name = who;
   const auto* r = access::find_role(role);
   std::string identity = r == nullptr ? role : access::identity_name(*r, o.bed_id);
-  if (const char* env = std::getenv("REHAB_IDENTITY"); env != nullptr && *env != '\0') identity = env;
-  if (all_beds && identity == access::identity_name(*access::find_role("observer"), o.bed_id)) identity = "monitor";
+  if (const char* env = std::getenv("REHAB_IDENTITY"); env != nullptr && *env != '\0')
+    identity = env;
+  if (all_beds && identity == access::identity_name(*access::find_role("observer"), o.bed_id))
+    identity = "monitor";
   node::apply_security_options(args, o, identity);
   if (!args.get_flag("--insecure") && !args.has("--security") && !args.has("--identity")) {
-    if (const char* env = std::getenv("REHAB_INSECURE"); env != nullptr && std::string(env) == "1") {
+    if (const char* env = std::getenv("REHAB_INSECURE");
+        env != nullptr && std::string(env) == "1") {
       o.insecure = true;
       o.identity.clear();
       std::fprintf(stderr, "%s: %s\n", who.c_str(), security::kInsecureWarning);
@@ -162,7 +165,8 @@ std::string find_program(const std::string& name) {
   std::size_t pos = 0;
   while (pos <= dirs.size()) {
     const auto end = std::min(dirs.find(':', pos), dirs.size());
-    const auto candidate = (end > pos ? dirs.substr(pos, end - pos) : std::string(".")) + "/" + name;
+    const auto candidate =
+        (end > pos ? dirs.substr(pos, end - pos) : std::string(".")) + "/" + name;
     if (::access(candidate.c_str(), X_OK) == 0) return candidate;
     pos = end + 1;
   }
@@ -174,7 +178,8 @@ class TempFolder {
  public:
   TempFolder() {
     std::string pattern = (fs::temp_directory_path() / "rehab-launch-XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("cannot create a folder in " + pattern);
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error("cannot create a folder in " + pattern);
     path_ = pattern;
   }
   ~TempFolder() {
@@ -203,8 +208,8 @@ struct LaunchSettings {
   std::optional<int> domain;
   std::optional<std::string> bed;
   std::string profiles_override;  // --dds-profiles
-  std::string security_dir;       // the identity store or host bundle (--security, else the default)
-  bool insecure = false;          // --insecure
+  std::string security_dir;  // the identity store or host bundle (--security, else the default)
+  bool insecure = false;     // --insecure
 };
 
 // The participant profiles of a program that is not ours (a command with a "role") running as
@@ -218,7 +223,8 @@ std::string with_security_properties(const std::string& xml, const security::Ide
     // Only ours: a default participant also carries fastdds.physical_data.* with empty values,
     // which Fast DDS's XML parser refuses.
     if (p.name().rfind("dds.sec.", 0) != 0) continue;
-    props += "            <property><name>" + p.name() + "</name><value>" + p.value() + "</value></property>\n";
+    props += "            <property><name>" + p.name() + "</name><value>" + p.value() +
+             "</value></property>\n";
   }
   props += "          </properties>\n        </propertiesPolicy>\n";
   std::string out;
@@ -230,23 +236,27 @@ std::string with_security_properties(const std::string& xml, const security::Ide
     const auto end = xml.find("</participant>", start);
     const auto rtps_end = xml.find("</rtps>", start);
     if (end == std::string::npos || rtps_end == std::string::npos || rtps_end > end) {
-      throw config::ConfigError(where + ": a <participant> profile without <rtps>: cannot add DDS Security to it");
+      throw config::ConfigError(
+          where + ": a <participant> profile without <rtps>: cannot add DDS Security to it");
     }
     if (xml.substr(start, end - start).find("<propertiesPolicy>") != std::string::npos) {
-      throw config::ConfigError(where + ": a <participant> profile has properties of its own; remove them, "
-                                        "DDS Security is added by the launcher");
+      throw config::ConfigError(where +
+                                ": a <participant> profile has properties of its own; remove them, "
+                                "DDS Security is added by the launcher");
     }
     out.append(xml, pos, rtps_end - pos).append(props);
     pos = rtps_end;
     ++profiles;
   }
-  if (profiles == 0) throw config::ConfigError(where + ": no <participant> profile to add DDS Security to");
+  if (profiles == 0)
+    throw config::ConfigError(where + ": no <participant> profile to add DDS Security to");
   return out.append(xml, pos, std::string::npos);
 }
 
 void write_text(const std::string& file, const std::string& text) {
   std::FILE* f = std::fopen(file.c_str(), "w");
-  if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fclose(f) != 0) {
+  if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() ||
+      std::fclose(f) != 0) {
     throw std::runtime_error("cannot write " + file);
   }
 }
@@ -257,7 +267,9 @@ bool ensure_identities(const std::string& dir, const std::vector<std::string>& i
   pki::Store store(dir);
   if (!store.exists()) {
     if (check) {
-      std::printf("security: no identity store at %s yet; rehab launch creates the clinic CA there\n", dir.c_str());
+      std::printf(
+          "security: no identity store at %s yet; rehab launch creates the clinic CA there\n",
+          dir.c_str());
       return true;
     }
     if (store.init_if_missing(pki::StoreSettings{})) {
@@ -293,17 +305,19 @@ bool ensure_identities(const std::string& dir, const std::vector<std::string>& i
     if (ok) {
       std::printf("security: rehab launch will issue in %s: %s\n", dir.c_str(), missing.c_str());
     } else {
-      std::fprintf(stderr,
-                   "rehab launch: DDS Security: %s (this store has no CA key: issue them on the CA's host with "
-                   "`rehab security issue`, then copy this host's bundle: `rehab security bundle`)\n",
-                   missing.c_str());
+      std::fprintf(
+          stderr,
+          "rehab launch: DDS Security: %s (this store has no CA key: issue them on the CA's host "
+          "with "
+          "`rehab security issue`, then copy this host's bundle: `rehab security bundle`)\n",
+          missing.c_str());
     }
   }
   return ok;
 }
 
-HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, const LaunchSettings& settings,
-                   const std::string& work_dir) {
+HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h,
+                   const LaunchSettings& settings, const std::string& work_dir) {
   HostPlan plan;
   plan.host = &h;
   const std::string bed = settings.bed ? *settings.bed : (h.bed.empty() ? d.bed : h.bed);
@@ -321,7 +335,8 @@ HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, cons
   if (!settings.profiles_override.empty()) {
     profiles_file = settings.profiles_override;
   } else if (!d.dds_profiles.empty()) {
-    profiles_text = launch::expand(config::read_text_file(d.dds_profiles), vars, where + ": " + d.dds_profiles);
+    profiles_text =
+        launch::expand(config::read_text_file(d.dds_profiles), vars, where + ": " + d.dds_profiles);
     profiles_file = work_dir + "/" + h.name + "-profiles.xml";
     plan.profiles_origin = d.dds_profiles;
     write_text(profiles_file, profiles_text);
@@ -344,11 +359,13 @@ HostPlan plan_host(const launch::Deployment& d, const launch::HostEntry& h, cons
     const auto swhere = where + ": service " + e.name;
     e.bed = launch::service_bed(d, h, e, bed);
     const auto identity = launch::identity_of(e, bed);
-    if (!e.command.empty() && !settings.insecure && !identity.empty() && fs::exists(settings.security_dir)) {
+    if (!e.command.empty() && !settings.insecure && !identity.empty() &&
+        fs::exists(settings.security_dir)) {
       // A program that is not ours reads its identity from its profiles.
       const auto file = work_dir + "/" + h.name + "-" + e.name + "-secure-profiles.xml";
       try {
-        write_text(file, with_security_properties(profiles_text, security::locate(settings.security_dir, identity),
+        write_text(file, with_security_properties(profiles_text,
+                                                  security::locate(settings.security_dir, identity),
                                                   profiles_used));
         vars["REHAB_DDS_PROFILES"] = file;
       } catch (const security::SecurityError&) {
@@ -372,8 +389,8 @@ bool check_host(const HostPlan& plan, const std::string& file, bool drives_sessi
   for (const auto& s : plan.services) {
     if (!s.command.empty()) {
       if (find_program(s.command[0]).empty()) {
-        std::fprintf(stderr, "rehab launch: %s: host %s: service %s: program '%s' not found\n", file.c_str(),
-                     plan.host->name.c_str(), s.name.c_str(), s.command[0].c_str());
+        std::fprintf(stderr, "rehab launch: %s: host %s: service %s: program '%s' not found\n",
+                     file.c_str(), plan.host->name.c_str(), s.name.c_str(), s.command[0].c_str());
         ok = false;
       }
       continue;
@@ -381,15 +398,16 @@ bool check_host(const HostPlan& plan, const std::string& file, bool drives_sessi
     profiles.insert(s.dds_profile.empty() ? plan.child.dds_profile : s.dds_profile);
     const auto exe = plan.child.bin_dir + "/" + s.executable;
     if (!fs::exists(exe)) {
-      std::fprintf(stderr, "rehab launch: %s: service %s: executable %s not found (build the project)\n",
+      std::fprintf(stderr,
+                   "rehab launch: %s: service %s: executable %s not found (build the project)\n",
                    file.c_str(), s.name.c_str(), exe.c_str());
       ok = false;
       continue;
     }
     const auto err = check_config(probe.argv_for(s, false));
     if (!err.empty()) {
-      std::fprintf(stderr, "rehab launch: host %s: service %s: %s\n", plan.host->name.c_str(), s.name.c_str(),
-                   err.c_str());
+      std::fprintf(stderr, "rehab launch: host %s: service %s: %s\n", plan.host->name.c_str(),
+                   s.name.c_str(), err.c_str());
       ok = false;
     }
   }
@@ -398,11 +416,12 @@ bool check_host(const HostPlan& plan, const std::string& file, bool drives_sessi
                                                                 : plan.child.dds_profiles_file;
     const auto err = check_dds_profiles(file_used, profiles);
     if (!err.empty()) {
-      const auto origin = plan.profiles_origin.empty() ? std::string()
-                                                       : " (generated from " + plan.profiles_origin +
-                                                             " with this host's variables)";
-      std::fprintf(stderr, "rehab launch: %s: host %s: %s%s\n", file.c_str(), plan.host->name.c_str(), err.c_str(),
-                   origin.c_str());
+      const auto origin =
+          plan.profiles_origin.empty()
+              ? std::string()
+              : " (generated from " + plan.profiles_origin + " with this host's variables)";
+      std::fprintf(stderr, "rehab launch: %s: host %s: %s%s\n", file.c_str(),
+                   plan.host->name.c_str(), err.c_str(), origin.c_str());
       ok = false;
     }
   }
@@ -417,27 +436,32 @@ bool runs_coordinator(const launch::HostEntry& h) {
 }
 
 int cmd_launch(int argc, char** argv) {
-  cli::ArgParser args("rehab launch",
-                      "Start the services of a deployment that belong to this host, supervise them,\n"
-                      "and stop them in order on Ctrl-C / SIGTERM (actuator bridges last, after they\n"
-                      "commanded their safe state). With a session in the deployment, start it, show\n"
-                      "progress and a per-repetition summary at the end. ${NAME} in commands, args and\n"
-                      "the deployment's DDS profiles is replaced by the deployment's or host's\n"
-                      "\"variables\" (an environment variable of the same name overrides them) or by\n"
-                      "REHAB_BIN, REHAB_DOMAIN, REHAB_BED, REHAB_HOST, REHAB_DEPLOY_DIR,\n"
-                      "REHAB_DDS_PROFILES, REHAB_DDS_PROFILE.");
+  cli::ArgParser args(
+      "rehab launch",
+      "Start the services of a deployment that belong to this host, supervise them,\n"
+      "and stop them in order on Ctrl-C / SIGTERM (actuator bridges last, after they\n"
+      "commanded their safe state). With a session in the deployment, start it, show\n"
+      "progress and a per-repetition summary at the end. ${NAME} in commands, args and\n"
+      "the deployment's DDS profiles is replaced by the deployment's or host's\n"
+      "\"variables\" (an environment variable of the same name overrides them) or by\n"
+      "REHAB_BIN, REHAB_DOMAIN, REHAB_BED, REHAB_HOST, REHAB_DEPLOY_DIR,\n"
+      "REHAB_DDS_PROFILES, REHAB_DDS_PROFILE.");
   args.positional("DEPLOYMENT", "deployment file (JSON), e.g. deploy/single_host.json");
   args.option("--host", "NAME", "the deployment host to run (default: matched by host name)");
   args.option("--domain", "N", "override the deployment's DDS domain");
   args.option("--bed", "ID", "override the host's bed id");
-  args.option("--dds-profiles", "FILE", "Fast DDS XML profiles for every service (instead of the deployment's)");
-  args.option("--security", "DIR",
-              "DDS Security identity store or this host's bundle (default: $REHAB_SECURITY_DIR, else the\n"
-              "checkout's security/). Created on the first run, with a clinic CA; every service runs as its\n"
-              "own identity of the bed, issued here when the store holds the CA's key");
-  args.flag("--insecure",
-            "development only: no DDS Security; every participant stays on this host (shared memory,\n"
-            "UDP on 127.0.0.1) and warns at start and in every heartbeat");
+  args.option("--dds-profiles", "FILE",
+              "Fast DDS XML profiles for every service (instead of the deployment's)");
+  args.option(
+      "--security", "DIR",
+      "DDS Security identity store or this host's bundle (default: $REHAB_SECURITY_DIR, else the\n"
+      "checkout's security/). Created on the first run, with a clinic CA; every service runs as "
+      "its\n"
+      "own identity of the bed, issued here when the store holds the CA's key");
+  args.flag(
+      "--insecure",
+      "development only: no DDS Security; every participant stays on this host (shared memory,\n"
+      "UDP on 127.0.0.1) and warns at start and in every heartbeat");
   args.flag("--no-session", "only run the services: do not start or wait for a session");
   args.flag("--check",
             "validate the deployment, every service configuration and DDS profile of every host\n"
@@ -452,24 +476,33 @@ int cmd_launch(int argc, char** argv) {
   }
   settings.profiles_override = args.get("--dds-profiles");
   settings.insecure = args.get_flag("--insecure");
-  if (settings.insecure && args.has("--security")) throw cli::UsageError("--insecure excludes --security");
-  settings.security_dir = fs::absolute(args.has("--security") ? args.get("--security") : security::default_store()).string();
-  if (settings.insecure) print_line("launch", std::string("WARNING: ") + security::kInsecureWarning);
+  if (settings.insecure && args.has("--security"))
+    throw cli::UsageError("--insecure excludes --security");
+  settings.security_dir =
+      fs::absolute(args.has("--security") ? args.get("--security") : security::default_store())
+          .string();
+  if (settings.insecure)
+    print_line("launch", std::string("WARNING: ") + security::kInsecureWarning);
   TempFolder work;
-  const auto host_bed = [&](const launch::HostEntry& h) { return launch::bed_of(d, h, settings.bed.value_or("")); };
+  const auto host_bed = [&](const launch::HostEntry& h) {
+    return launch::bed_of(d, h, settings.bed.value_or(""));
+  };
   if (args.get_flag("--check") && !args.has("--host")) {
     bool ok = true;
     for (const auto& h : d.hosts) {
       if (!settings.insecure) {
         ok = ensure_identities(settings.security_dir,
-                               launch::identities_for(d, h, host_bed(h), runs_coordinator(h) && d.autostart_session),
-                               true) && ok;
+                               launch::identities_for(d, h, host_bed(h),
+                                                      runs_coordinator(h) && d.autostart_session),
+                               true) &&
+             ok;
       }
       const auto plan = plan_host(d, h, settings, work.path());
       const bool host_ok = check_host(plan, d.file, runs_coordinator(h) && d.autostart_session);
       if (host_ok) {
-        std::printf("%s: host %s ok (%zu services, bed %s, profile %s)\n", d.file.c_str(), h.name.c_str(),
-                    h.services.size(), plan.child.bed.c_str(), plan.child.dds_profile.c_str());
+        std::printf("%s: host %s ok (%zu services, bed %s, profile %s)\n", d.file.c_str(),
+                    h.name.c_str(), h.services.size(), plan.child.bed.c_str(),
+                    plan.child.dds_profile.c_str());
       }
       ok = ok && host_ok;
     }
@@ -482,8 +515,10 @@ int cmd_launch(int argc, char** argv) {
   }
   const bool drives = runs_coordinator(*h) && d.autostart_session;
   if (!settings.insecure &&
-      !ensure_identities(settings.security_dir, launch::identities_for(d, *h, host_bed(*h), drives && !args.get_flag("--no-session")),
-                         args.get_flag("--check"))) {
+      !ensure_identities(
+          settings.security_dir,
+          launch::identities_for(d, *h, host_bed(*h), drives && !args.get_flag("--no-session")),
+          args.get_flag("--check"))) {
     return 3;
   }
   const auto plan = plan_host(d, *h, settings, work.path());
@@ -491,7 +526,8 @@ int cmd_launch(int argc, char** argv) {
   // Every configuration is validated before any process starts.
   if (!check_host(plan, d.file, drives)) return 3;
   if (args.get_flag("--check")) {
-    std::printf("%s: ok (host %s, %zu services)\n", d.file.c_str(), h->name.c_str(), h->services.size());
+    std::printf("%s: ok (host %s, %zu services)\n", d.file.c_str(), h->name.c_str(),
+                h->services.size());
     return 0;
   }
   launch::Supervisor supervisor(plan.services, opts);
@@ -509,15 +545,17 @@ int cmd_launch(int argc, char** argv) {
     }
   }
   const auto pairs = access::required_pairs(bed_services);
-  const bool drive_session = runs_coordinator(*h) && d.autostart_session && !args.get_flag("--no-session");
+  const bool drive_session =
+      runs_coordinator(*h) && d.autostart_session && !args.get_flag("--no-session");
 
   node::install_signal_handlers();
   // Identifies this launch to its children (before any thread starts): a coordinator restarted
   // within it continues the session from its checkpoint; one of another launch does not.
-  const std::string launch_id = h->name + ":" + std::to_string(::getpid()) + ":" + std::to_string(now_ns());
+  const std::string launch_id =
+      h->name + ":" + std::to_string(::getpid()) + ":" + std::to_string(now_ns());
   ::setenv("REHAB_LAUNCH_ID", launch_id.c_str(), 1);
-  print_line("launch", "deployment '" + d.name + "', host " + h->name + ", bed " + opts.bed + ", domain " +
-                           std::to_string(opts.domain));
+  print_line("launch", "deployment '" + d.name + "', host " + h->name + ", bed " + opts.bed +
+                           ", domain " + std::to_string(opts.domain));
   std::unique_ptr<launch::SessionWatcher> watcher;
   if (drive_session) {
     dds::ParticipantOptions po;
@@ -528,14 +566,16 @@ int cmd_launch(int argc, char** argv) {
     po.name = "rehab-launch@" + opts.bed;
     po.insecure = settings.insecure;
     po.security_dir = settings.security_dir;
-    po.identity = settings.insecure ? "" : access::identity_name(*access::find_role("therapist"), opts.bed);
+    po.identity =
+        settings.insecure ? "" : access::identity_name(*access::find_role("therapist"), opts.bed);
     watcher = std::make_unique<launch::SessionWatcher>(po, false, true);
   }
   supervisor.start_all();
   int rc = 0;
   bool started = false;
   std::string failed;
-  const auto startup_deadline = SteadyClock::now() + std::chrono::duration<double>(d.startup_timeout_s);
+  const auto startup_deadline =
+      SteadyClock::now() + std::chrono::duration<double>(d.startup_timeout_s);
   constexpr auto kSettle = std::chrono::seconds(2);
   // A pair still unmatched this long after every service is healthy is recovered once (a fresh
   // participant of one side: Fast DDS 2.9 authenticates a peer only when it first discovers it);
@@ -559,18 +599,24 @@ int cmd_launch(int argc, char** argv) {
       std::string missing;
       // Healthy for a while, not once: discovery (with DDS Security, the handshakes of every pair
       // of participants, which load the CPU) settles before therapy starts.
-      const bool healthy = watcher->wait_for_services(required, std::chrono::milliseconds(0), missing);
-      if (!healthy) healthy_since = SteadyClock::time_point::max();
-      else if (healthy_since == SteadyClock::time_point::max()) healthy_since = SteadyClock::now();
+      const bool healthy =
+          watcher->wait_for_services(required, std::chrono::milliseconds(0), missing);
+      if (!healthy)
+        healthy_since = SteadyClock::time_point::max();
+      else if (healthy_since == SteadyClock::time_point::max())
+        healthy_since = SteadyClock::now();
       std::vector<launch::PairStatus> pair_status;
       bool pairs_ok = true;
       if (healthy) {
         const auto reports = watcher->endpoint_reports();
         pair_status = launch::check_pairs(pairs, reports);
-        pairs_ok = std::all_of(pair_status.begin(), pair_status.end(), [](const auto& p) { return p.matched(); });
-        // The bound runs once every service of the bed has reported (another host's may start later).
-        const bool all_reported = std::all_of(bed_services.begin(), bed_services.end(),
-                                              [&](const std::string& s) { return reports.count(s) != 0; });
+        pairs_ok = std::all_of(pair_status.begin(), pair_status.end(),
+                               [](const auto& p) { return p.matched(); });
+        // The bound runs once every service of the bed has reported (another host's may start
+        // later).
+        const bool all_reported =
+            std::all_of(bed_services.begin(), bed_services.end(),
+                        [&](const std::string& s) { return reports.count(s) != 0; });
         if (pairs_ok || !all_reported) {
           pairs_waiting_since = SteadyClock::time_point::max();
         } else if (pairs_waiting_since == SteadyClock::time_point::max()) {
@@ -581,7 +627,8 @@ int cmd_launch(int argc, char** argv) {
         const auto unmatched = launch::describe_unmatched(pair_status);
         if (pair_recoveries >= kPairRecoveries) {
           print_line("launch", "start refused: writer-reader pairs still unmatched after " +
-                                   std::to_string(kPairRecoveries) + " fresh participants: " + unmatched);
+                                   std::to_string(kPairRecoveries) +
+                                   " fresh participants: " + unmatched);
           rc = 1;
           break;
         }
@@ -593,15 +640,19 @@ int cmd_launch(int argc, char** argv) {
         std::vector<access::Pair> remote_only;
         const auto restart = launch::choose_restarts(pair_status, local, &remote_only);
         if (!remote_only.empty()) {
-          print_line("launch", "start refused: writer-reader pairs unmatched between services of other hosts: " +
-                                   unmatched);
+          print_line(
+              "launch",
+              "start refused: writer-reader pairs unmatched between services of other hosts: " +
+                  unmatched);
           rc = 1;
           break;
         }
         for (const auto& name : restart) {
-          supervisor.restart_service(name, "writer-reader pairs unmatched " +
-                                               std::to_string(std::chrono::duration_cast<std::chrono::seconds>(kPairBound).count()) +
-                                               " s after every service was healthy: " + unmatched);
+          supervisor.restart_service(
+              name, "writer-reader pairs unmatched " +
+                        std::to_string(
+                            std::chrono::duration_cast<std::chrono::seconds>(kPairBound).count()) +
+                        " s after every service was healthy: " + unmatched);
         }
         ++pair_recoveries;
         pairs_waiting_since = SteadyClock::time_point::max();
@@ -609,26 +660,31 @@ int cmd_launch(int argc, char** argv) {
         continue;
       }
       if (healthy && pairs_ok && !pairs_reported) {
-        print_line("launch", "all " + std::to_string(pairs.size()) + " required writer-reader pairs matched" +
+        print_line("launch", "all " + std::to_string(pairs.size()) +
+                                 " required writer-reader pairs matched" +
                                  (settings.insecure ? "" : " (every participant authenticated)"));
         pairs_reported = true;
       }
       if (healthy && pairs_ok && SteadyClock::now() - healthy_since >= kSettle) {
         // The coordinator's answer decides: it refuses a start while it has not heard every
         // required service itself, and then we try again (until the startup deadline).
-        const auto answer = watcher->send_confirmed(msg::CMD_START, 0, msg::STIM_OFF, 3, std::chrono::seconds(2));
+        const auto answer =
+            watcher->send_confirmed(msg::CMD_START, 0, msg::STIM_OFF, 3, std::chrono::seconds(2));
         if (answer.accepted) {
           print_line("launch", "all services healthy; starting the session");
           started = true;
         } else {
-          start_refusal = !answer.answered ? std::string("the coordinator did not answer the start") : answer.text;
+          start_refusal = !answer.answered ? std::string("the coordinator did not answer the start")
+                                           : answer.text;
           print_line("launch", start_refusal + "; trying again");
           healthy_since = SteadyClock::time_point::max();
         }
       } else if (SteadyClock::now() > startup_deadline) {
         std::string why = missing.empty() ? start_refusal : missing;
-        if (missing.empty() && !pairs_ok) why = "writer-reader pairs unmatched: " + launch::describe_unmatched(pair_status);
-        print_line("launch", "services not healthy after " + std::to_string(static_cast<int>(d.startup_timeout_s)) +
+        if (missing.empty() && !pairs_ok)
+          why = "writer-reader pairs unmatched: " + launch::describe_unmatched(pair_status);
+        print_line("launch", "services not healthy after " +
+                                 std::to_string(static_cast<int>(d.startup_timeout_s)) +
                                  " s: " + why);
         rc = 1;
         break;
@@ -646,13 +702,15 @@ int cmd_launch(int argc, char** argv) {
       break;
     }
     if (d.exit_when_session_ends && (phase == msg::PHASE_FINISHED || phase == msg::PHASE_STOPPED)) {
-      print_line("launch", std::string("session ") + launch::phase_name(phase) + "; stopping the services");
+      print_line("launch",
+                 std::string("session ") + launch::phase_name(phase) + "; stopping the services");
       // Let the recorder take the last outcome and state before it is stopped.
       for (int i = 0; i < 10; ++i) supervisor.poll(50);
       break;
     }
   }
-  if (node::shutdown_requested()) print_line("launch", "stop requested; stopping the services in order");
+  if (node::shutdown_requested())
+    print_line("launch", "stop requested; stopping the services in order");
   // No DDS entity of the launcher stays alive while the services leave (watcher.hpp, close()).
   if (watcher) watcher->close();
   supervisor.stop_all();
@@ -670,19 +728,25 @@ int cmd_launch(int argc, char** argv) {
 }
 
 int cmd_session(int argc, char** argv) {
-  cli::ArgParser args("rehab session",
-                      "Send a therapist command to a bed's coordinator and print its answer (from the\n"
-                      "audit trail). Exit 0 when accepted, 1 when rejected or unanswered.\n"
-                      "ACTION: start | pause | resume | stop | reset | calibrate | set-vt MM_S | set-tt S |\n"
-                      "        set-emg-scale X | set-pain-threshold P | set-stim-mode off|pain_relief|massage|relax |\n"
-                      "        set-stim-activation automatic|manual");
+  cli::ArgParser args(
+      "rehab session",
+      "Send a therapist command to a bed's coordinator and print its answer (from the\n"
+      "audit trail). Exit 0 when accepted, 1 when rejected or unanswered.\n"
+      "ACTION: start | pause | resume | stop | reset | calibrate | set-vt MM_S | set-tt S |\n"
+      "        set-emg-scale X | set-pain-threshold P | set-stim-mode "
+      "off|pain_relief|massage|relax |\n"
+      "        set-stim-activation automatic|manual");
   args.positional("ACTION", "what to do");
   args.positional("VALUE", "value for the set-* actions", false);
   add_target_options(args);
   if (!args.parse(argc, argv)) return 0;
   const auto action = args.get("ACTION");
   // event: the command's name in the coordinator's audit trail (its answer).
-  struct Entry { const char* name; msg::ControlCommand cmd; bool needs_value; };
+  struct Entry {
+    const char* name;
+    msg::ControlCommand cmd;
+    bool needs_value;
+  };
   const Entry table[] = {{"start", msg::CMD_START, false},
                          {"pause", msg::CMD_PAUSE, false},
                          {"resume", msg::CMD_RESUME, false},
@@ -704,39 +768,53 @@ int cmd_session(int argc, char** argv) {
       if (!args.has("VALUE")) throw cli::UsageError(action + " needs a VALUE");
       if (e.cmd == msg::CMD_SET_MANUAL_STIM_MODE) {
         const auto v = args.get("VALUE");
-        if (v == "off") mode = msg::STIM_OFF;
-        else if (v == "pain_relief") mode = msg::STIM_PAIN_RELIEF;
-        else if (v == "massage") mode = msg::STIM_MASSAGE;
-        else if (v == "relax") mode = msg::STIM_RELAX;
-        else throw cli::UsageError("set-stim-mode: '" + v + "' is not one of off, pain_relief, massage, relax");
+        if (v == "off")
+          mode = msg::STIM_OFF;
+        else if (v == "pain_relief")
+          mode = msg::STIM_PAIN_RELIEF;
+        else if (v == "massage")
+          mode = msg::STIM_MASSAGE;
+        else if (v == "relax")
+          mode = msg::STIM_RELAX;
+        else
+          throw cli::UsageError("set-stim-mode: '" + v +
+                                "' is not one of off, pain_relief, massage, relax");
       } else if (e.cmd == msg::CMD_SET_STIM_ACTIVATION) {
         const auto v = args.get("VALUE");
-        if (v == "automatic") activation = msg::STIM_ACTIVATION_AUTOMATIC;
-        else if (v == "manual") activation = msg::STIM_ACTIVATION_MANUAL;
-        else throw cli::UsageError("set-stim-activation: '" + v + "' is not automatic or manual");
+        if (v == "automatic")
+          activation = msg::STIM_ACTIVATION_AUTOMATIC;
+        else if (v == "manual")
+          activation = msg::STIM_ACTIVATION_MANUAL;
+        else
+          throw cli::UsageError("set-stim-activation: '" + v + "' is not automatic or manual");
       } else {
         value = args.get_double("VALUE", -1e9, 1e9);
       }
     }
     launch::SessionWatcher w(target_options(args, "rehab-session", "therapist"), false, false);
-    const auto answer = w.send_confirmed(e.cmd, value, mode, 3, std::chrono::seconds(3), activation);
+    const auto answer =
+        w.send_confirmed(e.cmd, value, mode, 3, std::chrono::seconds(3), activation);
     if (!answer.answered) {
-      std::fprintf(stderr, "rehab session: %s: no answer from a coordinator of bed %s on domain %s (sent 3 times, 3 s apart)\n",
+      std::fprintf(stderr,
+                   "rehab session: %s: no answer from a coordinator of bed %s on domain %s (sent 3 "
+                   "times, 3 s apart)\n",
                    action.c_str(), args.get("--bed").c_str(), args.get("--domain").c_str());
       return 1;
     }
     // Accepted or refused: the answer's typed verdict; its text is the coordinator's words.
-    std::fprintf(answer.accepted ? stdout : stderr, "bed %s: %s\n", args.get("--bed").c_str(), answer.text.c_str());
+    std::fprintf(answer.accepted ? stdout : stderr, "bed %s: %s\n", args.get("--bed").c_str(),
+                 answer.text.c_str());
     return answer.accepted ? 0 : 1;
   }
   throw cli::UsageError("unknown action '" + action + "' (see 'rehab session --help')");
 }
 
 int cmd_estop(int argc, char** argv) {
-  cli::ArgParser args("rehab estop",
-                      "Engage the emergency stop of a bed: every actuator goes to its safe state\n"
-                      "(stimulator off, robot safe) and stays there, latched, until --reset. Exits 0\n"
-                      "only when both actuators reported their safe state (within 3 s).");
+  cli::ArgParser args(
+      "rehab estop",
+      "Engage the emergency stop of a bed: every actuator goes to its safe state\n"
+      "(stimulator off, robot safe) and stays there, latched, until --reset. Exits 0\n"
+      "only when both actuators reported their safe state (within 3 s).");
   args.flag("--reset", "release the latched emergency stop (actuators stay disarmed until armed)");
   args.option("--reason", "TEXT", "why (recorded)", std::string("operator request"));
   add_target_options(args);
@@ -746,11 +824,12 @@ int cmd_estop(int argc, char** argv) {
   std::string report;
   if (!w.send_estop(engage, args.get("--reason"), report)) {
     std::fprintf(stderr, "rehab estop: bed %s, domain %s: %s %s\n", args.get("--bed").c_str(),
-                 args.get("--domain").c_str(), engage ? "emergency stop sent but" : "reset sent;", report.c_str());
+                 args.get("--domain").c_str(), engage ? "emergency stop sent but" : "reset sent;",
+                 report.c_str());
     return 1;
   }
-  std::printf("emergency stop %s for bed %s: %s\n", engage ? "ENGAGED" : "reset", args.get("--bed").c_str(),
-              report.c_str());
+  std::printf("emergency stop %s for bed %s: %s\n", engage ? "ENGAGED" : "reset",
+              args.get("--bed").c_str(), report.c_str());
   return 0;
 }
 
@@ -772,7 +851,8 @@ int cmd_monitor(int argc, char** argv) {
   if (args.get_flag("--replay")) o.partition_kind = "replay";
   launch::SessionWatcher w(o, args.get_flag("--all"), true);
   const auto end = args.has("--duration")
-                       ? SteadyClock::now() + std::chrono::duration<double>(args.get_double("--duration", 0, 1e6))
+                       ? SteadyClock::now() +
+                             std::chrono::duration<double>(args.get_double("--duration", 0, 1e6))
                        : SteadyClock::time_point::max();
   auto next_check = SteadyClock::now();
   while (!node::shutdown_requested() && SteadyClock::now() < end) {
@@ -782,7 +862,8 @@ int cmd_monitor(int argc, char** argv) {
     // A handshake that never ends would hide that peer's bed or service for the whole run.
     if (const auto stuck = w.renew_if_unauthenticated(kHandshakeStall); !stuck.empty()) {
       print_line("monitor", "DDS Security handshake with " + stuck + " never ended (" +
-                                std::to_string(kHandshakeStall.count() / 1000) + " s): joined again with a fresh participant");
+                                std::to_string(kHandshakeStall.count() / 1000) +
+                                " s): joined again with a fresh participant");
     }
   }
   w.print_summary();

@@ -4,9 +4,9 @@
 
 #include <algorithm>
 #include <atomic>
-#include <optional>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <thread>
 
 #include "supervisor.hpp"
@@ -15,32 +15,48 @@ namespace rehab::launch {
 
 const char* aan_name(msg::AanState s) {
   switch (s) {
-    case msg::AAN_NONE: return "-";
-    case msg::AAN_VOL: return "Vol";
-    case msg::AAN_FES_TRIG: return "FES Trig";
-    case msg::AAN_FES_AUTO: return "FES Auto";
-    case msg::AAN_FES_MECH: return "FES & Mech";
+    case msg::AAN_NONE:
+      return "-";
+    case msg::AAN_VOL:
+      return "Vol";
+    case msg::AAN_FES_TRIG:
+      return "FES Trig";
+    case msg::AAN_FES_AUTO:
+      return "FES Auto";
+    case msg::AAN_FES_MECH:
+      return "FES & Mech";
   }
   return "?";
 }
 
 const char* phase_name(msg::SessionPhase p) {
   switch (p) {
-    case msg::PHASE_IDLE: return "idle";
-    case msg::PHASE_RUNNING: return "running";
-    case msg::PHASE_RETURNING: return "returning";
-    case msg::PHASE_PAUSED: return "paused";
-    case msg::PHASE_FAULTED: return "faulted";
-    case msg::PHASE_ESTOPPED: return "emergency stop";
-    case msg::PHASE_FINISHED: return "finished";
-    case msg::PHASE_STOPPED: return "stopped";
-    case msg::PHASE_CALIBRATING: return "calibrating";
-    case msg::PHASE_CALIBRATION_FAILED: return "calibration failed";
+    case msg::PHASE_IDLE:
+      return "idle";
+    case msg::PHASE_RUNNING:
+      return "running";
+    case msg::PHASE_RETURNING:
+      return "returning";
+    case msg::PHASE_PAUSED:
+      return "paused";
+    case msg::PHASE_FAULTED:
+      return "faulted";
+    case msg::PHASE_ESTOPPED:
+      return "emergency stop";
+    case msg::PHASE_FINISHED:
+      return "finished";
+    case msg::PHASE_STOPPED:
+      return "stopped";
+    case msg::PHASE_CALIBRATING:
+      return "calibrating";
+    case msg::PHASE_CALIBRATION_FAILED:
+      return "calibration failed";
   }
   return "?";
 }
 
-SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_beds, bool print_events)
+SessionWatcher::SessionWatcher(const dds::ParticipantOptions& options, bool all_beds,
+                               bool print_events)
     : options_(options), bed_id_(options.bed_id), print_events_(print_events), all_beds_(all_beds) {
   open();
 }
@@ -54,10 +70,15 @@ void SessionWatcher::open() {
         auto& e = health_[h.bed_id() + "/" + h.service()];
         if (print_events_ && e.state != h.state() && h.state() != msg::HEALTH_OK &&
             h.state() != msg::HEALTH_STARTING) {
-          print_line("health", h.service() + ": " + (h.state() == msg::HEALTH_FAULT ? "FAULT " : "degraded ") + h.detail());
+          print_line("health", h.service() + ": " +
+                                   (h.state() == msg::HEALTH_FAULT ? "FAULT " : "degraded ") +
+                                   h.detail());
         }
-        if (print_events_ && h.security() == msg::SECURITY_OFF_DEVELOPMENT && !e.insecure_reported) {
-          print_line("health", h.service() + ": WARNING: DDS Security OFF (development mode, this host only)");
+        if (print_events_ && h.security() == msg::SECURITY_OFF_DEVELOPMENT &&
+            !e.insecure_reported) {
+          print_line(
+              "health",
+              h.service() + ": WARNING: DDS Security OFF (development mode, this host only)");
           e.insecure_reported = true;
         }
         e.state = h.state();
@@ -65,48 +86,58 @@ void SessionWatcher::open() {
         e.host = h.host();
         e.deadline_misses = h.deadline_misses();
         e.last_seen = SteadyClock::now();
-        if (h.service() == "session_recorder" && !h.recording().empty()) recording_path_ = h.recording();
-      }}, all_beds);
+        if (h.service() == "session_recorder" && !h.recording().empty())
+          recording_path_ = h.recording();
+      }},
+      all_beds);
   state_reader_ = participant_->make_reader<msg::SessionState>(
-      topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }}, all_beds);
+      topics::kSessionState, {[this](const msg::SessionState& s, const auto&) { on_state(s); }},
+      all_beds);
   event_reader_ = participant_->make_reader<msg::SessionEvent>(
       topics::kSessionEvents, {[this](const msg::SessionEvent& e, const auto&) {
         if (e.verdict() != msg::VERDICT_NONE) {
           std::lock_guard<std::mutex> lock(mutex_);
           if (answers_.size() >= 256) answers_.erase(answers_.begin());
-          answers_.push_back({e.verdict(), e.command(), e.command_sequence(), e.command_participant(), e.text()});
+          answers_.push_back(
+              {e.verdict(), e.command(), e.command_sequence(), e.command_participant(), e.text()});
         }
         if (!print_events_) return;
         char line[64];
         std::snprintf(line, sizeof(line), "t=%7.2f s rep %u  ", e.session_time_s(), e.repetition());
         print_line(all_beds_ ? "event " + e.bed_id() : "event", line + e.text());
-      }}, all_beds);
+      }},
+      all_beds);
   outcome_reader_ = participant_->make_reader<msg::RepetitionOutcome>(
       topics::kRepetitionOutcome, {[this](const msg::RepetitionOutcome& o, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         for (const auto& existing : outcomes_) {
-          if (existing.repetition() == o.repetition() && existing.sequence_number() == o.sequence_number() &&
+          if (existing.repetition() == o.repetition() &&
+              existing.sequence_number() == o.sequence_number() &&
               existing.bed_id() == o.bed_id()) {
             return;  // a transient-local replay of one we have
           }
         }
         outcomes_.push_back(o);
-      }}, all_beds);
+      }},
+      all_beds);
   safety_reader_ = participant_->make_reader<msg::SafetyEvent>(
       topics::kSafetyEvents, {[this](const msg::SafetyEvent& e, const auto&) {
         if (print_events_) print_line("safety", e.source() + ": " + e.reason());
-      }}, all_beds);
+      }},
+      all_beds);
   endpoint_reader_ = participant_->make_reader<msg::EndpointReport>(
       topics::kEndpointReport, {[this](const msg::EndpointReport& r, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         endpoints_[r.bed_id() + "/" + r.service()] = r;
-      }}, all_beds);
+      }},
+      all_beds);
   // The simulator's ground truth says what the patient was scripted to do in each repetition.
   truth_reader_ = participant_->make_reader<sim::SimTruth>(
       topics::kSimTruth, {[this](const sim::SimTruth& t, const auto&) {
         std::lock_guard<std::mutex> lock(mutex_);
         if (t.repetition() > 0) script_[t.repetition()] = t.behaviour();
-      }}, all_beds);
+      }},
+      all_beds);
   // The writers are created on the first command: a watching station stays read-only, which DDS
   // Security's permissions for the monitoring role require (it may not even create a writer).
 }
@@ -116,17 +147,20 @@ void SessionWatcher::on_state(const msg::SessionState& s) {
   // A station watching several beds compares each state with the previous one of the same bed:
   // one bed's change must not hide (or stand for) another's.
   auto previous = last_printed_.find(s.bed_id());
-  const bool changed = previous == last_printed_.end() || s.repetition() != previous->second.repetition ||
+  const bool changed = previous == last_printed_.end() ||
+                       s.repetition() != previous->second.repetition ||
                        s.aan_state() != previous->second.aan || s.phase() != previous->second.phase;
   have_state_ = true;
   state_ = s;
   last_printed_[s.bed_id()] = PrintedState{s.repetition(), s.aan_state(), s.phase()};
   if (changed && print_events_) {
     char line[200];
-    std::snprintf(line, sizeof(line), "%-10s rep %2u/%-2u  %-10s  pos %5.1f mm  v %6.1f mm/s  pain %s",
-                  phase_name(s.phase()), s.repetition(), s.repetitions_total(), aan_name(s.aan_state()),
-                  s.end_effector_position_m() * 1e3, s.end_effector_velocity_m_s() * 1e3,
-                  s.pain() < 0 ? "-" : std::to_string(std::lround(s.pain() * 10) / 10.0).substr(0, 4).c_str());
+    std::snprintf(
+        line, sizeof(line), "%-10s rep %2u/%-2u  %-10s  pos %5.1f mm  v %6.1f mm/s  pain %s",
+        phase_name(s.phase()), s.repetition(), s.repetitions_total(), aan_name(s.aan_state()),
+        s.end_effector_position_m() * 1e3, s.end_effector_velocity_m_s() * 1e3,
+        s.pain() < 0 ? "-"
+                     : std::to_string(std::lround(s.pain() * 10) / 10.0).substr(0, 4).c_str());
     print_line(all_beds_ ? "session " + s.bed_id() : "session", line);
   }
 }
@@ -141,7 +175,8 @@ bool SessionWatcher::wait_for_services(const std::set<std::string>& services,
       for (const auto& s : services) {
         auto it = health_.find(bed_id_ + "/" + s);
         // Healthy means a recent heartbeat (the coordinator's watchdog allows 500 ms) saying so.
-        if (it == health_.end() || (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED) ||
+        if (it == health_.end() ||
+            (it->second.state != msg::HEALTH_OK && it->second.state != msg::HEALTH_DEGRADED) ||
             SteadyClock::now() - it->second.last_seen > std::chrono::milliseconds(500)) {
           missing += (missing.empty() ? "" : ", ") + s;
         }
@@ -162,7 +197,8 @@ void wait_for_discovery(const W& writer) {
   const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
   int seen = writer.counters().matched.load();
   auto stable_since = SteadyClock::now();
-  while (SteadyClock::now() < give_up && SteadyClock::now() - stable_since < std::chrono::milliseconds(300)) {
+  while (SteadyClock::now() < give_up &&
+         SteadyClock::now() - stable_since < std::chrono::milliseconds(300)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     const int now = writer.counters().matched.load();
     if (now != seen) {
@@ -178,7 +214,9 @@ std::string SessionWatcher::renew_if_unauthenticated(std::chrono::milliseconds o
   const auto stuck = participant_->unauthenticated_peers(older_than);
   if (stuck.empty()) return "";
   std::string names;
-  for (const auto& p : stuck) names += (names.empty() ? "" : ", ") + (p.identity.empty() ? dds::to_hex(p.participant) : p.identity);
+  for (const auto& p : stuck)
+    names += (names.empty() ? "" : ", ") +
+             (p.identity.empty() ? dds::to_hex(p.participant) : p.identity);
   ++renewals_;
   close();
   open();
@@ -202,7 +240,8 @@ void SessionWatcher::close() {
 std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, msg::StimMode mode,
                                    msg::StimActivation activation) {
   if (!participant_) return 0;  // closed
-  if (!control_writer_) control_writer_ = participant_->make_writer<msg::SessionControl>(topics::kSessionControl);
+  if (!control_writer_)
+    control_writer_ = participant_->make_writer<msg::SessionControl>(topics::kSessionControl);
   wait_for_discovery(*control_writer_);
   msg::SessionControl c;
   c.command(command);
@@ -217,8 +256,9 @@ std::uint64_t SessionWatcher::send(msg::ControlCommand command, double value, ms
   return ok && control_writer_->counters().matched.load() > 0 ? c.sequence_number() : 0;
 }
 
-SessionWatcher::CommandAnswer SessionWatcher::send_confirmed(msg::ControlCommand command, double value,
-                                                             msg::StimMode mode, int attempts,
+SessionWatcher::CommandAnswer SessionWatcher::send_confirmed(msg::ControlCommand command,
+                                                             double value, msg::StimMode mode,
+                                                             int attempts,
                                                              std::chrono::milliseconds wait,
                                                              msg::StimActivation activation) {
   const std::string me = dds::to_hex(participant_->guid_prefix());
@@ -252,7 +292,8 @@ std::map<std::string, msg::EndpointReport> SessionWatcher::endpoint_reports() co
 
 bool SessionWatcher::release_estop(std::string& report) {
   // The bridges take a reset from their coordinator only: ask it.
-  const auto answer = send_confirmed(msg::CMD_RELEASE_ESTOP, 0, msg::STIM_OFF, 3, std::chrono::seconds(3));
+  const auto answer =
+      send_confirmed(msg::CMD_RELEASE_ESTOP, 0, msg::STIM_OFF, 3, std::chrono::seconds(3));
   if (!answer.answered) {
     report = "no answer from the coordinator of bed " + bed_id_ + " (sent 3 times, 3 s apart)";
     return false;
@@ -276,9 +317,11 @@ bool SessionWatcher::release_estop(std::string& report) {
   while (SteadyClock::now() < give_up && !(stim_free && robot_free)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  const std::string said = answer.text.rfind("command: ", 0) == 0 ? answer.text.substr(9) : answer.text;  // for people
-  report = said + "; stimulator " + (stim_free ? "released (confirmed)" : "NOT confirmed released") +
-           ", robot " + (robot_free ? "released (confirmed)" : "NOT confirmed released");
+  const std::string said =
+      answer.text.rfind("command: ", 0) == 0 ? answer.text.substr(9) : answer.text;  // for people
+  report = said + "; stimulator " +
+           (stim_free ? "released (confirmed)" : "NOT confirmed released") + ", robot " +
+           (robot_free ? "released (confirmed)" : "NOT confirmed released");
   return stim_free && robot_free;
 }
 
@@ -288,7 +331,8 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
     return false;
   }
   if (!engaged) return release_estop(report);
-  if (!estop_writer_) estop_writer_ = participant_->make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
+  if (!estop_writer_)
+    estop_writer_ = participant_->make_writer<msg::EmergencyStop>(topics::kEmergencyStop);
   // Write only once the estop readers of both actuator bridges have matched (the participants
   // that publish their status): a fresh process discovers its peers one by one, and a stop
   // written before a bridge matched would reach it only with discovery's delay. At most 3 s.
@@ -324,7 +368,8 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
       }});
   const auto bridges_matched = [&] {
     std::lock_guard<std::mutex> lock(prefix_mutex);
-    return stim_participant && robot_participant && estop_writer_->matched_participant(*stim_participant) &&
+    return stim_participant && robot_participant &&
+           estop_writer_->matched_participant(*stim_participant) &&
            estop_writer_->matched_participant(*robot_participant);
   };
   const auto match_deadline = SteadyClock::now() + std::chrono::seconds(3);
@@ -343,7 +388,8 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
   const bool ok = estop_writer_->write(e);
   if (!engaged) {
     estop_writer_->wait_for_acks(std::chrono::seconds(2));
-    report = std::to_string(estop_writer_->counters().matched.load()) + " readers acknowledged the reset";
+    report = std::to_string(estop_writer_->counters().matched.load()) +
+             " readers acknowledged the reset";
     return ok && estop_writer_->counters().matched.load() > 0;
   }
   // Until both bridges confirm, the same stop is written again 25, 50, 100, ... ms later: a bridge
@@ -374,7 +420,8 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
     for (const auto& [service, r] : endpoint_reports()) {
       for (const auto& ep : r.endpoints()) {
         if (ep.writer() || ep.topic() != topics::kEmergencyStop.name) continue;
-        if (std::find(ep.matched().begin(), ep.matched().end(), me) == ep.matched().end()) return false;
+        if (std::find(ep.matched().begin(), ep.matched().end(), me) == ep.matched().end())
+          return false;
       }
     }
     return true;
@@ -385,9 +432,10 @@ bool SessionWatcher::send_estop(bool engaged, const std::string& reason, std::st
   }
   wait_for_discovery(*estop_writer_);
   estop_writer_->wait_for_acks(std::chrono::seconds(1));
-  report = std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
-           (robot_safe ? "SAFE (confirmed)" : "NOT confirmed") +
-           (writes > 1 ? " (written " + std::to_string(writes) + " times before both confirmed)" : "");
+  report =
+      std::string("stimulator ") + (stim_safe ? "at 0 (confirmed)" : "NOT confirmed") + ", robot " +
+      (robot_safe ? "SAFE (confirmed)" : "NOT confirmed") +
+      (writes > 1 ? " (written " + std::to_string(writes) + " times before both confirmed)" : "");
   return ok && stim_safe && robot_safe;
 }
 
@@ -432,12 +480,15 @@ void SessionWatcher::print_summary() const {
     return std::string(b);
   };
   std::printf("\nPer-repetition summary (times in s from the repetition start)\n");
-  std::printf(" rep  script              final state  trigger  FES on  Mech on  complete  RoM mm  peak pain\n");
+  std::printf(
+      " rep  script              final state  trigger  FES on  Mech on  complete  RoM mm  peak "
+      "pain\n");
   for (const auto& o : outs) {
     std::printf(" %3u  %-18s  %-11s  %s  %s  %s    %s  %6.1f  %s\n", o.repetition(),
-                script_of(o).c_str(), aan_name(o.final_state()),
-                fmt(o.trigger_time_s()).c_str(), fmt(o.fes_onset_s()).c_str(), fmt(o.mech_onset_s()).c_str(),
-                fmt(o.completion_time_s()).c_str(), o.range_of_motion_m() * 1e3, fmt(o.peak_pain()).c_str());
+                script_of(o).c_str(), aan_name(o.final_state()), fmt(o.trigger_time_s()).c_str(),
+                fmt(o.fes_onset_s()).c_str(), fmt(o.mech_onset_s()).c_str(),
+                fmt(o.completion_time_s()).c_str(), o.range_of_motion_m() * 1e3,
+                fmt(o.peak_pain()).c_str());
   }
   std::map<std::string, int> counts;
   for (const auto& o : outs) counts[aan_name(o.final_state())]++;
@@ -454,7 +505,8 @@ void SessionWatcher::print_summary() const {
   for (const auto& [bed, services] : heard) {
     std::string names;
     for (const auto& s : services) names += (names.empty() ? "" : " ") + s;
-    std::printf(" heartbeats heard from bed %s: %zu services: %s\n", bed.c_str(), services.size(), names.c_str());
+    std::printf(" heartbeats heard from bed %s: %zu services: %s\n", bed.c_str(), services.size(),
+                names.c_str());
   }
   std::fflush(stdout);
 }

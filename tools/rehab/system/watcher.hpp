@@ -31,7 +31,8 @@ class SessionWatcher {
   bool wait_for_services(const std::set<std::string>& services, std::chrono::milliseconds timeout,
                          std::string& missing);
   // The sequence number of the command written (0: not written, or no reader matched).
-  std::uint64_t send(msg::ControlCommand command, double value = 0, msg::StimMode mode = msg::STIM_OFF,
+  std::uint64_t send(msg::ControlCommand command, double value = 0,
+                     msg::StimMode mode = msg::STIM_OFF,
                      msg::StimActivation activation = msg::STIM_ACTIVATION_AUTOMATIC);
   struct CommandAnswer {
     bool answered = false;
@@ -43,8 +44,8 @@ class SessionWatcher {
   // (command_participant, command_sequence, verdict). Sent again (at most `attempts` times) when
   // no answer comes within `wait`: a fresh process's write reaches only the readers it has
   // matched so far.
-  CommandAnswer send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode, int attempts,
-                               std::chrono::milliseconds wait,
+  CommandAnswer send_confirmed(msg::ControlCommand command, double value, msg::StimMode mode,
+                               int attempts, std::chrono::milliseconds wait,
                                msg::StimActivation activation = msg::STIM_ACTIVATION_AUTOMATIC);
   // Engaged: true once both actuators report their safe state (stimulator at 0, robot SAFE) in a
   // status stamped after the stop, within 3 s. Reset: true once a reader acknowledged it.

@@ -16,9 +16,9 @@ namespace rehab::access {
 
 // Where a role's permissions apply.
 enum class Scope {
-  kBed,        // one bed: partition bed:<bed>; the identity is "<role>.<bed>"
-  kEveryBed,   // every bed, read-only (a monitoring station): partition bed:* and replay:*
-  kReplay,     // replayed recordings only: partition replay:* (never a live bed)
+  kBed,       // one bed: partition bed:<bed>; the identity is "<role>.<bed>"
+  kEveryBed,  // every bed, read-only (a monitoring station): partition bed:* and replay:*
+  kReplay,    // replayed recordings only: partition replay:* (never a live bed)
 };
 
 struct Access {
@@ -41,8 +41,8 @@ struct Role {
 // monitoring streams) and "replay".
 const std::vector<Role>& roles();
 const Role* find_role(const std::string& name);
-// The role of an identity name ("stimulator_bridge.bed1" -> stimulator_bridge; "monitor" -> monitor);
-// nullptr when the name is not of the form the role's scope requires.
+// The role of an identity name ("stimulator_bridge.bed1" -> stimulator_bridge; "monitor" ->
+// monitor); nullptr when the name is not of the form the role's scope requires.
 const Role* role_of_identity(const std::string& identity, std::string* bed = nullptr);
 // "<role>.<bed>" for a bed role, the role's name otherwise.
 std::string identity_name(const Role& role, const std::string& bed);

@@ -30,7 +30,8 @@ class ChangeGate {
 
   // True when `sample` is to be written now; it is then remembered as the last one written.
   bool should_write(const T& sample, SteadyClock::time_point now, bool force = false) {
-    const bool due = !last_ || force || now - last_time_ >= refresh_ || !same_payload(sample, *last_);
+    const bool due =
+        !last_ || force || now - last_time_ >= refresh_ || !same_payload(sample, *last_);
     if (due) {
       last_ = sample;
       last_time_ = now;

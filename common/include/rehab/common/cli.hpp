@@ -23,7 +23,8 @@ class ArgParser {
   // An option taking one value ("--bed ID"); `default_value` empty + required=false → absent.
   ArgParser& option(const std::string& name, const std::string& value_name, const std::string& help,
                     std::optional<std::string> default_value = std::nullopt);
-  ArgParser& required(const std::string& name, const std::string& value_name, const std::string& help);
+  ArgParser& required(const std::string& name, const std::string& value_name,
+                      const std::string& help);
   ArgParser& flag(const std::string& name, const std::string& help);
   // Positional arguments, in order.
   ArgParser& positional(const std::string& name, const std::string& help, bool required = true);

@@ -1,7 +1,8 @@
 // Typed, strict configuration loading. Every config in the project is JSON read through JsonObject:
-// each key is read with its type and allowed range, unknown keys are rejected by finish(), and every
-// error names the file, the JSON path and what was allowed. No safety parameter has a hidden default:
-// optional keys are only those whose absence has an obvious meaning (documented at the call site).
+// each key is read with its type and allowed range, unknown keys are rejected by finish(), and
+// every error names the file, the JSON path and what was allowed. No safety parameter has a hidden
+// default: optional keys are only those whose absence has an obvious meaning (documented at the
+// call site).
 #pragma once
 
 #include <cstdint>

@@ -17,9 +17,9 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <functional>
 #include <map>
-#include <set>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -41,10 +41,10 @@ class DdsError : public std::runtime_error {
 
 struct ParticipantOptions {
   int domain_id = 0;
-  std::string bed_id;          // the bed this process belongs to (its DDS partition "bed:<id>")
-  std::string profiles_file;   // "" = default search (see default_profiles_file())
+  std::string bed_id;         // the bed this process belongs to (its DDS partition "bed:<id>")
+  std::string profiles_file;  // "" = default search (see default_profiles_file())
   std::string profile = "rehab_participant";
-  std::string name;            // participant name shown in discovery tools
+  std::string name;  // participant name shown in discovery tools
   // UDPv4 instead of the profile's shared-memory transport (see Participant::Participant).
   bool no_shared_memory = false;
   // DDS Security (security.hpp): the identity this participant runs as, from the store or host
@@ -100,11 +100,11 @@ struct StreamCounters {
   bool writer = false;
   std::atomic<int> matched{0};
   std::atomic<std::uint32_t> deadline_misses{0};
-  std::atomic<int> alive_writers{0};           // readers only
+  std::atomic<int> alive_writers{0};  // readers only
   std::atomic<std::uint32_t> liveliness_losses{0};
   std::atomic<std::uint32_t> incompatible_qos{0};
   std::atomic<std::uint64_t> samples{0};
-  std::atomic<std::uint32_t> rejected{0};       // readers only: samples refused by a resource limit
+  std::atomic<std::uint32_t> rejected{0};  // readers only: samples refused by a resource limit
   // The remote participants matched with it (count of their endpoints), for the endpoint report.
   mutable std::mutex peers_mutex;
   std::map<GuidPrefix, int> peers;
@@ -140,7 +140,8 @@ class Writer {
   bool wait_for_acks(std::chrono::milliseconds timeout) {
     return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
                static_cast<std::int32_t>(timeout.count() / 1000),
-               static_cast<std::uint32_t>((timeout.count() % 1000) * 1000000))) == ReturnCode_t::RETCODE_OK;
+               static_cast<std::uint32_t>((timeout.count() % 1000) * 1000000))) ==
+           ReturnCode_t::RETCODE_OK;
   }
   const StreamCounters& counters() const { return counters_; }
   std::uint64_t last_sequence() const { return sequence_; }
@@ -161,7 +162,8 @@ class Writer {
   class Listener : public fdds::DataWriterListener {
    public:
     explicit Listener(Writer* w) : w_(w) {}
-    void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
+    void on_publication_matched(fdds::DataWriter*,
+                                const fdds::PublicationMatchedStatus& s) override {
       w_->counters_.matched = s.current_count;
       w_->counters_.note_match(s.last_subscription_handle, s.current_count_change);
       w_->notify_endpoints_changed();
@@ -185,7 +187,10 @@ class Writer {
   };
 
   Writer(const topics::TopicSpec& spec, std::string bed, Callbacks cb)
-      : spec_(&spec), bed_id_(std::move(bed)), callbacks_(std::move(cb)), listener_(this),
+      : spec_(&spec),
+        bed_id_(std::move(bed)),
+        callbacks_(std::move(cb)),
+        listener_(this),
         hooked_(fault::selects(spec.name)) {
     counters_.topic = spec.name;
     counters_.writer = true;
@@ -280,8 +285,10 @@ class Reader {
       r_->counters_.alive_writers = s.alive_count;
       const bool lost = s.not_alive_count_change > 0 || s.alive_count_change < 0;
       if (lost) r_->counters_.liveliness_losses++;
-      if (r_->callbacks_.on_liveliness_changed) r_->callbacks_.on_liveliness_changed(s.alive_count, lost);
-      if (lost && r_->callbacks_.on_writer_lost) r_->callbacks_.on_writer_lost(s.last_publication_handle);
+      if (r_->callbacks_.on_liveliness_changed)
+        r_->callbacks_.on_liveliness_changed(s.alive_count, lost);
+      if (lost && r_->callbacks_.on_writer_lost)
+        r_->callbacks_.on_writer_lost(s.last_publication_handle);
     }
     void on_requested_incompatible_qos(fdds::DataReader*,
                                        const fdds::RequestedIncompatibleQosStatus&) override {
@@ -356,10 +363,9 @@ class Participant {
     std::unique_ptr<Reader<T>> r(new Reader<T>(spec, std::move(cb)));
     auto* topic = topic_for<T>(spec);
     auto* subscriber = all_beds ? all_beds_subscriber() : subscriber_;
-    r->reader_ = subscriber->create_datareader(topic, archive ? archive_reader_qos(spec.qos, all_beds)
-                                                               : reader_qos(spec.qos, all_beds),
-                                               &r->listener_,
-                                               fdds::StatusMask::all());
+    r->reader_ = subscriber->create_datareader(
+        topic, archive ? archive_reader_qos(spec.qos, all_beds) : reader_qos(spec.qos, all_beds),
+        &r->listener_, fdds::StatusMask::all());
     if (r->reader_ == nullptr) throw DdsError(std::string("cannot create reader on ") + spec.name);
     r->owner_ = this;
     {
@@ -438,7 +444,8 @@ class Participant {
         participant_->find_type(type.get_type_name()).empty()) {
       throw DdsError(std::string("cannot register type ") + spec.type_name);
     }
-    auto* topic = participant_->create_topic(spec.name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    auto* topic =
+        participant_->create_topic(spec.name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
     if (topic == nullptr) throw DdsError(std::string("cannot create topic ") + spec.name);
     topics_[spec.name] = topic;
     return topic;
@@ -455,10 +462,12 @@ class Participant {
   class Listener : public fdds::DomainParticipantListener {
    public:
     explicit Listener(Participant* p) : p_(p) {}
-    void on_participant_discovery(fdds::DomainParticipant*,
-                                  eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override;
-    void onParticipantAuthentication(fdds::DomainParticipant*,
-                                     eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override;
+    void on_participant_discovery(
+        fdds::DomainParticipant*,
+        eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override;
+    void onParticipantAuthentication(
+        fdds::DomainParticipant*,
+        eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override;
 
    private:
     Participant* p_;
@@ -473,7 +482,8 @@ class Participant {
   std::atomic<std::uint64_t> endpoint_generation_{0};
   mutable std::mutex security_mutex_;
   std::map<GuidPrefix, std::string> announced_;
-  std::map<GuidPrefix, SteadyClock::time_point> pending_auth_;  // discovered, not yet authorised or refused
+  std::map<GuidPrefix, SteadyClock::time_point>
+      pending_auth_;  // discovered, not yet authorised or refused
   std::set<GuidPrefix> authorised_;
   std::function<void(const Refusal&)> on_refusal_;
   fdds::DomainParticipant* participant_ = nullptr;

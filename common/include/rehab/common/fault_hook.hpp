@@ -91,7 +91,8 @@ inline void corrupt(sim::SimStimOutput&, Corruption) {}
 // The delay line: runs each posted action at its due time, in order, on one thread of its own.
 // `owner` identifies the writer; cancel(owner) drops its pending actions and waits until none of
 // them is running, so a writer can be destroyed safely.
-void post_delayed(const void* owner, std::chrono::steady_clock::time_point due, std::function<void()> action);
+void post_delayed(const void* owner, std::chrono::steady_clock::time_point due,
+                  std::function<void()> action);
 void cancel_delayed(const void* owner);
 
 }  // namespace rehab::fault

@@ -33,7 +33,11 @@ inline Percentiles percentiles(std::vector<std::int64_t> ns) {
 }
 
 inline nlohmann::json to_json(const Percentiles& s) {
-  return {{"count", s.count}, {"p50_us", s.p50}, {"p99_us", s.p99}, {"p99_9_us", s.p999}, {"max_us", s.max}};
+  return {{"count", s.count},
+          {"p50_us", s.p50},
+          {"p99_us", s.p99},
+          {"p99_9_us", s.p999},
+          {"max_us", s.max}};
 }
 
 inline Percentiles from_json(const nlohmann::json& j) {
@@ -52,11 +56,12 @@ inline Percentiles from_json(const nlohmann::json& j) {
 // path starts. The frame cannot exist before its newest sample does, so the time from its first
 // sample to its newest, (n - 1) / fs, is the frame size's (a signal-processing choice), not the
 // path's.
-inline std::int64_t newest_sample_ns(std::int64_t first_sample_ns, std::uint32_t samples_per_channel,
-                                     double sample_rate_hz) {
+inline std::int64_t newest_sample_ns(std::int64_t first_sample_ns,
+                                     std::uint32_t samples_per_channel, double sample_rate_hz) {
   if (samples_per_channel <= 1 || !(sample_rate_hz > 0)) return first_sample_ns;
-  return first_sample_ns + static_cast<std::int64_t>(std::llround(
-                               static_cast<double>(samples_per_channel - 1) * 1e9 / sample_rate_hz));
+  return first_sample_ns +
+         static_cast<std::int64_t>(
+             std::llround(static_cast<double>(samples_per_channel - 1) * 1e9 / sample_rate_hz));
 }
 
 // A command (seq = its sequence_number) or a status (seq = its last_command_sequence), and when it

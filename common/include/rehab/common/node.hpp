@@ -29,7 +29,8 @@ void check_service_options(const cli::ArgParser& args);
 // --security DIR, --identity NAME, --insecure (also for the rehab tools' participants).
 void add_security_options(cli::ArgParser& args);
 // Fills the options' security from them; `identity` is the default identity (--identity overrides).
-void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o, const std::string& identity);
+void apply_security_options(const cli::ArgParser& args, dds::ParticipantOptions& o,
+                            const std::string& identity);
 // Also installs the fault hook when --fault-hook was given (before any writer exists).
 dds::ParticipantOptions participant_options(const cli::ArgParser& args, const std::string& service);
 
@@ -107,7 +108,8 @@ class HealthReporter {
                std::uint64_t samples_lost);
   // A SAFETY_SECURITY_VIOLATION safety event from this service (a second writer of a bound stream,
   // a participant refused): `offender` is the GUID of the writer or participant.
-  void report_security_event(const std::string& subject, const std::string& offender, const std::string& reason);
+  void report_security_event(const std::string& subject, const std::string& offender,
+                             const std::string& reason);
 
  private:
   void publish_endpoints();

@@ -7,7 +7,8 @@
 //   ca/crl.pem                         revoked identities (signed by the CA; always present)
 //   ca/ca.key                          the CA's private key (only in the store on the CA's host)
 //   governance.p7s                     what is protected on which domains (signed)
-//   identities/<name>/cert.pem key.pem permissions.p7s   one identity (key readable by its owner only)
+//   identities/<name>/cert.pem key.pem permissions.p7s   one identity (key readable by its owner
+//   only)
 // Without security a participant runs only with --insecure: a development switch that keeps it on
 // this host (shared memory and UDPv4 on 127.0.0.1) and says so in every heartbeat.
 #pragma once
@@ -40,7 +41,8 @@ IdentityFiles locate(const std::string& dir, const std::string& name);
 
 // Adds the DDS Security plugins and the identity's files to a participant's properties.
 void apply(eprosima::fastdds::dds::DomainParticipantQos& qos, const IdentityFiles& files);
-// True when the participant's properties already name an authentication plugin (a profile of its own).
+// True when the participant's properties already name an authentication plugin (a profile of its
+// own).
 bool has_security(const eprosima::fastdds::dds::DomainParticipantQos& qos);
 // The development switch: only shared memory and UDPv4 bound to 127.0.0.1, so nothing of an
 // unsecured participant reaches the network. SecurityError for a profile that needs the network

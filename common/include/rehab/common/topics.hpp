@@ -16,7 +16,7 @@ enum class Liveliness { kAutomatic, kManualByTopic };
 struct QosContract {
   Reliability reliability;
   Durability durability;
-  int history_depth;                  // KEEP_LAST depth
+  int history_depth;                   // KEEP_LAST depth
   std::chrono::milliseconds deadline;  // 0: no deadline
   Liveliness liveliness;
   std::chrono::milliseconds liveliness_lease;  // 0: infinite
@@ -25,8 +25,8 @@ struct QosContract {
 
 struct TopicSpec {
   const char* name;
-  const char* type_name;   // fully qualified IDL type name
-  const char* idl_file;    // stem of the IDL file defining the type
+  const char* type_name;  // fully qualified IDL type name
+  const char* idl_file;   // stem of the IDL file defining the type
   QosContract qos;
   const char* summary;
 };
@@ -64,7 +64,7 @@ const std::vector<const TopicSpec*>& all_topics();
 const TopicSpec* find_topic(const std::string& name);
 
 // Refresh periods of the streams whose rate the protocol defines.
-constexpr std::chrono::milliseconds kCommandRefreshPeriod{20};   // robot and stimulation commands
+constexpr std::chrono::milliseconds kCommandRefreshPeriod{20};  // robot and stimulation commands
 constexpr std::chrono::milliseconds kHeartbeatPeriod{100};
 constexpr std::chrono::milliseconds kSessionStatePeriod{100};
 

@@ -16,10 +16,10 @@ namespace rehab {
 template <class T>
 struct TypeSupportOf;
 
-#define REHAB_TYPE_SUPPORT(T)          \
-  template <>                          \
-  struct TypeSupportOf<T> {            \
-    using type = T##PubSubType;        \
+#define REHAB_TYPE_SUPPORT(T)   \
+  template <>                   \
+  struct TypeSupportOf<T> {     \
+    using type = T##PubSubType; \
   }
 
 REHAB_TYPE_SUPPORT(msg::EmgFrame);
@@ -60,10 +60,10 @@ struct TypeTag {
 // replay).
 template <class F>
 bool visit_topic_type(const std::string& type_name, F&& f) {
-#define REHAB_VISIT(T)                 \
-  if (type_name == #T) {               \
-    f(TypeTag<T>{});                   \
-    return true;                       \
+#define REHAB_VISIT(T)   \
+  if (type_name == #T) { \
+    f(TypeTag<T>{});     \
+    return true;         \
   }
   REHAB_VISIT(rehab::msg::EmgFrame)
   REHAB_VISIT(rehab::msg::EmgFeatures)

@@ -42,8 +42,11 @@ class WriterBinding {
   }
   bool bound() const { return bound_.has_value(); }
   const std::optional<Guid>& writer() const { return bound_; }
-  // A sample of another stream (emergency-stop reset, calibration) from the bound writer's participant.
-  bool from_bound_participant(const Guid& writer) const { return bound_ && bound_->guidPrefix == writer.guidPrefix; }
+  // A sample of another stream (emergency-stop reset, calibration) from the bound writer's
+  // participant.
+  bool from_bound_participant(const Guid& writer) const {
+    return bound_ && bound_->guidPrefix == writer.guidPrefix;
+  }
   // Each foreign writer is reported once; foreign_samples() counts every refused sample.
   bool first_offence(const Guid& writer) { return offenders_.insert(writer).second; }
   void count_foreign() { ++foreign_; }

@@ -77,7 +77,9 @@ bool Calibration::restore(const CalibrationRecord& record, std::string& why) {
     why = std::string("calibration status ") + to_string(record.status) + ", not succeeded";
     return false;
   }
-  const auto in_range = [&](double v) { return std::isfinite(v) && v > 0.0 && v <= cal_.fes_tolerance_ma; };
+  const auto in_range = [&](double v) {
+    return std::isfinite(v) && v > 0.0 && v <= cal_.fes_tolerance_ma;
+  };
   if (!in_range(record.fes_amplitude_ma) || !in_range(record.ceiling_ma) ||
       record.fes_amplitude_ma > record.ceiling_ma) {
     why = format("calibrated amplitude %g mA / ceiling %g mA outside (0, %g] mA (the tolerance)",

@@ -6,7 +6,8 @@
 
 namespace rehab::session {
 
-InputWatch::InputWatch(std::vector<Stream> streams) : streams_(std::move(streams)), last_(streams_.size()) {
+InputWatch::InputWatch(std::vector<Stream> streams)
+    : streams_(std::move(streams)), last_(streams_.size()) {
   for (const auto& s : streams_) {
     if (s.name.empty()) throw std::invalid_argument("input watch: a stream without a name");
     if (!std::isfinite(s.timeout_s) || s.timeout_s <= 0.0) {
@@ -16,7 +17,8 @@ InputWatch::InputWatch(std::vector<Stream> streams) : streams_(std::move(streams
 }
 
 void InputWatch::seen(std::size_t stream, double now_s) {
-  if (stream >= last_.size()) throw std::out_of_range("input watch: no stream " + std::to_string(stream));
+  if (stream >= last_.size())
+    throw std::out_of_range("input watch: no stream " + std::to_string(stream));
   last_[stream] = now_s;
 }
 
@@ -42,10 +44,11 @@ std::string InputWatch::describe(const Silence& s) const {
   const auto& stream = streams_.at(s.stream);
   char buf[160];
   if (s.never_heard) {
-    std::snprintf(buf, sizeof buf, "%s: never received (bound %.3f s)", stream.name.c_str(), stream.timeout_s);
-  } else {
-    std::snprintf(buf, sizeof buf, "%s: no sample for %.3f s (bound %.3f s)", stream.name.c_str(), s.silent_s,
+    std::snprintf(buf, sizeof buf, "%s: never received (bound %.3f s)", stream.name.c_str(),
                   stream.timeout_s);
+  } else {
+    std::snprintf(buf, sizeof buf, "%s: no sample for %.3f s (bound %.3f s)", stream.name.c_str(),
+                  s.silent_s, stream.timeout_s);
   }
   return buf;
 }

@@ -253,9 +253,9 @@ void Session::update_pain(const SessionInputs& in) {
     pain_fresh_ = p.present && finite(p.level) && finite(p.t_s);
   }
   pain_level_ = pain_fresh_ ? p.level : kNoTime;
-  const bool supervised = config_.protocol == Protocol::kHybrid ||
-                          (config_.protocol == Protocol::kOscs &&
-                           activation_ == StimActivation::kAutomatic);
+  const bool supervised =
+      config_.protocol == Protocol::kHybrid ||
+      (config_.protocol == Protocol::kOscs && activation_ == StimActivation::kAutomatic);
   if (!supervised) return;
   if (pain_fresh_) {
     pain_stale_reported_ = false;
@@ -601,14 +601,14 @@ CommandResult Session::command(double t_s, const Command& c) {
       first_repetition_pending_ = true;
       finished_t_s_ = kNoTime;
       pain_active_ = false;
-      emit(t, EventKind::kSessionStarted, "", "",
-           aan_like ? format("protocol %s, exercise %s, %d repetitions, V_T %.1f mm/s, t_T %.2f s",
-                             to_string(config_.protocol), config_.exercise_name.c_str(),
-                             config_.repetitions, aan_.velocity_threshold_m_s * 1000.0,
-                             aan_.wait_limit_s)
-                    : format("protocol oscs, exercise %s, %d iterations, stimulation %s",
-                             config_.exercise_name.c_str(), config_.repetitions,
-                             to_string(activation_)));
+      emit(
+          t, EventKind::kSessionStarted, "", "",
+          aan_like
+              ? format("protocol %s, exercise %s, %d repetitions, V_T %.1f mm/s, t_T %.2f s",
+                       to_string(config_.protocol), config_.exercise_name.c_str(),
+                       config_.repetitions, aan_.velocity_threshold_m_s * 1000.0, aan_.wait_limit_s)
+              : format("protocol oscs, exercise %s, %d iterations, stimulation %s",
+                       config_.exercise_name.c_str(), config_.repetitions, to_string(activation_)));
       if (calibration_enabled()) {
         begin_calibration(t);
       } else {
@@ -806,12 +806,14 @@ CommandResult Session::command(double t_s, const Command& c) {
       // oscs supervises pain only while automatic: back to automatic, the next estimate moves the
       // last decision through the threshold and its hysteresis as usual (a pain pause is never
       // ended by the switch itself; hybrid supervises pain all along).
-      accept(format("stimulation activation %s -> %s at once (%s)", to_string(old), to_string(activation_),
+      accept(format("stimulation activation %s -> %s at once (%s)", to_string(old),
+                    to_string(activation_),
                     activation_ == StimActivation::kManual
                         ? (std::string("manual mode ") + to_string(manual_mode_)).c_str()
                         : "the pain estimate chooses the mode"));
       emit(t, EventKind::kParameterChanged, format("activation %s", to_string(old)),
-           format("activation %s", to_string(activation_)), "therapist changed the stimulation activation");
+           format("activation %s", to_string(activation_)),
+           "therapist changed the stimulation activation");
       break;
     }
   }
@@ -852,26 +854,33 @@ CommandResult Session::restore(double t_s, const SessionProgress& p) {
     emit(t_s, EventKind::kCommandRejected, to_string(phase_), "", result.reason);
     return result;
   };
-  const auto within = [](double v, double lo, double hi) { return finite(v) && v >= lo && v <= hi; };
-  if (phase_ != Phase::kIdle) return refuse(std::string("the session is not idle (phase ") + to_string(phase_) + ")");
+  const auto within = [](double v, double lo, double hi) {
+    return finite(v) && v >= lo && v <= hi;
+  };
+  if (phase_ != Phase::kIdle)
+    return refuse(std::string("the session is not idle (phase ") + to_string(phase_) + ")");
   if (!p.in_progress) return refuse("no session in progress in it");
   if (p.protocol != config_.protocol || p.exercise != config_.exercise_name ||
       p.repetitions_total != config_.repetitions) {
-    return refuse(format("it is of protocol %s, exercise '%s', %d repetitions; this session is %s, '%s', %d",
-                         to_string(p.protocol), p.exercise.c_str(), p.repetitions_total,
-                         to_string(config_.protocol), config_.exercise_name.c_str(), config_.repetitions));
+    return refuse(
+        format("it is of protocol %s, exercise '%s', %d repetitions; this session is %s, '%s', %d",
+               to_string(p.protocol), p.exercise.c_str(), p.repetitions_total,
+               to_string(config_.protocol), config_.exercise_name.c_str(), config_.repetitions));
   }
   if (p.completed < 0 || p.completed >= config_.repetitions) {
-    return refuse(format("%d of %d repetitions completed: nothing left to run", p.completed, config_.repetitions));
+    return refuse(format("%d of %d repetitions completed: nothing left to run", p.completed,
+                         config_.repetitions));
   }
   const bool aan_like = config_.protocol != Protocol::kOscs;
   if (aan_like) {
     if (!within(p.velocity_threshold_m_s * 1000.0, SessionLimits::kVelocityThresholdMinMmS,
                 SessionLimits::kVelocityThresholdMaxMmS) ||
         !within(p.wait_limit_s, SessionLimits::kWaitLimitMinS, SessionLimits::kWaitLimitMaxS) ||
-        !within(p.emg_threshold_scale, SessionLimits::kThresholdScaleMin, SessionLimits::kThresholdScaleMax)) {
-      return refuse(format("V_T %g mm/s, t_T %g s or EMG threshold scale %g out of range", p.velocity_threshold_m_s * 1000.0,
-                           p.wait_limit_s, p.emg_threshold_scale));
+        !within(p.emg_threshold_scale, SessionLimits::kThresholdScaleMin,
+                SessionLimits::kThresholdScaleMax)) {
+      return refuse(format("V_T %g mm/s, t_T %g s or EMG threshold scale %g out of range",
+                           p.velocity_threshold_m_s * 1000.0, p.wait_limit_s,
+                           p.emg_threshold_scale));
     }
   }
   if (config_.uses_pain) {
@@ -885,8 +894,9 @@ CommandResult Session::restore(double t_s, const SessionProgress& p) {
     std::string why;
     if (!calibration_.restore(p.calibration, why)) return refuse(why);
     calibrated_amplitude_ma_ = calibration_.record().fes_amplitude_ma;
-    calibration_note = format("; calibration %d kept (FES %.1f mA, ceiling %.1f mA)", p.calibration.calibration,
-                              p.calibration.fes_amplitude_ma, p.calibration.ceiling_ma);
+    calibration_note =
+        format("; calibration %d kept (FES %.1f mA, ceiling %.1f mA)", p.calibration.calibration,
+               p.calibration.fes_amplitude_ma, p.calibration.ceiling_ma);
   }
   if (aan_like) {
     aan_.velocity_threshold_m_s = p.velocity_threshold_m_s;
@@ -907,9 +917,11 @@ CommandResult Session::restore(double t_s, const SessionProgress& p) {
   pain_active_ = false;
   pause_cause_ = PauseCause::kAfterReset;
   result.accepted = true;
-  result.reason = format("continues after %d of %d repetitions; paused until the therapist resumes (repetition %d from the "
-                         "start)%s",
-                         completed_, config_.repetitions, repetition_, calibration_note.c_str());
+  result.reason = format(
+      "continues after %d of %d repetitions; paused until the therapist resumes (repetition %d "
+      "from the "
+      "start)%s",
+      completed_, config_.repetitions, repetition_, calibration_note.c_str());
   emit(t_s, EventKind::kRestored, "", "", "checkpoint: " + result.reason);
   set_phase(t_s, Phase::kPaused, "restored from a checkpoint");
   compute_outputs(t_s);

@@ -204,7 +204,8 @@ Options parse_options(Verb verb, int argc, char** argv) {
       o.lenient = true;
     } else if (opt == "--max-abs") {
       o.max_abs = parse_double(opt, value(i, opt));
-      if (!(o.max_abs > 0.0) || o.max_abs > 1e30) throw UsageError("--max-abs must be in (0, 1e30]");
+      if (!(o.max_abs > 0.0) || o.max_abs > 1e30)
+        throw UsageError("--max-abs must be in (0, 1e30]");
     } else if (opt == "--bandpass" || opt == "--bandstop") {
       const double lo = parse_double(opt, value(i, opt));
       const double hi = parse_double(opt, value(i, opt));

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <map>
-#include <ostream>
 #include <nlohmann/json.hpp>
+#include <ostream>
 #include <string>
 #include <vector>
 

@@ -95,15 +95,17 @@ std::vector<std::string> describe_skipped(const mcap::ScanReport& report) {
       out.push_back(s.reason);
       continue;
     }
-    std::string line = "skipped bytes " + std::to_string(s.offset) + "-" + std::to_string(s.offset + s.length) + " (" +
-                       std::to_string(s.length) + " bytes): " + s.reason;
-    line += s.times_known ? "; messages logged " + format_time_ns(s.start_ns) + " to " + format_time_ns(s.end_ns) +
-                                " lost"
+    std::string line = "skipped bytes " + std::to_string(s.offset) + "-" +
+                       std::to_string(s.offset + s.length) + " (" + std::to_string(s.length) +
+                       " bytes): " + s.reason;
+    line += s.times_known ? "; messages logged " + format_time_ns(s.start_ns) + " to " +
+                                format_time_ns(s.end_ns) + " lost"
                           : "; the messages it held are lost (their times unknown)";
     out.push_back(std::move(line));
   }
   if (report.skipped_ranges > report.skipped.size()) {
-    out.push_back(std::to_string(report.skipped_ranges - report.skipped.size()) + " further ranges skipped");
+    out.push_back(std::to_string(report.skipped_ranges - report.skipped.size()) +
+                  " further ranges skipped");
   }
   return out;
 }
@@ -120,14 +122,15 @@ std::vector<std::string> describe_losses(const mcap::Reader& reader) {
       const auto t = get("before_log_time_ns");
       const bool known = !t.empty() && t.find_first_not_of("0123456789") == std::string::npos &&
                          (before = std::strtoull(t.c_str(), nullptr, 10)) > 0;
-      out.push_back("a gap the recorder wrote: " + get("messages_lost") + " messages lost (" + get("reasons") + ")" +
-                    (known ? " up to " + format_time_ns(before) : ""));
+      out.push_back("a gap the recorder wrote: " + get("messages_lost") + " messages lost (" +
+                    get("reasons") + ")" + (known ? " up to " + format_time_ns(before) : ""));
       continue;
     }
     if (m.name != "recording_losses") continue;
-    out.push_back("the recorder lost " + get("messages_lost") + " messages while recording (full disk " +
-                  get("disk_full") + ", write errors " + get("write_error") + ", queue full " + get("queue_full") +
-                  ", too large " + get("too_large") + ")");
+    out.push_back("the recorder lost " + get("messages_lost") +
+                  " messages while recording (full disk " + get("disk_full") + ", write errors " +
+                  get("write_error") + ", queue full " + get("queue_full") + ", too large " +
+                  get("too_large") + ")");
   }
   return out;
 }

@@ -101,15 +101,18 @@ int run_export(int argc, char** argv) {
   }
   if (recorded_empty) {
     std::ofstream file;
-    if (args.values.count("--out") != 0) file.open(args.values["--out"], std::ios::binary | std::ios::trunc);
-    std::ostream& o = args.values.count("--out") != 0 ? static_cast<std::ostream&>(file) : std::cout;
+    if (args.values.count("--out") != 0)
+      file.open(args.values["--out"], std::ios::binary | std::ios::trunc);
+    std::ostream& o =
+        args.values.count("--out") != 0 ? static_cast<std::ostream&>(file) : std::cout;
     o << (csv ? "log_time_ns,publish_time_ns,sequence\n" : "[]\n");
     if (!o) {
       std::fprintf(stderr, "rehab export: writing the output failed\n");
       return kExitFailure;
     }
-    if (!args.has("--quiet")) std::fprintf(stderr, "rehab export: %s: topic '%s' was recorded and has no message\n",
-                                           reader.name().c_str(), topic.c_str());
+    if (!args.has("--quiet"))
+      std::fprintf(stderr, "rehab export: %s: topic '%s' was recorded and has no message\n",
+                   reader.name().c_str(), topic.c_str());
     return 0;
   }
   if (ch == nullptr) {
@@ -208,8 +211,10 @@ int run_export(int argc, char** argv) {
     return kExitFailure;
   }
   if (!skipped.empty() && !args.has("--allow-damaged")) {
-    std::fprintf(stderr, "rehab export: the recording is damaged: its messages in the ranges above are not in the "
-                         "output (--allow-damaged: exit 0 anyway)\n");
+    std::fprintf(
+        stderr,
+        "rehab export: the recording is damaged: its messages in the ranges above are not in the "
+        "output (--allow-damaged: exit 0 anyway)\n");
     return kExitFailure;
   }
   return kExitOk;

@@ -54,8 +54,9 @@ int run_info(int argc, char** argv) {
   const auto gaps = describe_losses(reader);
   std::printf("state:       %s\n",
               !whole ? "INCOMPLETE (no valid summary/footer): run 'rehab record recover'"
-              : gaps.empty() ? "complete (summary and footer valid)"
-                             : "DAMAGED (summary and footer valid, but messages are missing: listed below)");
+              : gaps.empty()
+                  ? "complete (summary and footer valid)"
+                  : "DAMAGED (summary and footer valid, but messages are missing: listed below)");
   for (const auto& g : gaps) std::printf("missing:     %s\n", g.c_str());
   if (!whole) {
     std::printf("readable to: byte %llu of %llu\n",
@@ -83,13 +84,15 @@ int run_info(int argc, char** argv) {
     const auto it = st.channel_message_counts.find(id);
     const uint64_t n = it == st.channel_message_counts.end() ? 0 : it->second;
     const mcap::SchemaInfo* s = reader.schema_of(ch);
-    // A channel per writer of a topic: who wrote it (recorder metadata "writer", "writer_identity").
+    // A channel per writer of a topic: who wrote it (recorder metadata "writer",
+    // "writer_identity").
     const auto w = ch.metadata.find("writer");
     const auto id_it = ch.metadata.find("writer_identity");
     std::string writer;
     if (w != ch.metadata.end()) {
       writer = "  writer " + w->second;
-      if (id_it != ch.metadata.end() && !id_it->second.empty()) writer += " (" + id_it->second + ")";
+      if (id_it != ch.metadata.end() && !id_it->second.empty())
+        writer += " (" + id_it->second + ")";
     }
     std::printf("  [%u] %-32s %8llu msgs  %s / %s%s\n", id, ch.topic.c_str(),
                 static_cast<unsigned long long>(n), ch.message_encoding.c_str(),

@@ -141,7 +141,8 @@ std::string as_text(const json* v) {
 void write_calibration_section(const std::map<std::int64_t, json>& calibrations, std::ostream& md) {
   md << "## Calibration\n\n";
   if (calibrations.empty()) {
-    md << "None recorded (calibration disabled, or a recording without rehab/session/calibration).\n\n";
+    md << "None recorded (calibration disabled, or a recording without "
+          "rehab/session/calibration).\n\n";
     return;
   }
   const auto field = [](const json& c, const char* name) { return as_text(find_field(c, name)); };
@@ -153,20 +154,24 @@ void write_calibration_section(const std::map<std::int64_t, json>& calibrations,
   };
   for (const auto& [n, c] : calibrations) {
     md << "### Calibration " << n << ": " << field(c, "status") << "\n\n";
-    if (const json* r = find_field(c, "reason"); r && r->is_string() && !r->get<std::string>().empty())
+    if (const json* r = find_field(c, "reason");
+        r && r->is_string() && !r->get<std::string>().empty())
       md << "Reason: " << r->get<std::string>() << "\n\n";
-    md << "- EMG rest segment: " << (field(c, "rest_valid") == "true" ? "valid" : "not valid") << ", "
-       << field(c, "rest_duration_s") << " s, " << field(c, "rest_samples") << " samples; mean "
-       << field(c, "emg_mean_uv") << " uV, SD " << field(c, "emg_sd_uv") << " uV; trigger threshold "
-       << field(c, "emg_threshold_uv") << " uV = mean + " << field(c, "k_sd") << " x SD\n";
-    md << "- FES: from " << field(c, "amplitude_start_ma") << " mA in steps of " << field(c, "amplitude_step_ma")
-       << " mA up to the tolerance " << field(c, "amplitude_max_ma") << " mA, robot resisting at level "
+    md << "- EMG rest segment: " << (field(c, "rest_valid") == "true" ? "valid" : "not valid")
+       << ", " << field(c, "rest_duration_s") << " s, " << field(c, "rest_samples")
+       << " samples; mean " << field(c, "emg_mean_uv") << " uV, SD " << field(c, "emg_sd_uv")
+       << " uV; trigger threshold " << field(c, "emg_threshold_uv") << " uV = mean + "
+       << field(c, "k_sd") << " x SD\n";
+    md << "- FES: from " << field(c, "amplitude_start_ma") << " mA in steps of "
+       << field(c, "amplitude_step_ma") << " mA up to the tolerance "
+       << field(c, "amplitude_max_ma") << " mA, robot resisting at level "
        << field(c, "resistance_level") << "\n";
     md << "- Calibrated amplitude " << field(c, "fes_amplitude_ma") << " mA; FES channels' ceiling "
        << field(c, "amplitude_ceiling_ma") << " mA\n\n";
     const json* attempts = find_field(c, "attempts");
     if (attempts && attempts->is_array() && !attempts->empty()) {
-      md << "| attempt | amplitude mA | reached mm | completed | duration s |\n|---|---|---|---|---|\n";
+      md << "| attempt | amplitude mA | reached mm | completed | duration s "
+            "|\n|---|---|---|---|---|\n";
       for (const auto& a : *attempts) {
         md << "| " << field(a, "attempt") << " | " << field(a, "amplitude_ma") << " | "
            << mm(find_field(a, "reached_position_m")) << " | " << field(a, "completed") << " | "
@@ -268,7 +273,8 @@ int run_gnuplot(const std::string& dir, const std::string& script, std::string& 
 int run_report(int argc, char** argv) {
   ParsedArgs args;
   std::string err;
-  if (!parse_args(argc, argv, 1, {"--out", "--format"}, {"--quiet", "--allow-damaged", "--help", "-h"}, args, err)) {
+  if (!parse_args(argc, argv, 1, {"--out", "--format"},
+                  {"--quiet", "--allow-damaged", "--help", "-h"}, args, err)) {
     std::fprintf(stderr, "rehab report: %s\n%s", err.c_str(), kReportHelp);
     return kExitUsage;
   }
@@ -361,7 +367,8 @@ int run_report(int argc, char** argv) {
           const double t = (static_cast<double>(m.log_time_ns) - t0) * 1e-9;
           if (role == kCalibrationTopic) {
             const json* n = find_field(value, "calibration");
-            if (n != nullptr && n->is_number_integer()) calibrations[n->get<std::int64_t>()] = value;
+            if (n != nullptr && n->is_number_integer())
+              calibrations[n->get<std::int64_t>()] = value;
           } else if (role == kOutcomeTopic) {
             Repetition r;
             r.time_s = t;
@@ -736,8 +743,10 @@ int run_report(int argc, char** argv) {
     return kExitFailure;
   }
   if (!skipped.empty() && !args.has("--allow-damaged")) {
-    std::fprintf(stderr, "rehab report: the recording is damaged: the report lacks the messages of the ranges above "
-                         "(--allow-damaged: exit 0 anyway)\n");
+    std::fprintf(
+        stderr,
+        "rehab report: the recording is damaged: the report lacks the messages of the ranges above "
+        "(--allow-damaged: exit 0 anyway)\n");
     return kExitFailure;
   }
   return kExitOk;

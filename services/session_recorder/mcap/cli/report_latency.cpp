@@ -3,10 +3,11 @@
 //   gateway->feature    EmgFeatures.emg_frame_timestamp_ns = EmgFrame.source_timestamp_ns
 //   feature->fuzzy      PainEstimate.source_timestamp_ns = EmgFeatures.source_timestamp_ns
 //   fuzzy->coordinator  StimulationCommand.cause_timestamp_ns = PainEstimate.source_timestamp_ns
-//   coordinator->stim   first StimulatorStatus.last_command_sequence = StimulationCommand.sequence_number
-//   coordinator->robot  first RobotStatus.last_command_sequence = RobotCommand.sequence_number
-//   EMG->stim command   newest sample of the window's frame (latency::newest_sample_ns) -> the command
-//   estop->stim zero    EmergencyStop (engaged) -> first later StimulatorStatus at 0 with the E-stop reason
+//   coordinator->stim   first StimulatorStatus.last_command_sequence =
+//   StimulationCommand.sequence_number coordinator->robot  first RobotStatus.last_command_sequence
+//   = RobotCommand.sequence_number EMG->stim command   newest sample of the window's frame
+//   (latency::newest_sample_ns) -> the command estop->stim zero    EmergencyStop (engaged) -> first
+//   later StimulatorStatus at 0 with the E-stop reason
 // Every hop is measured from publish time to publish time: the recorder stores the DDS source
 // timestamp (taken inside the writer's write()) as each message's MCAP publish_time, as
 // `rehab bench latency` measures. EMG sample -> stimulation command starts at the acquisition time
@@ -34,7 +35,8 @@ struct Row {
 std::int64_t int_field(const json& v, const char* name) {
   const auto it = v.find(name);
   if (it == v.end() || !it->is_number()) return 0;
-  return it->is_number_unsigned() ? static_cast<std::int64_t>(it->get<std::uint64_t>()) : it->get<std::int64_t>();
+  return it->is_number_unsigned() ? static_cast<std::int64_t>(it->get<std::uint64_t>())
+                                  : it->get<std::int64_t>();
 }
 
 std::vector<latency::Stamped> stamped(const std::vector<Row>& rows) {
@@ -47,10 +49,20 @@ std::vector<latency::Stamped> stamped(const std::vector<Row>& rows) {
 }  // namespace
 
 json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& notes) {
-  enum Role { kFrames, kFeatures, kPain, kStimCmd, kStimStatus, kRobotCmd, kRobotStatus, kEstop, kRoles };
-  const char* topics[kRoles] = {"rehab/emg/frames",    "rehab/emg/features", "rehab/pain/estimate",
-                                "rehab/stim/command",  "rehab/stim/status",  "rehab/robot/command",
-                                "rehab/robot/status",  "rehab/safety/estop"};
+  enum Role {
+    kFrames,
+    kFeatures,
+    kPain,
+    kStimCmd,
+    kStimStatus,
+    kRobotCmd,
+    kRobotStatus,
+    kEstop,
+    kRoles
+  };
+  const char* topics[kRoles] = {"rehab/emg/frames",   "rehab/emg/features", "rehab/pain/estimate",
+                                "rehab/stim/command", "rehab/stim/status",  "rehab/robot/command",
+                                "rehab/robot/status", "rehab/safety/estop"};
   std::map<std::uint16_t, Role> role_of;
   std::map<Role, std::unique_ptr<mcap::CdrDecoder>> decoders;
   for (int r = 0; r < kRoles; ++r) {
@@ -61,7 +73,8 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
       // One channel per writer of the topic (the recorder's): all decoded with the first's schema.
       try {
         if (decoders.count(static_cast<Role>(r)) == 0) {
-          decoders[static_cast<Role>(r)] = std::make_unique<mcap::CdrDecoder>(mcap::CdrDecoder::from_schema(*s));
+          decoders[static_cast<Role>(r)] =
+              std::make_unique<mcap::CdrDecoder>(mcap::CdrDecoder::from_schema(*s));
         }
         role_of[id] = static_cast<Role>(r);
       } catch (const std::exception& e) {
@@ -88,27 +101,38 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
           switch (it->second) {
             case kFrames:
               row.link = latency::newest_sample_ns(
-                  row.source_ts, static_cast<std::uint32_t>(int_field(value, "samples_per_channel")),
+                  row.source_ts,
+                  static_cast<std::uint32_t>(int_field(value, "samples_per_channel")),
                   value.value("sample_rate_hz", 0.0));
               break;
-            case kFeatures: row.link = int_field(value, "emg_frame_timestamp_ns"); break;
+            case kFeatures:
+              row.link = int_field(value, "emg_frame_timestamp_ns");
+              break;
             case kStimCmd:
               row.seq = static_cast<std::uint64_t>(int_field(value, "sequence_number"));
               has_cause = has_cause || value.contains("cause_timestamp_ns");
               row.link = int_field(value, "cause_timestamp_ns");
               break;
-            case kRobotCmd: row.seq = static_cast<std::uint64_t>(int_field(value, "sequence_number")); break;
-            case kRobotStatus: row.seq = static_cast<std::uint64_t>(int_field(value, "last_command_sequence")); break;
+            case kRobotCmd:
+              row.seq = static_cast<std::uint64_t>(int_field(value, "sequence_number"));
+              break;
+            case kRobotStatus:
+              row.seq = static_cast<std::uint64_t>(int_field(value, "last_command_sequence"));
+              break;
             case kStimStatus: {
               row.seq = static_cast<std::uint64_t>(int_field(value, "last_command_sequence"));
               const auto reason = value.value("safe_reason", std::string());
               bool zero = reason.rfind("emergency stop:", 0) == 0;
-              for (const auto& o : value.value("outputs", json::array())) zero = zero && o.value("amplitude", 1.0) == 0.0;
+              for (const auto& o : value.value("outputs", json::array()))
+                zero = zero && o.value("amplitude", 1.0) == 0.0;
               row.estop_zero = zero;
               break;
             }
-            case kEstop: row.engaged = value.value("engaged", false); break;
-            default: break;
+            case kEstop:
+              row.engaged = value.value("engaged", false);
+              break;
+            default:
+              break;
           }
           rows[it->second].push_back(row);
           return true;
@@ -152,20 +176,25 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
     if (m.name == "session" && m.entries.count("publish_time") != 0) write_times = true;
   }
   if (!write_times)
-    notes.push_back("latency: the recording does not say its publish times are DDS write timestamps (older "
-                    "recorder): hops are computed from them anyway and may be meaningless");
+    notes.push_back(
+        "latency: the recording does not say its publish times are DDS write timestamps (older "
+        "recorder): hops are computed from them anyway and may be meaningless");
   if (!has_cause && !rows[kStimCmd].empty())
-    notes.push_back("latency: stimulation commands carry no cause_timestamp_ns (older recording): "
-                    "no fuzzy->coordinator or EMG->stim figures");
+    notes.push_back(
+        "latency: stimulation commands carry no cause_timestamp_ns (older recording): "
+        "no fuzzy->coordinator or EMG->stim figures");
   json hops = json::array();
   const auto add = [&](const char* hop, std::vector<std::int64_t> v) {
-    hops.push_back({{"hop", hop}, {"latency", latency::to_json(latency::percentiles(std::move(v)))}});
+    hops.push_back(
+        {{"hop", hop}, {"latency", latency::to_json(latency::percentiles(std::move(v)))}});
   };
   add("gateway->feature", std::move(g2f));
   add("feature->fuzzy", std::move(f2z));
   add("fuzzy->coordinator", std::move(z2c));
-  add("coordinator->stim", latency::command_to_status(stamped(rows[kStimCmd]), stamped(rows[kStimStatus])));
-  add("coordinator->robot", latency::command_to_status(stamped(rows[kRobotCmd]), stamped(rows[kRobotStatus])));
+  add("coordinator->stim",
+      latency::command_to_status(stamped(rows[kStimCmd]), stamped(rows[kStimStatus])));
+  add("coordinator->robot",
+      latency::command_to_status(stamped(rows[kRobotCmd]), stamped(rows[kRobotStatus])));
   add("EMG sample->stim command", std::move(e2e));
   add("estop->stim zero", std::move(estop));
   return hops;
@@ -173,7 +202,8 @@ json latency_from_recording(mcap::Reader& reader, std::vector<std::string>& note
 
 void write_latency_section(const json& hops, std::ostream& md) {
   md << "## Latency\n\nPer hop, from causally linked messages (docs/latency.md says what links "
-        "them), publish time to publish time, in µs.\n\n| hop | n | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|\n";
+        "them), publish time to publish time, in µs.\n\n| hop | n | p50 | p99 | p99.9 | max "
+        "|\n|---|---|---|---|---|---|\n";
   char buf[256];
   for (const auto& h : hops) {
     const auto& l = h["latency"];
@@ -181,9 +211,10 @@ void write_latency_section(const json& hops, std::ostream& md) {
       md << "| " << h["hop"].get<std::string>() << " | 0 | no linked messages | | | |\n";
       continue;
     }
-    std::snprintf(buf, sizeof buf, "| %s | %zu | %.1f | %.1f | %.1f | %.1f |\n", h["hop"].get<std::string>().c_str(),
-                  l["count"].get<std::size_t>(), l["p50_us"].get<double>(), l["p99_us"].get<double>(),
-                  l["p99_9_us"].get<double>(), l["max_us"].get<double>());
+    std::snprintf(buf, sizeof buf, "| %s | %zu | %.1f | %.1f | %.1f | %.1f |\n",
+                  h["hop"].get<std::string>().c_str(), l["count"].get<std::size_t>(),
+                  l["p50_us"].get<double>(), l["p99_us"].get<double>(), l["p99_9_us"].get<double>(),
+                  l["max_us"].get<double>());
     md << buf;
   }
   md << "\n";

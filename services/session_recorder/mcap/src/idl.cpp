@@ -256,7 +256,8 @@ class Parser {
   struct Nesting {
     Nesting(Parser& p, const Token& at, const char* what) : parser(p) {
       if (++parser.nesting_ > kMaxNesting) {
-        parser.fail_at(at, std::string(what) + " nested more than " + std::to_string(kMaxNesting) + " deep");
+        parser.fail_at(
+            at, std::string(what) + " nested more than " + std::to_string(kMaxNesting) + " deep");
       }
     }
     ~Nesting() { --parser.nesting_; }
@@ -497,7 +498,8 @@ class Parser {
   Type* array_dims(Type* element) {
     std::vector<uint32_t> dims;
     while (accept("[")) {
-      if (dims.size() == kMaxNesting) fail_at(peek(), "more than " + std::to_string(kMaxNesting) + " array dimensions");
+      if (dims.size() == kMaxNesting)
+        fail_at(peek(), "more than " + std::to_string(kMaxNesting) + " array dimensions");
       dims.push_back(bound_expr());
       expect("]");
     }

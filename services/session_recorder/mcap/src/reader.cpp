@@ -216,13 +216,14 @@ struct Reader::Impl {
     uint32_t crc = 0, clen = 0;
     if (!r.u8(op) || !r.u64(len) || len > r.remaining()) return false;
     ByteCursor b(data + at + detail::kRecordHeaderSize, static_cast<size_t>(len));
-    if (!b.u64(start) || !b.u64(end) || !b.u64(usize) || !b.u32(crc) || !b.u32(clen) || clen > 4) return false;
+    if (!b.u64(start) || !b.u64(end) || !b.u64(usize) || !b.u32(crc) || !b.u32(clen) || clen > 4)
+      return false;
     const uint8_t* name_bytes = nullptr;
     if (!b.span(clen, name_bytes)) return false;
     const std::string compression(reinterpret_cast<const char*>(name_bytes), clen);
     if (compression != "zstd" && compression != "lz4" && !compression.empty()) return false;
-    return b.u64(csize) && csize == b.remaining() && start <= end && usize <= kMaxChunkUncompressed &&
-           (!compression.empty() || csize == usize);
+    return b.u64(csize) && csize == b.remaining() && start <= end &&
+           usize <= kMaxChunkUncompressed && (!compression.empty() || csize == usize);
   }
 
   // After a record the scan cannot get past: the next plausible chunk after it, the bytes between
@@ -256,13 +257,16 @@ struct Reader::Impl {
     uint64_t gap_start = report.data_end_offset;
     uint64_t resumed = 0;
     for (const auto& [offset, length] : indexed_chunks) {
-      if (offset < gap_start || length < detail::kRecordHeaderSize || offset > size || length > size - offset) {
+      if (offset < gap_start || length < detail::kRecordHeaderSize || offset > size ||
+          length > size - offset) {
         continue;
       }
       ByteCursor h(data + offset, static_cast<size_t>(detail::kRecordHeaderSize));
       uint8_t op = 0;
       uint64_t len = 0;
-      if (!h.u8(op) || !h.u64(len) || op != detail::kOpChunk || detail::kRecordHeaderSize + len != length) continue;
+      if (!h.u8(op) || !h.u64(len) || op != detail::kOpChunk ||
+          detail::kRecordHeaderSize + len != length)
+        continue;
       if (offset > gap_start) {
         ScanReport::Skipped g;
         g.offset = gap_start;
@@ -276,7 +280,8 @@ struct Reader::Impl {
       gap_start = offset + length;
     }
     if (resumed > 0) {
-      problem(report.data_end_offset, "the scan stopped here; resumed at " + std::to_string(resumed) +
+      problem(report.data_end_offset, "the scan stopped here; resumed at " +
+                                          std::to_string(resumed) +
                                           " chunk(s) of the summary's chunk index after it");
       report.data_end_offset = gap_start;
     }
@@ -667,8 +672,8 @@ bool Reader::read_messages(const MessageCallback& callback,
         ScanReport::Skipped s;
         const auto it = m.channels.find(ch);
         s.reason = "the summary counts " + std::to_string(expected) + " messages of " +
-                   (it != m.channels.end() ? it->second.topic : "channel " + std::to_string(ch)) + ", " +
-                   std::to_string(got) + " were found";
+                   (it != m.channels.end() ? it->second.topic : "channel " + std::to_string(ch)) +
+                   ", " + std::to_string(got) + " were found";
         m.report.skipped.push_back(std::move(s));
       }
     }

@@ -82,7 +82,8 @@ void RecordingQueue::emit(DropReason reason, uint64_t count, const std::string& 
   if (count == 0) return;
   gap_pending_ += count;
   const std::string name = drop_reason_name(reason);
-  if (gap_reasons_.find(name) == std::string::npos) gap_reasons_ += (gap_reasons_.empty() ? "" : ", ") + name;
+  if (gap_reasons_.find(name) == std::string::npos)
+    gap_reasons_ += (gap_reasons_.empty() ? "" : ", ") + name;
   if (!on_event_) return;
   RecordingEvent ev;
   ev.reason = reason;
@@ -141,9 +142,10 @@ void RecordingQueue::drain(std::vector<uint8_t>& buf, size_t used) {
   }
   // The gap, in the file where it happened (as soon as the file takes a record again).
   if (gap_pending_ > 0 &&
-      writer_.write_metadata("recording_gap", {{"messages_lost", std::to_string(gap_pending_)},
-                                               {"reasons", gap_reasons_},
-                                               {"before_log_time_ns", std::to_string(last_log_ns_)}}) ==
+      writer_.write_metadata("recording_gap",
+                             {{"messages_lost", std::to_string(gap_pending_)},
+                              {"reasons", gap_reasons_},
+                              {"before_log_time_ns", std::to_string(last_log_ns_)}}) ==
           WriteStatus::kOk) {
     gap_pending_ = 0;
     gap_reasons_.clear();

@@ -459,12 +459,14 @@ void Writer::open(const std::string& path, const WriterOptions& options) {
   auto impl = std::make_unique<Impl>();
   impl->opts = options;
   impl->path = path;
-  impl->fd = ::open(path.c_str(), O_WRONLY | O_CREAT | (options.exclusive ? O_EXCL : O_TRUNC) | O_CLOEXEC, 0644);
+  impl->fd = ::open(path.c_str(),
+                    O_WRONLY | O_CREAT | (options.exclusive ? O_EXCL : O_TRUNC) | O_CLOEXEC, 0644);
   if (impl->fd < 0) {
     throw std::runtime_error(path + ": cannot create recording: " +
-                             (errno == EEXIST && options.exclusive ? std::string("a file of that name exists "
-                                                                                 "(never overwritten)")
-                                                                   : std::string(std::strerror(errno))));
+                             (errno == EEXIST && options.exclusive
+                                  ? std::string("a file of that name exists "
+                                                "(never overwritten)")
+                                  : std::string(std::strerror(errno))));
   }
   if (options.compression == Compression::kZstd) {
     impl->zstd = ZSTD_createCCtx();

@@ -7,27 +7,26 @@
 
 #include <cstdint>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 namespace rehab::console {
 
 struct AuditRecord {
-  std::int64_t wall_ns = 0;   // CLOCK_REALTIME
-  std::string event;          // "request" or "answer"
+  std::int64_t wall_ns = 0;  // CLOCK_REALTIME
+  std::string event;         // "request" or "answer"
   std::string user;
-  std::string role;           // "therapist" or "observer"
-  std::string remote;         // the viewer's address
-  std::int64_t id = 0;        // the viewer's id of the command
+  std::string role;     // "therapist" or "observer"
+  std::string remote;   // the viewer's address
+  std::int64_t id = 0;  // the viewer's id of the command
   std::string bed;
-  std::string command;        // as the viewer named it ("estop" for the emergency stop)
+  std::string command;  // as the viewer named it ("estop" for the emergency stop)
   std::optional<double> value;
-  std::string detail;         // the mode or activation of a command that has one
+  std::string detail;            // the mode or activation of a command that has one
   std::optional<bool> accepted;  // answers only
-  std::string by;             // answers: "console", "coordinator" or "bridges"
-  std::string text;           // answers: the words of the answer
+  std::string by;                // answers: "console", "coordinator" or "bridges"
+  std::string text;              // answers: the words of the answer
 };
 
 nlohmann::json to_json(const AuditRecord& r);

@@ -38,10 +38,12 @@ std::vector<User> parse_credentials(const std::string& text, const std::string& 
 std::vector<User> load_credentials(const std::string& file);
 inline constexpr int kDefaultIterations = 200000;
 // Adds (or replaces) a user in `file` (created, mode 0600, when missing), with a fresh salt.
-void add_user(const std::string& file, const std::string& name, Role role, const std::vector<std::string>& beds,
-              const std::string& password, int iterations = kDefaultIterations);
+void add_user(const std::string& file, const std::string& name, Role role,
+              const std::vector<std::string>& beds, const std::string& password,
+              int iterations = kDefaultIterations);
 
-std::string pbkdf2_sha256_hex(const std::string& password, const std::string& salt_hex, int iterations);
+std::string pbkdf2_sha256_hex(const std::string& password, const std::string& salt_hex,
+                              int iterations);
 bool verify_password(const User& user, const std::string& password);
 
 // A user name: 1-64 of [A-Za-z0-9._-]. Throws CredentialsError.
@@ -58,12 +60,14 @@ struct LoginSession {
 class Authenticator {
  public:
   using Clock = std::chrono::steady_clock;
-  explicit Authenticator(std::vector<User> users, std::chrono::seconds session_lifetime = std::chrono::hours(12));
+  explicit Authenticator(std::vector<User> users,
+                         std::chrono::seconds session_lifetime = std::chrono::hours(12));
 
   enum class Result { kOk, kWrongCredentials, kLockedOut };
   // kLockedOut after kMaxFailures failures of one user name within kFailureWindow, until the
   // window has passed since the last failure.
-  Result login(const std::string& user, const std::string& password, LoginSession& out, Clock::time_point now);
+  Result login(const std::string& user, const std::string& password, LoginSession& out,
+               Clock::time_point now);
   std::optional<LoginSession> session(const std::string& token, Clock::time_point now) const;
   void logout(const std::string& token);
   std::size_t user_count() const { return users_.size(); }

@@ -7,6 +7,8 @@
 // a viewer); a ticker thread sends the overview, due thinned samples and command time-outs.
 #pragma once
 
+#include <spdlog/spdlog.h>
+
 #include <atomic>
 #include <condition_variable>
 #include <functional>
@@ -17,8 +19,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <spdlog/spdlog.h>
 
 #include "rehab/common/dds.hpp"
 #include "rehab/console/audit.hpp"
@@ -36,10 +36,10 @@ struct Client {
   // Set by the connection: wakes its sender (called from any thread, must not block).
   std::function<void()> wake;
   std::mutex mutex;
-  std::optional<std::string> watched;             // kConsole
+  std::optional<std::string> watched;                    // kConsole
   std::map<std::uint32_t, std::uint32_t> subscriptions;  // kFoxglove: channel id → subscription id
-  // The audit file's requests awaiting their answer: id → (bed, command), so that an answer's record
-  // names them too (at most the 256 newest).
+  // The audit file's requests awaiting their answer: id → (bed, command), so that an answer's
+  // record names them too (at most the 256 newest).
   std::mutex asked_mutex;
   std::map<std::int64_t, std::pair<std::string, std::string>> asked;
 };
@@ -49,14 +49,14 @@ struct HubOptions {
   bool all_beds = false;
   bool may_command = false;  // its DDS identity may write SessionControl and EmergencyStop
   bool foxglove = false;
-  std::string host_name;     // for the issuer of commands
-  std::string audit_file;    // every command, estop and answer, one JSON line each ("": none)
+  std::string host_name;   // for the issuer of commands
+  std::string audit_file;  // every command, estop and answer, one JSON line each ("": none)
 };
 
 struct HubStats {
-  std::uint64_t samples = 0;        // DDS samples received
-  std::uint64_t frames_sent = 0;    // WebSocket frames sent
-  std::uint64_t dropped = 0;        // display messages dropped, all viewers
+  std::uint64_t samples = 0;      // DDS samples received
+  std::uint64_t frames_sent = 0;  // WebSocket frames sent
+  std::uint64_t dropped = 0;      // display messages dropped, all viewers
   std::size_t viewers = 0;
   double latency_p50_us = 0, latency_p99_us = 0;  // DDS sample received → frame written (last 4096)
   std::uint64_t latency_count = 0;
@@ -89,19 +89,21 @@ class Hub {
   struct TopicInfo;
   template <class T>
   void add_reader(const topics::TopicSpec& spec);
-  void on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed, const std::uint8_t* data,
-              std::size_t size, std::int64_t t_ns, std::int64_t received_ns, bool urgent = false);
-  void send_page_sample(TopicInfo& info, const std::string& bed, const std::vector<std::uint8_t>& cdr, std::int64_t t_ns,
+  void on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed,
+              const std::uint8_t* data, std::size_t size, std::int64_t t_ns,
+              std::int64_t received_ns, bool urgent = false);
+  void send_page_sample(TopicInfo& info, const std::string& bed,
+                        const std::vector<std::uint8_t>& cdr, std::int64_t t_ns,
                         std::int64_t received_ns);
-  void to_watchers(const std::string& bed, const std::shared_ptr<const std::string>& text, bool critical,
-                   std::int64_t received_ns);
+  void to_watchers(const std::string& bed, const std::shared_ptr<const std::string>& text,
+                   bool critical, std::int64_t received_ns);
   static void push(Client& c, OutMessage m);
   void on_session_event(const msg::SessionEvent& e);
   void on_stim_status(const msg::StimulatorStatus& s);
   void on_robot_status(const msg::RobotStatus& s);
   void confirm_estops(const std::string& bed, std::int64_t stamped_ns, bool stimulator);
-  void answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted, const std::string& text,
-              const std::string& by);
+  void answer(const std::shared_ptr<Client>& c, std::int64_t id, bool accepted,
+              const std::string& text, const std::string& by);
   void audit(Client& c, AuditRecord r);
   void command(const std::shared_ptr<Client>& c, const CommandRequest& r);
   void estop(const std::shared_ptr<Client>& c, const EstopRequest& r);
@@ -116,15 +118,18 @@ class Hub {
   std::vector<std::shared_ptr<void>> readers_;
   std::unique_ptr<dds::Writer<msg::SessionControl>> control_writer_;
   std::unique_ptr<dds::Writer<msg::EmergencyStop>> estop_writer_;
-  std::string own_prefix_;  // this participant's GUID prefix (24 hex), as the coordinator's answers name it
+  std::string
+      own_prefix_;  // this participant's GUID prefix (24 hex), as the coordinator's answers name it
 
   mutable std::mutex mutex_;  // everything below
   std::vector<std::shared_ptr<Client>> clients_;
   std::map<std::string, std::unique_ptr<TopicInfo>> topics_;  // by topic name
   ClinicView view_;
   Thinner thinner_{std::chrono::milliseconds(33)};
-  std::map<std::string, std::uint32_t> safety_signature_;  // bed|topic → the actuator's last safe-state fields
-  std::map<std::string, std::pair<TopicInfo*, std::vector<std::uint8_t>>> thinned_;  // key → latest sample
+  std::map<std::string, std::uint32_t>
+      safety_signature_;  // bed|topic → the actuator's last safe-state fields
+  std::map<std::string, std::pair<TopicInfo*, std::vector<std::uint8_t>>>
+      thinned_;  // key → latest sample
   std::map<std::string, std::int64_t> thinned_t_;
   std::map<std::string, EmgDecimator> emg_;
   std::mutex pending_mutex_;  // the two lists below (never taken with mutex_ held, nor the reverse)
@@ -149,7 +154,8 @@ class Hub {
     bool robot_safe = false;
   };
   std::vector<PendingEstop> pending_estops_;
-  std::map<std::pair<std::string, std::string>, std::uint32_t> channels_;  // (bed, topic) → Foxglove channel
+  std::map<std::pair<std::string, std::string>, std::uint32_t>
+      channels_;  // (bed, topic) → Foxglove channel
   std::vector<FoxgloveChannel> channel_list_;
   std::uint32_t next_channel_ = 1;
   std::atomic<std::uint64_t> samples_{0}, frames_sent_{0};

@@ -16,7 +16,7 @@ namespace rehab::console {
 struct OutMessage {
   std::shared_ptr<const std::string> data;
   bool binary = false;
-  bool critical = false;  // never dropped
+  bool critical = false;         // never dropped
   std::int64_t received_ns = 0;  // steady clock: when the DDS sample it carries arrived (0: none)
 };
 

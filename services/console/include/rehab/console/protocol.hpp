@@ -11,9 +11,9 @@
 #include <string>
 #include <vector>
 
-#include "rehab/console/credentials.hpp"
-#include "common.h"  // generated from idl/*.idl
+#include "common.h"  // generated from the IDL files (idl/)
 #include "emg.h"
+#include "rehab/console/credentials.hpp"
 #include "safety.h"
 #include "session.h"
 
@@ -31,7 +31,7 @@ struct CommandRequest {
   double value = 0;
   msg::StimMode mode = msg::STIM_OFF;
   msg::StimActivation activation = msg::STIM_ACTIVATION_AUTOMATIC;  // set_stim_activation
-  std::string name;  // as the viewer named it
+  std::string name;                                                 // as the viewer named it
 };
 struct EstopRequest {
   std::int64_t id = 0;
@@ -63,12 +63,14 @@ struct Viewer {
   std::vector<std::string> beds;  // empty: every bed
   bool holds(const std::string& bed) const;
 };
-std::optional<std::string> refuse_command(const Viewer& v, const std::string& bed, msg::ControlCommand c, double value,
+std::optional<std::string> refuse_command(const Viewer& v, const std::string& bed,
+                                          msg::ControlCommand c, double value,
                                           bool console_may_command, const std::string& console_bed);
 
 // --- console → viewer ---------------------------------------------------------------------------
 
-nlohmann::json answer_json(std::int64_t id, bool accepted, const std::string& text, const std::string& by);
+nlohmann::json answer_json(std::int64_t id, bool accepted, const std::string& text,
+                           const std::string& by);
 
 // The clinic overview: the latest state, pain and health of every bed heard.
 class ClinicView {
@@ -99,8 +101,10 @@ class ClinicView {
 // its sample of largest magnitude; flushed every `period` of source time as one `emg` message.
 class EmgDecimator {
  public:
-  explicit EmgDecimator(double max_points_per_s = 250, std::chrono::milliseconds period = std::chrono::milliseconds(100))
-      : max_points_(max_points_per_s), period_ns_(std::chrono::duration_cast<std::chrono::nanoseconds>(period).count()) {}
+  explicit EmgDecimator(double max_points_per_s = 250,
+                        std::chrono::milliseconds period = std::chrono::milliseconds(100))
+      : max_points_(max_points_per_s),
+        period_ns_(std::chrono::duration_cast<std::chrono::nanoseconds>(period).count()) {}
   // Returns a message to send when a period is complete (nullopt otherwise). A change of rate or
   // channel count, or a gap in sample indices, starts afresh.
   std::optional<nlohmann::json> on_frame(const msg::EmgFrame& f);
@@ -155,8 +159,8 @@ struct FoxgloveChannel {
 nlohmann::json foxglove_server_info(const std::string& name, const std::string& session_id);
 nlohmann::json foxglove_advertise(const std::vector<FoxgloveChannel>& channels);
 // Binary message data: opcode 0x01, subscription id (u32 LE), receive time ns (u64 LE), payload.
-std::string foxglove_message(std::uint32_t subscription, std::uint64_t receive_ns, const std::uint8_t* data,
-                             std::size_t size);
+std::string foxglove_message(std::uint32_t subscription, std::uint64_t receive_ns,
+                             const std::uint8_t* data, std::size_t size);
 struct FoxgloveRequest {
   enum class Kind { kSubscribe, kUnsubscribe, kRefused, kInvalid } kind = Kind::kInvalid;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> subscribe;  // (subscription id, channel id)

@@ -12,9 +12,9 @@ namespace rehab::console {
 
 struct ServerOptions {
   std::string bind = "127.0.0.1";
-  int port = 8080;  // 0: any free port
-  std::string web_root;     // services/console/web
-  std::string uplot_dist;   // .../node_modules/uplot/dist
+  int port = 8080;                // 0: any free port
+  std::string web_root;           // services/console/web
+  std::string uplot_dist;         // .../node_modules/uplot/dist
   std::string tls_cert, tls_key;  // both or neither
   bool foxglove = false;
   int threads = 2;

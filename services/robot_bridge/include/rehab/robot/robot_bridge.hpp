@@ -31,9 +31,9 @@ struct JointLimits {
 struct RobotBridgeConfig {
   std::string device;
   std::vector<JointLimits> joints;
-  double path_scale = 1;            // end-effector metres per unit of joint-0 position
-  double max_resistance = 0;        // N·s/m (N·m·s/rad) at resistance_fraction 1
-  double at_target_tolerance = 0;   // rad or m
+  double path_scale = 1;           // end-effector metres per unit of joint-0 position
+  double max_resistance = 0;       // N·s/m (N·m·s/rad) at resistance_fraction 1
+  double at_target_tolerance = 0;  // rad or m
   double command_timeout_s = 0.05;
   double joint_state_rate_hz = 100;
 };
@@ -79,7 +79,8 @@ class RobotBridgeCore {
   // The command stream's writer is gone (liveliness) or its deadline passed.
   // The command stream is gone: a missed deadline (SAFE_COMMAND_TIMEOUT), the bound writer's
   // liveliness lost (SAFE_COMMAND_STREAM_LOST), or the bridge stopping (SAFE_SHUTDOWN).
-  void on_command_stream_lost(const std::string& reason, msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
+  void on_command_stream_lost(const std::string& reason,
+                              msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
   // Computes the setpoint from the latest valid command, the timeout and the device reading.
   DriveSetpoint update(double now_s, const DeviceReading& reading);
 

@@ -44,6 +44,7 @@ class SimulatedRobotDevice : public RobotDevice {
   std::unique_ptr<dds::Reader<sim::SimRobotSensors>> reader_;
 };
 
-std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend, dds::Participant& participant);
+std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend,
+                                               dds::Participant& participant);
 
 }  // namespace rehab::robot

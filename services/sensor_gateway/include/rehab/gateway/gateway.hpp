@@ -82,9 +82,9 @@ struct Frame {
 struct GatewayCounters {
   std::uint64_t frames = 0;
   std::uint64_t samples = 0;
-  std::uint64_t gaps = 0;             // blocks whose first index skipped ahead
-  std::uint64_t missing_samples = 0;  // samples lost in those gaps
-  std::uint64_t rejected_blocks = 0;  // wrong channel count / rate, NaN or Inf, out of range
+  std::uint64_t gaps = 0;                 // blocks whose first index skipped ahead
+  std::uint64_t missing_samples = 0;      // samples lost in those gaps
+  std::uint64_t rejected_blocks = 0;      // wrong channel count / rate, NaN or Inf, out of range
   std::uint64_t out_of_range_blocks = 0;  // of those: a sample beyond input_range_uv
   std::uint64_t clipped = 0;
   std::vector<bool> flat;  // per channel, last 1 s window

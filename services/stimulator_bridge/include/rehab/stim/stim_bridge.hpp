@@ -26,8 +26,10 @@ namespace rehab::stim {
 
 struct DeviceProfile {
   std::string name;
-  std::string amplitude_unit;      // "V" or "mA"
-  msg::AmplitudeUnit unit() const { return amplitude_unit == "mA" ? msg::AMPLITUDE_MA : msg::AMPLITUDE_V; }
+  std::string amplitude_unit;  // "V" or "mA"
+  msg::AmplitudeUnit unit() const {
+    return amplitude_unit == "mA" ? msg::AMPLITUDE_MA : msg::AMPLITUDE_V;
+  }
   int channels = 4;
   double max_amplitude = 0;
   double min_frequency_hz = 1, max_frequency_hz = 100;
@@ -63,7 +65,8 @@ class StimBridgeCore {
   void on_emergency_stop(bool engaged, const std::string& reason);
   // The command stream is gone: a missed deadline (SAFE_COMMAND_TIMEOUT), the bound writer's
   // liveliness lost (SAFE_COMMAND_STREAM_LOST), or the bridge stopping (SAFE_SHUTDOWN).
-  void on_command_stream_lost(const std::string& reason, msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
+  void on_command_stream_lost(const std::string& reason,
+                              msg::SafeCause cause = msg::SAFE_COMMAND_STREAM_LOST);
   // A calibration's ceiling for one channel (SessionCalibration): the ceiling in force becomes
   // min(configured, ceiling); a channel whose target is above it is switched off at once (the
   // others keep running). False (nothing changes, `why` says so) for an unknown channel, a value

@@ -37,6 +37,7 @@ class SimulatedStimulator : public Stimulator {
   dds::ChangeGate<sim::SimStimOutput> gate_{kLinkRefresh};
 };
 
-std::unique_ptr<Stimulator> make_stimulator(const std::string& backend, dds::Participant& participant);
+std::unique_ptr<Stimulator> make_stimulator(const std::string& backend,
+                                            dds::Participant& participant);
 
 }  // namespace rehab::stim

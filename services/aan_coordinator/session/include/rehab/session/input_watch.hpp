@@ -16,8 +16,8 @@ namespace rehab::session {
 class InputWatch {
  public:
   struct Stream {
-    std::string name;   // what the stream is, for messages: e.g. "rehab/pain/estimate"
-    double timeout_s;   // longest silence allowed while a session runs
+    std::string name;  // what the stream is, for messages: e.g. "rehab/pain/estimate"
+    double timeout_s;  // longest silence allowed while a session runs
   };
   struct Silence {
     std::size_t stream;  // index into streams()

@@ -67,13 +67,13 @@ struct SessionProgress {
   int repetitions_total = 0;
   int completed = 0;
   bool in_progress = false;  // false: nothing to continue (not started, finished or stopped)
-  double velocity_threshold_m_s = kNoTime;  // V_T in force (aan, hybrid)
-  double wait_limit_s = kNoTime;            // t_T in force (aan, hybrid)
-  double emg_threshold_scale = kNoTime;     // (aan, hybrid)
-  double pain_threshold = kNoTime;          // (oscs, hybrid)
-  StimMode manual_mode = StimMode::kOff;    // (oscs, hybrid)
+  double velocity_threshold_m_s = kNoTime;   // V_T in force (aan, hybrid)
+  double wait_limit_s = kNoTime;             // t_T in force (aan, hybrid)
+  double emg_threshold_scale = kNoTime;      // (aan, hybrid)
+  double pain_threshold = kNoTime;           // (oscs, hybrid)
+  StimMode manual_mode = StimMode::kOff;     // (oscs, hybrid)
   std::optional<StimActivation> activation;  // (oscs, hybrid; none: the configuration's)
-  bool calibrated = false;                  // the calibration succeeded: `calibration` holds it
+  bool calibrated = false;                   // the calibration succeeded: `calibration` holds it
   CalibrationRecord calibration;
 };
 
@@ -155,7 +155,8 @@ class Session {
   double emg_threshold_scale_ = 1.0;
   double pain_threshold_ = 0.0;
   StimMode manual_mode_ = StimMode::kOff;
-  StimActivation activation_ = StimActivation::kAutomatic;  // in force (the therapist may switch it)
+  StimActivation activation_ =
+      StimActivation::kAutomatic;  // in force (the therapist may switch it)
 
   // state
   Phase phase_ = Phase::kIdle;

@@ -233,7 +233,7 @@ enum class CommandKind {
   kSetPainThreshold,      // value: 0–10
   kSetManualStimMode,     // mode
   kCalibrate,             // run the calibration again (after a failure or from a therapist pause)
-  kSetStimActivation,     // activation: automatic (the pain estimate chooses) or manual (manual mode)
+  kSetStimActivation,  // activation: automatic (the pain estimate chooses) or manual (manual mode)
 };
 const char* to_string(CommandKind k);
 

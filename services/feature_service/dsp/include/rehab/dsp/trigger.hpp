@@ -64,8 +64,8 @@ struct TriggerConfig {
   int of = 3;
   double rearm_ms = 500.0;
   double threshold_scale = 1.0;
-  int channels = 1;  // frames fed are interleaved with this many channels…
-  int channel = 0;   // …and the detector watches this one (0-based)
+  int channels = 1;              // frames fed are interleaved with this many channels…
+  int channel = 0;               // …and the detector watches this one (0-based)
   double max_window_mean = 0.0;  // > 0: windows with a larger mean |x| never count as active
 };
 
