@@ -11,6 +11,10 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(REHAB_WERROR "Treat warnings as errors in project code" ON)
+# The fault-injection hook (--fault-hook, common/include/rehab/common/fault_hook.hpp) exists only
+# for the fault tests: a clinical build configures -DREHAB_FAULT_INJECTION=OFF, and then no
+# service offers --fault-hook (it is an unknown flag) and the fault tests are not built.
+option(REHAB_FAULT_INJECTION "Build the fault-injection hook the fault tests use" ON)
 set(REHAB_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH
     "Folder holding the shared test data (data/emg, data/fis)")
 

@@ -11,4 +11,5 @@ if(TARGET rehab_idl)
   target_include_directories(rehab_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(rehab_common PUBLIC rehab_config rehab_idl spdlog::spdlog Threads::Threads
                         PRIVATE OpenSSL::Crypto rehab_warnings)
+  target_compile_definitions(rehab_common PRIVATE REHAB_FAULT_INJECTION=$<BOOL:${REHAB_FAULT_INJECTION}>)
 endif()

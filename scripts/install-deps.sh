@@ -17,7 +17,8 @@ packages=(
   libboost-dev libssl-dev
 )
 # The console's browser tests drive Debian's Chromium (no browser download).
-[ "${1:-}" = "--with-test-tools" ] && packages+=(chromium)
+# and hygiene.format checks the C++ formatting with Debian 12's clang-format.
+[ "${1:-}" = "--with-test-tools" ] && packages+=(chromium clang-format-14 gdb)
 command -v node > /dev/null 2>&1 || packages+=(nodejs)
 command -v npm > /dev/null 2>&1 || packages+=(npm)
 

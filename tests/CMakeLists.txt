@@ -8,3 +8,6 @@ foreach(area IN LISTS _rehab_test_areas)
     add_subdirectory(${area})
   endif()
 endforeach()
+
+# Every C++ file formatted as .clang-format says (scripts/check-format.sh --fix formats them).
+add_test(NAME hygiene.format COMMAND ${CMAKE_SOURCE_DIR}/scripts/check-format.sh)

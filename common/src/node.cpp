@@ -60,9 +60,11 @@ void add_service_options(cli::ArgParser& args, bool config_required) {
       "--replay",
       "join the replay partition replay:<bed> (a replayed recording, `rehab replay`) instead\n"
       "of the live bed's");
+#if REHAB_FAULT_INJECTION
   args.option("--fault-hook", "SPEC",
               "fault tests only (fault_hook.hpp): delay_ms=N|corrupt=nan|range|device_fault"
               "[,topics=T1+T2][,armed]; SIGUSR1 arms, SIGUSR2 disarms");
+#endif
 }
 
 void add_security_options(cli::ArgParser& args) {
@@ -97,7 +99,9 @@ void check_service_options(const cli::ArgParser& args) {
   if (const auto list = args.get("--cpus"); !list.empty()) {
     parse_cpu_list(list, static_cast<int>(std::max(1L, ::sysconf(_SC_NPROCESSORS_CONF))));
   }
+#if REHAB_FAULT_INJECTION
   if (const auto hook = args.get("--fault-hook"); !hook.empty()) fault::parse_spec(hook);
+#endif
   if (args.get_flag("--insecure") && (args.has("--security") || args.has("--identity"))) {
     throw cli::UsageError("--insecure excludes --security and --identity");
   }
@@ -130,12 +134,14 @@ dds::ParticipantOptions participant_options(const cli::ArgParser& args,
   o.profile = args.get("--dds-profile");
   o.name = service + "@" + o.bed_id;
   o.no_shared_memory = args.get_flag("--no-shared-memory");
+#if REHAB_FAULT_INJECTION
   if (const auto hook = args.get("--fault-hook"); !hook.empty()) {
     const auto spec = fault::parse_spec(hook);
     fault::install(spec);
     spdlog::warn("{}: fault hook installed: {} ({})", service, hook,
                  spec.armed ? "armed" : "disarmed until SIGUSR1");
   }
+#endif
   return o;
 }
 

@@ -441,6 +441,28 @@ function referenceSafe(wallMs) {
   return { safe_ms: Math.max(stim.wall, robot.wall) - wallMs, age_ms: Math.max(stim.wall - stim.ts / 1e6, robot.wall - robot.ts / 1e6) };
 }
 
+// Starts counting a page's main-thread time (CDP Performance domain); the function returned stops
+// and gives the percentages of wall time busy in tasks, script, layout and style since the start.
+async function mainThreadMeter(page) {
+  try {
+    const cdp = await page.context().newCDPSession(page);
+    await cdp.send('Performance.enable', { timeDomain: 'threadTicks' });
+    const read = async () => Object.fromEntries((await cdp.send('Performance.getMetrics')).metrics.map((m) => [m.name, m.value]));
+    const a = await read();
+    const t0 = Date.now();
+    return async () => {
+      try {
+        const b = await read();
+        const seconds = (Date.now() - t0) / 1000;
+        const pct = (k) => (100 * ((b[k] || 0) - (a[k] || 0))) / seconds;
+        await cdp.detach();
+        return { seconds, busy_pct: pct('TaskDuration'), script_pct: pct('ScriptDuration'), layout_pct: pct('LayoutDuration'),
+          style_pct: pct('RecalcStyleDuration') };
+      } catch (e) { return null; }
+    };
+  } catch (e) { note(`main-thread meter: ${e.message.split('\n')[0]}`); return null; }
+}
+
 // The same in chromium without the console's page: a WebSocket opened from a same-origin document
 // holding nothing else (/api/health); tells the page's own cost from the browser's.
 const bare = { page: null, context: null };
@@ -640,6 +662,9 @@ async function estops(p) {
   await startReference();
   await startBare(p.context.browser());
   const e = (result.estop = { clicks: [], keys: [], target_p99_ms: TARGET_P99_MS });
+  // What each page's main thread costs while the clicks run (Chromium's own counters, over the same
+  // seconds, for the console's page and the bare viewer): a frame's receipt waits for that work.
+  const costs = await Promise.all([mainThreadMeter(page), bare.page ? mainThreadMeter(bare.page) : null]);
   // One stop, then back to a running repetition through the page's controls; a fault on the way
   // (a stalled host) is reset and resumed and reported (browser_test.py checks the evidence).
   const cycle = async (label, act) => {
@@ -708,6 +733,14 @@ async function estops(p) {
     bare_p50_ms: percentile(e.clicks.filter((f) => f.bare).map((f) => f.bare.safe_ms), 50),
     bare_p99_ms: percentile(e.clicks.filter((f) => f.bare).map((f) => f.bare.safe_ms), 99),
   });
+  const [pageCost, bareCost] = await Promise.all(costs.map((m) => (m ? m() : null)));
+  e.main_thread = { page: pageCost, bare: bareCost };
+  if (pageCost) {
+    note(`the page's main thread during the clicks: busy ${fmt(pageCost.busy_pct)} % of ${fmt(pageCost.seconds)} s ` +
+      `(script ${fmt(pageCost.script_pct)} %, layout ${fmt(pageCost.layout_pct)} %, style ${fmt(pageCost.style_pct)} %)` +
+      (bareCost ? `; the bare viewer's ${fmt(bareCost.busy_pct)} % (script ${fmt(bareCost.script_pct)} %): ` +
+        `the page costs ${fmt(pageCost.busy_pct / Math.max(bareCost.busy_pct, 0.01), 2)}× the bare viewer` : ''));
+  }
   // Outside the stops: how old the status samples are when the page gets them while the session runs.
   e.running_age = await page.evaluate(() => {
     const P = window.__probe;

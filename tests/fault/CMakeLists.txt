@@ -22,9 +22,12 @@ add_test(NAME fault.estop_latched
          COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/estop_test.py --bin ${CMAKE_BINARY_DIR}/bin
                  --src ${CMAKE_SOURCE_DIR} --runs 2)
 set_tests_properties(fault.estop_latched PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
-# The per-service fault matrix, reduced: every fault kind and every service at least once, and a restarted coordinator continuing its session (10 cells,
-# about 40 s each); the full matrix (50 cells) is one command in tests/fault/README.md.
-add_test(NAME fault.matrix_reduced
-         COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fault_matrix.py --bin ${CMAKE_BINARY_DIR}/bin
-                 --src ${CMAKE_SOURCE_DIR} --cells reduced --json ${CMAKE_BINARY_DIR}/fault_matrix_reduced.json)
-set_tests_properties(fault.matrix_reduced PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+# The matrix injects faults through the hook: not in a build without it (REHAB_FAULT_INJECTION=OFF).
+if(REHAB_FAULT_INJECTION)
+  # The per-service fault matrix, reduced: every fault kind and every service at least once, and a restarted coordinator continuing its session (10 cells,
+  # about 40 s each); the full matrix (50 cells) is one command in tests/fault/README.md.
+  add_test(NAME fault.matrix_reduced
+           COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fault_matrix.py --bin ${CMAKE_BINARY_DIR}/bin
+                   --src ${CMAKE_SOURCE_DIR} --cells reduced --json ${CMAKE_BINARY_DIR}/fault_matrix_reduced.json)
+  set_tests_properties(fault.matrix_reduced PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endif()

@@ -18,8 +18,10 @@ set_tests_properties(integration.single_host_session integration.launch_ctrl-c
 # Every executable answers --help (exit 0, a usage line) and refuses an unknown flag (exit 2).
 foreach(exe rehab plant_simulator sensor_gateway feature_service fuzzy_inference aan_coordinator
             robot_bridge stimulator_bridge session_recorder remote_relay)
-  add_test(NAME integration.help_${exe} COMMAND ${CMAKE_BINARY_DIR}/bin/${exe} --help)
-  set_tests_properties(integration.help_${exe} PROPERTIES PASS_REGULAR_EXPRESSION "usage: ")
+  # Both: exit status 0 and a usage line (PASS_REGULAR_EXPRESSION alone would ignore the status).
+  add_test(NAME integration.help_${exe}
+           COMMAND sh -c "out=$(\"$0\" --help) || { echo \"--help exited with $?\"; exit 1; }; case \"$out\" in *'usage: '*) echo ok ;; *) echo \"no usage line in: $out\"; exit 1 ;; esac"
+                   ${CMAKE_BINARY_DIR}/bin/${exe})
   add_test(NAME integration.unknown_flag_${exe}
            COMMAND sh -c "\"$0\" --no-such-flag; test $? -eq 2" ${CMAKE_BINARY_DIR}/bin/${exe})
 endforeach()

@@ -24,10 +24,49 @@ nlohmann::json to_json(const AuditRecord& r) {
 AuditLog::AuditLog(const std::string& file) : file_(file) {
   fd_ = ::open(file.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0600);
   if (fd_ < 0) throw std::runtime_error("audit file " + file + ": " + std::strerror(errno));
+  syncer_ = std::thread([this] { sync_loop(); });
 }
 
 AuditLog::~AuditLog() {
-  if (fd_ >= 0) ::close(fd_);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  syncer_.join();  // its last round fsyncs every line appended before
+  ::close(fd_);
+}
+
+void AuditLog::sync_loop() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  for (;;) {
+    cv_.wait(lock, [&] { return stopping_ || synced_ < written_; });
+    if (synced_ == written_ && stopping_) return;
+    const auto upto = written_;
+    lock.unlock();
+    // Outside the lock: appends go on while the disk works; one fsync covers all lines before it.
+    const int rc = ::fsync(fd_);
+    const int err = errno;
+    lock.lock();
+    if (rc != 0) {
+      error_ = file_ + ": fsync: " + std::strerror(err);
+      sync_failed_ = true;
+      if (stopping_) return;
+    } else {
+      synced_ = upto;
+    }
+    cv_.notify_all();
+    if (rc != 0)
+      cv_.wait_for(lock, std::chrono::milliseconds(200));  // not a busy loop on a failing disk
+  }
+}
+
+bool AuditLog::sync() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const auto want = written_;
+  const bool failed_before = sync_failed_;
+  cv_.wait(lock, [&] { return synced_ >= want || (sync_failed_ && !failed_before) || stopping_; });
+  return synced_ >= want;
 }
 
 bool AuditLog::append(const AuditRecord& r) {
@@ -45,11 +84,12 @@ bool AuditLog::append(const AuditRecord& r) {
     }
     done += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd_) != 0) {
-    error_ = file_ + ": fsync: " + std::strerror(errno);
+  ++written_;
+  cv_.notify_all();
+  if (sync_failed_) {
+    sync_failed_ = false;  // said once per failure
     return false;
   }
-  ++written_;
   return true;
 }
 
@@ -61,6 +101,11 @@ std::string AuditLog::error() const {
 std::uint64_t AuditLog::written() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return written_;
+}
+
+std::uint64_t AuditLog::synced() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return synced_;
 }
 
 }  // namespace rehab::console

@@ -19,32 +19,36 @@ std::int64_t steady_ns() {
       .count();
 }
 
-// What the page gets of each topic: decoded samples, thinned or not, must-arrive or not.
+// What the page gets of each topic: decoded samples, thinned (to at most one per `thin_ms`, the
+// latest; 0: every sample) or not, must-arrive or not. Every message costs the page's main thread
+// (it parses and dispatches each), and what it waits on delays the frame behind it: the health card
+// and the commands' lines need no more than these rates.
 struct PagePolicy {
   const char* topic;
-  bool thin;
+  int thin_ms;
   bool critical;
 };
 const PagePolicy kPage[] = {
-    {"rehab/session/state", true, false},
-    {"rehab/session/events", false, true},
-    {"rehab/session/outcome", false, true},
-    {"rehab/session/calibration", false, true},
-    {"rehab/emg/features", true, false},
-    {"rehab/emg/triggers", false, true},
-    {"rehab/emg/rest_calibration", false, true},
-    {"rehab/pain/estimate", true, false},
+    {"rehab/session/state", 33, false},
+    {"rehab/session/events", 0, true},
+    {"rehab/session/outcome", 0, true},
+    {"rehab/session/calibration", 0, true},
+    {"rehab/emg/features", 33, false},
+    {"rehab/emg/triggers", 0, true},
+    {"rehab/emg/rest_calibration", 0, true},
+    {"rehab/pain/estimate", 33, false},
     // The actuators' statuses are thinned like the rest, except a status whose safe-state fields
     // (armed, latched, every channel at 0, robot mode) changed: that one is sent at once, so what
     // the therapist sees after an emergency stop never waits for a display slot.
-    {"rehab/robot/joint_state", true, false},
-    {"rehab/robot/status", true, false},
-    {"rehab/stim/status", true, false},
-    {"rehab/stim/command", true, false},
-    {"rehab/robot/command", true, false},
-    {"rehab/safety/events", false, true},
-    {"rehab/safety/estop", false, true},
-    {"rehab/health/heartbeat", false, false},
+    {"rehab/robot/joint_state", 33, false},
+    {"rehab/robot/status", 33, false},
+    {"rehab/stim/status", 33, false},
+    {"rehab/stim/command", 100, false},
+    {"rehab/robot/command", 100, false},
+    {"rehab/safety/events", 0, true},
+    {"rehab/safety/estop", 0, true},
+    // Per service; a heartbeat whose state or detail changed goes at once.
+    {"rehab/health/heartbeat", 500, false},
 };
 
 }  // namespace
@@ -54,7 +58,7 @@ struct Hub::TopicInfo {
   std::string schema;
   std::unique_ptr<mcap::CdrDecoder> decoder;
   bool page = false;
-  bool thin = false;
+  std::chrono::milliseconds thin{0};  // 0: not thinned
   bool critical = false;
   std::uint64_t decode_errors = 0;
 };
@@ -73,7 +77,7 @@ Hub::Hub(HubOptions options, std::shared_ptr<spdlog::logger> log)
     for (const auto& p : kPage) {
       if (std::string(p.topic) == spec->name) {
         info->page = true;
-        info->thin = p.thin;
+        info->thin = std::chrono::milliseconds(p.thin_ms);
         info->critical = p.critical;
       }
     }
@@ -211,8 +215,17 @@ void Hub::add_reader(const topics::TopicSpec& spec) {
           urgent = fresh || it->second != sig;
           it->second = sig;
         }
+        std::string subkey;
+        if constexpr (std::is_same_v<T, msg::Heartbeat>) {
+          subkey = s.service();
+          const auto sig = std::to_string(static_cast<int>(s.state())) + "|" + s.detail();
+          std::lock_guard<std::mutex> lock(mutex_);
+          auto [it, fresh] = health_signature_.try_emplace(s.bed_id() + "|" + subkey, sig);
+          urgent = fresh || it->second != sig;
+          it->second = sig;
+        }
         on_cdr(*info->spec, *info, s.bed_id(), st->payload.data, st->payload.length,
-               s.source_timestamp_ns(), received, urgent);
+               s.source_timestamp_ns(), received, urgent, subkey);
       }},
       options_.all_beds);
   readers_.push_back(std::shared_ptr<dds::Reader<T>>(std::move(reader)));
@@ -238,7 +251,7 @@ std::uint32_t Hub::channel_for(const std::string& bed, TopicInfo& info) {
 
 void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed,
                  const std::uint8_t* data, std::size_t size, std::int64_t t_ns,
-                 std::int64_t received_ns, bool urgent) {
+                 std::int64_t received_ns, bool urgent, const std::string& subkey) {
   std::vector<std::shared_ptr<Client>> foxglove;
   bool watched = false;
   std::uint32_t channel = 0;
@@ -254,12 +267,12 @@ void Hub::on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::stri
         watched = watched || (c->watched && *c->watched == bed);
       }
     }
-    if (watched && info.thin) {
-      const auto key = bed + "|" + spec.name;
+    if (watched && info.thin.count() > 0) {
+      const auto key = bed + "|" + spec.name + (subkey.empty() ? "" : "|" + subkey);
       if (urgent) {
         thinned_.erase(key);  // this one is newer than a pending one, and goes now
         thinner_.sent(key, std::chrono::steady_clock::now());
-      } else if (!thinner_.offer(key, std::chrono::steady_clock::now())) {
+      } else if (!thinner_.offer(key, std::chrono::steady_clock::now(), info.thin)) {
         auto& slot = thinned_[key];
         slot.first = &info;
         slot.second.assign(data, data + size);

@@ -351,8 +351,14 @@ std::optional<nlohmann::json> EmgDecimator::on_frame(const msg::EmgFrame& f) {
 }
 
 bool Thinner::offer(const std::string& key, Clock::time_point now) {
+  return offer(key, now, period_);
+}
+
+bool Thinner::offer(const std::string& key, Clock::time_point now,
+                    std::chrono::milliseconds period) {
   auto& s = slots_[key];
-  if (now - s.last >= period_) {
+  s.period = period;
+  if (now - s.last >= period) {
     s.last = now;
     s.pending = false;
     return true;
@@ -363,6 +369,7 @@ bool Thinner::offer(const std::string& key, Clock::time_point now) {
 
 void Thinner::sent(const std::string& key, Clock::time_point now) {
   auto& s = slots_[key];
+  if (s.period.count() == 0) s.period = period_;
   s.last = now;
   s.pending = false;
 }
@@ -370,7 +377,7 @@ void Thinner::sent(const std::string& key, Clock::time_point now) {
 std::vector<std::string> Thinner::due(Clock::time_point now) {
   std::vector<std::string> out;
   for (auto& [key, s] : slots_) {
-    if (s.pending && now - s.last >= period_) {
+    if (s.pending && now - s.last >= s.period) {
       s.pending = false;
       s.last = now;
       out.push_back(key);

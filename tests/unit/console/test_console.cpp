@@ -292,6 +292,12 @@ TEST(ConsoleProtocol, ThinnerSendsAtMostOncePerPeriodAndTheLatestWhenDue) {
   EXPECT_TRUE(t.due(t0 + std::chrono::milliseconds(40)).empty());
   EXPECT_FALSE(t.offer("s", t0 + std::chrono::milliseconds(40)));
   EXPECT_TRUE(t.offer("s", t0 + std::chrono::milliseconds(46)));
+  // A key with a period of its own (a service's heartbeats: 500 ms) is held that long.
+  const auto hb = std::chrono::milliseconds(500);
+  EXPECT_TRUE(t.offer("hb", t0, hb));
+  EXPECT_FALSE(t.offer("hb", t0 + std::chrono::milliseconds(100), hb));
+  EXPECT_TRUE(t.due(t0 + std::chrono::milliseconds(400)).empty());
+  EXPECT_EQ(t.due(t0 + std::chrono::milliseconds(501)), std::vector<std::string>{"hb"});
 }
 
 TEST(ConsoleFoxglove, MessageFrameLayoutAndRequests) {
@@ -342,6 +348,8 @@ TEST(ConsoleAudit, AppendsOneJsonLinePerRecordAndKeepsWhatWasThere) {
     a.text = std::string("refused: \xff not UTF-8");  // a viewer's bytes never break the file
     ASSERT_TRUE(log.append(a)) << log.error();
     EXPECT_EQ(log.written(), 2u);
+    ASSERT_TRUE(log.sync()) << log.error();  // the syncing thread's fsync covered both
+    EXPECT_EQ(log.synced(), 2u);
   }
   {
     AuditLog again(file);  // appends
@@ -365,6 +373,17 @@ TEST(ConsoleAudit, AppendsOneJsonLinePerRecordAndKeepsWhatWasThere) {
   EXPECT_EQ(records[2]["command"], "estop");
   EXPECT_FALSE(records[2].contains("value"));
   ::unlink(file.c_str());
+}
+
+TEST(ConsoleAudit, AFailedWriteIsSaidAndNamesTheFile) {
+  AuditLog log("/dev/full");  // every write: ENOSPC
+  AuditRecord r;
+  r.event = "request";
+  r.command = "estop";
+  EXPECT_FALSE(log.append(r));
+  EXPECT_NE(log.error().find("/dev/full: write: No space left on device"), std::string::npos)
+      << log.error();
+  EXPECT_EQ(log.written(), 0u);
 }
 
 TEST(ConsoleAudit, AFileThatCannotBeOpenedIsNamed) {

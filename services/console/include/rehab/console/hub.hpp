@@ -91,7 +91,7 @@ class Hub {
   void add_reader(const topics::TopicSpec& spec);
   void on_cdr(const topics::TopicSpec& spec, TopicInfo& info, const std::string& bed,
               const std::uint8_t* data, std::size_t size, std::int64_t t_ns,
-              std::int64_t received_ns, bool urgent = false);
+              std::int64_t received_ns, bool urgent = false, const std::string& subkey = {});
   void send_page_sample(TopicInfo& info, const std::string& bed,
                         const std::vector<std::uint8_t>& cdr, std::int64_t t_ns,
                         std::int64_t received_ns);
@@ -128,6 +128,8 @@ class Hub {
   Thinner thinner_{std::chrono::milliseconds(33)};
   std::map<std::string, std::uint32_t>
       safety_signature_;  // bed|topic → the actuator's last safe-state fields
+  std::map<std::string, std::string>
+      health_signature_;  // bed|service → its last heartbeat's state|detail
   std::map<std::string, std::pair<TopicInfo*, std::vector<std::uint8_t>>>
       thinned_;  // key → latest sample
   std::map<std::string, std::int64_t> thinned_t_;

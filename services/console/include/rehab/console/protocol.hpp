@@ -129,8 +129,10 @@ class Thinner {
  public:
   using Clock = std::chrono::steady_clock;
   explicit Thinner(std::chrono::milliseconds period) : period_(period) {}
-  // True: send now. False: kept as the key's pending sample (replacing an older one).
+  // True: send now. False: kept as the key's pending sample (replacing an older one). `period`:
+  // this key's own (the constructor's when not given).
   bool offer(const std::string& key, Clock::time_point now);
+  bool offer(const std::string& key, Clock::time_point now, std::chrono::milliseconds period);
   // A sample of `key` sent now outside the thinning (a change that must not wait): the period
   // starts again and nothing older is pending.
   void sent(const std::string& key, Clock::time_point now);
@@ -141,6 +143,7 @@ class Thinner {
   std::chrono::milliseconds period_;
   struct Slot {
     Clock::time_point last{};
+    std::chrono::milliseconds period{0};
     bool pending = false;
   };
   std::map<std::string, Slot> slots_;
