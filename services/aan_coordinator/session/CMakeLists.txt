@@ -10,3 +10,10 @@ add_library(rehab_session STATIC
   src/input_watch.cpp)
 target_include_directories(rehab_session PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rehab_session PUBLIC rehab_config PRIVATE rehab_warnings)
+
+# rehab_session_commands: the session's outputs as the bridges' commands (the IDL's types): the one
+# mapping the coordinator node, the validation rig and the closed-loop test share.
+if(TARGET rehab_idl)
+  add_library(rehab_session_commands STATIC src/commands.cpp)
+  target_link_libraries(rehab_session_commands PUBLIC rehab_session rehab_idl PRIVATE rehab_warnings)
+endif()

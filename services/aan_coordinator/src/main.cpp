@@ -24,15 +24,19 @@
 #include "rehab/common/access.hpp"
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
+#include "rehab/session/commands.hpp"
 #include "rehab/session/input_watch.hpp"
 #include "rehab/session/session.hpp"
 
 namespace rehab {
 namespace {
 
+using session::to_msg;  // the robot's and the stimulator's modes (commands.hpp)
+
 struct CoordinatorConfig {
   std::string session_file;
   double robot_max_speed = 0;  // m/s at speed_fraction 1 (the robot bridge's joint 0 max_speed)
+  double path_scale = 1;       // end-effector m per unit of joint 0 (the robot bridge's path_scale)
   std::vector<std::string> required_services;
   double service_timeout_s = 0;  // heartbeat silence that counts as a lost service
   double arm_window_s = 0;       // how long commands carry arm=true after start/resume/reset
@@ -47,6 +51,7 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   CoordinatorConfig c;
   c.session_file = config::resolve_relative(file, root.string("session"));
   c.robot_max_speed = root.number("robot_max_speed", 1e-6, 10);
+  c.path_scale = root.optional_number("path_scale", 1e-6, 10).value_or(1.0);
   c.required_services = root.strings("required_services", 0, 16);
   // An empty list would switch the watchdog off without a word.
   if (c.required_services.empty()) {
@@ -77,38 +82,6 @@ CoordinatorConfig load_coordinator_config(const std::string& file) {
   }
   root.finish();
   return c;
-}
-
-msg::RobotMode to_msg(session::RobotMode m) {
-  switch (m) {
-    case session::RobotMode::kHold:
-      return msg::ROBOT_HOLD;
-    case session::RobotMode::kResist:
-      return msg::ROBOT_RESIST;
-    case session::RobotMode::kAssist:
-      return msg::ROBOT_ASSIST;
-    case session::RobotMode::kReturnToStart:
-      return msg::ROBOT_RETURN_TO_START;
-    case session::RobotMode::kSafe:
-      return msg::ROBOT_SAFE;
-  }
-  return msg::ROBOT_HOLD;
-}
-
-msg::StimMode to_msg(session::StimMode m) {
-  switch (m) {
-    case session::StimMode::kOff:
-      return msg::STIM_OFF;
-    case session::StimMode::kFes:
-      return msg::STIM_FES;
-    case session::StimMode::kPainRelief:
-      return msg::STIM_PAIN_RELIEF;
-    case session::StimMode::kMassage:
-      return msg::STIM_MASSAGE;
-    case session::StimMode::kRelax:
-      return msg::STIM_RELAX;
-  }
-  return msg::STIM_OFF;
 }
 
 msg::StimActivation to_msg(session::StimActivation a) {
@@ -647,7 +620,9 @@ int run(int argc, char** argv) {
   session::SessionInputs inputs;
   bool robot_armed = false, stim_armed = false;
   bool was_armed_once = false, stim_was_armed_once = false;
-  double arm_until = -1;
+  session::ArmWindow arm_window(cfg.arm_window_s);
+  const session::CommandMapping mapping{scfg.uses_path, scfg.uses_joints, cfg.robot_max_speed,
+                                        cfg.path_scale, session::kJointCount};
   std::map<std::string, std::pair<SteadyClock::time_point, msg::HealthState>> services;
   std::string watchdog_reason;
   // The process (host, pid) each service's heartbeats came from, and the services seen restarted
@@ -791,42 +766,12 @@ int run(int argc, char** argv) {
     inputs.t_s = t;
     sess.update(inputs);
     const auto& out = sess.outputs();
-    const bool arm = t <= arm_until;
+    const bool arm = arm_window.arm(t);
     rc.source_timestamp_ns(0);
-    rc.mode(to_msg(out.robot.mode));
-    rc.target_position(
-        {scfg.uses_path ? out.robot.target_position_m : out.robot.target_angle_rad[0]});
-    if (scfg.uses_joints) {
-      // A joint the exercise does not use stays where it is.
-      std::vector<double> targets(session::kJointCount);
-      for (std::size_t j = 0; j < session::kJointCount; ++j) {
-        targets[j] =
-            out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : inputs.joint_angle_rad[j];
-      }
-      rc.target_position(targets);
-    }
-    const double speed = scfg.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
-    rc.speed_fraction(std::clamp(speed / cfg.robot_max_speed, 0.0, 1.0));
-    rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
-    rc.arm(arm);
-    rc.repetition(static_cast<std::uint32_t>(out.repetition));
+    session::fill_robot_command(out, mapping, inputs.joint_angle_rad, arm, rc);
     sc.source_timestamp_ns(0);
-    sc.mode(to_msg(out.stimulation.mode));
-    sc.channels().clear();
-    for (std::size_t i = 0; i < out.stimulation.channels.size(); ++i) {
-      const auto& ch = out.stimulation.channels[i];
-      if (!ch.enabled) continue;
-      msg::StimChannel m;
-      m.channel(static_cast<std::uint16_t>(i));
-      m.amplitude(ch.amplitude_ma);
-      m.frequency_hz(ch.frequency_hz);
-      m.pulse_width_us(ch.pulse_width_us);
-      sc.channels().push_back(m);
-    }
-    sc.arm(arm);
-    sc.repetition(static_cast<std::uint32_t>(out.repetition));
+    session::fill_stim_command(out, arm, sc);
     sc.cause_timestamp_ns(cause_ns);
-    sc.amplitude_unit(msg::AMPLITUDE_MA);  // the session's amplitudes are in mA (amplitude_ma)
     // The stimulation command first: it is what an EMG-driven decision changes.
     stim_writer->write(sc);
     robot_writer->write(rc);
@@ -1023,11 +968,8 @@ int run(int argc, char** argv) {
         log->info(
             "command {} from {}: {}{}", session::to_string(cmd->kind), by,
             result.accepted ? "accepted" : "rejected: ", result.accepted ? "" : result.reason);
-        if (result.accepted && (cmd->kind == session::CommandKind::kStart ||
-                                cmd->kind == session::CommandKind::kResume ||
-                                cmd->kind == session::CommandKind::kCalibrate)) {
-          arm_until = t + cfg.arm_window_s;  // an explicit therapist action arms the bridges
-        }
+        // An explicit therapist action (start, resume, calibrate) arms the bridges.
+        if (result.accepted) arm_window.on_accepted(cmd->kind, t);
       }});
 
   msg::SessionState st;
@@ -1113,12 +1055,12 @@ int run(int argc, char** argv) {
              "robot_bridge joint state not finite (fault)");
       }
       // A bridge that disarmed on its own (it lost our commands) must be re-armed explicitly.
-      if (was_armed_once && !robot_armed && t > arm_until + 0.2) {
+      if (was_armed_once && !robot_armed && t > arm_window.until_s() + 0.2) {
         lose(msg::SAFETY_SERVICE_FAULT, "robot_bridge", "robot bridge disarmed itself");
       }
       // So must a stimulator that switched off on its own (e.g. a device fault): FES would be
       // believed on while there is none.
-      if (stim_was_armed_once && !stim_armed && t > arm_until + 0.2) {
+      if (stim_was_armed_once && !stim_armed && t > arm_window.until_s() + 0.2) {
         lose(msg::SAFETY_SERVICE_FAULT, "stimulator_bridge", "stimulator bridge disarmed itself");
       }
     }

@@ -19,7 +19,7 @@ add_library(rehab_validation STATIC
   src/oscs.cpp)
 target_include_directories(rehab_validation PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rehab_validation
-  PUBLIC rehab_session rehab_plant rehab_dsp rehab_robot nlohmann_json::nlohmann_json
+  PUBLIC rehab_session_commands rehab_plant rehab_dsp rehab_robot nlohmann_json::nlohmann_json
   PRIVATE rehab_warnings)
 
 add_library(rehab_session_cli STATIC src/cli.cpp)

@@ -9,9 +9,9 @@ target_link_libraries(test_plant PRIVATE rehab_plant GTest::gtest_main rehab_war
 target_compile_definitions(test_plant PRIVATE PLANT_TEST_DEPLOY_DIR="${CMAKE_SOURCE_DIR}/deploy")
 gtest_discover_tests(test_plant TEST_PREFIX "plant." DISCOVERY_TIMEOUT 30)
 
-if(TARGET rehab_session AND TARGET rehab_dsp AND TARGET rehab_robot AND TARGET rehab_stim)
+if(TARGET rehab_session_commands AND TARGET rehab_dsp AND TARGET rehab_robot AND TARGET rehab_stim)
   add_executable(test_plant_closed_loop test_closed_loop.cpp)
-  target_link_libraries(test_plant_closed_loop PRIVATE rehab_plant rehab_session rehab_dsp rehab_robot
+  target_link_libraries(test_plant_closed_loop PRIVATE rehab_plant rehab_session_commands rehab_dsp rehab_robot
                         rehab_stim GTest::gtest_main rehab_warnings)
   target_compile_definitions(test_plant_closed_loop PRIVATE
     PLANT_TEST_DEPLOY_DIR="${CMAKE_SOURCE_DIR}/deploy"

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -20,6 +21,7 @@
 #include "rehab/dsp/trigger.hpp"
 #include "rehab/plant/plant.hpp"
 #include "rehab/robot/robot_bridge.hpp"
+#include "rehab/session/commands.hpp"
 #include "rehab/session/session.hpp"
 #include "rehab/stim/stim_bridge.hpp"
 
@@ -36,38 +38,6 @@ template <class T, class Loader>
 T load(const std::string& file, Loader loader) {
   const auto json = rehab::config::load_json_file(file);
   return loader(rehab::config::JsonObject(json, file));
-}
-
-msg::RobotMode to_msg(session::RobotMode m) {
-  switch (m) {
-    case session::RobotMode::kHold:
-      return msg::ROBOT_HOLD;
-    case session::RobotMode::kResist:
-      return msg::ROBOT_RESIST;
-    case session::RobotMode::kAssist:
-      return msg::ROBOT_ASSIST;
-    case session::RobotMode::kReturnToStart:
-      return msg::ROBOT_RETURN_TO_START;
-    case session::RobotMode::kSafe:
-      return msg::ROBOT_SAFE;
-  }
-  return msg::ROBOT_HOLD;
-}
-
-msg::StimMode to_msg(session::StimMode m) {
-  switch (m) {
-    case session::StimMode::kOff:
-      return msg::STIM_OFF;
-    case session::StimMode::kFes:
-      return msg::STIM_FES;
-    case session::StimMode::kPainRelief:
-      return msg::STIM_PAIN_RELIEF;
-    case session::StimMode::kMassage:
-      return msg::STIM_MASSAGE;
-    case session::StimMode::kRelax:
-      return msg::STIM_RELAX;
-  }
-  return msg::STIM_OFF;
 }
 
 rehab::plant::DriveMode to_drive(msg::RobotMode m) {
@@ -137,8 +107,10 @@ LoopResult run_session(const std::vector<std::string>& script, std::uint64_t see
 
   LoopResult result;
   const double tick = 0.01;  // the robot bridge's 100 Hz loop; session and velocity every 2nd tick
-  const double arm_window = 0.2;
-  double arm_until = -1;
+  session::ArmWindow arm_window(0.2);  // deploy/coordinator/main.json's arm_window_ms
+  const session::CommandMapping mapping{session_cfg.uses_path, session_cfg.uses_joints,
+                                        robot_max_speed, robot_cfg.path_scale,
+                                        robot_cfg.joints.size()};
   bool started = false;
   std::vector<float> emg;
   std::vector<double> filtered;
@@ -199,7 +171,7 @@ LoopResult run_session(const std::vector<std::string>& script, std::uint64_t see
       if (!started && trigger) {
         // The therapist starts once the trigger threshold is calibrated.
         EXPECT_TRUE(sess.command(t, session::Command::start()).accepted);
-        arm_until = t + arm_window;
+        arm_window.on_accepted(session::CommandKind::kStart, t);
         started = true;
       }
       session::SessionInputs in;
@@ -218,29 +190,16 @@ LoopResult run_session(const std::vector<std::string>& script, std::uint64_t see
       }
       sess.clear_events();
       const auto& out = sess.outputs();
-      const bool arm = t <= arm_until;
+      // The coordinator node's own mapping (commands.hpp).
+      const bool arm = arm_window.arm(t);
+      std::array<double, session::kJointCount> measured{};
+      measured[0] = reading.position[0];
       rc.sequence_number(++sequence);
-      rc.mode(to_msg(out.robot.mode));
-      rc.target_position({out.robot.target_position_m});
-      rc.speed_fraction(std::clamp(out.robot.path_speed_m_s / robot_max_speed, 0.0, 1.0));
-      rc.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
-      rc.arm(arm);
+      session::fill_robot_command(out, mapping, measured, arm, rc);
       std::string why;
       if (started) robot.on_command(rc, t, why);
       sc.sequence_number(sequence);
-      sc.mode(to_msg(out.stimulation.mode));
-      sc.channels().clear();
-      for (std::size_t i = 0; i < out.stimulation.channels.size(); ++i) {
-        const auto& ch = out.stimulation.channels[i];
-        if (!ch.enabled) continue;
-        msg::StimChannel m;
-        m.channel(static_cast<std::uint16_t>(i));
-        m.amplitude(ch.amplitude_ma);
-        m.frequency_hz(ch.frequency_hz);
-        m.pulse_width_us(ch.pulse_width_us);
-        sc.channels().push_back(m);
-      }
-      sc.arm(arm);
+      session::fill_stim_command(out, arm, sc);
       if (started) stim.on_command(sc, t, why);
       if (started && out.phase == session::Phase::kRunning && !robot.armed())
         result.robot_ever_unarmed_in_session = true;

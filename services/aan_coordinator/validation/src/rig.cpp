@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "rehab/session/commands.hpp"
+
 namespace rehab::validation {
 namespace {
 
@@ -27,22 +29,6 @@ plant::DriveMode to_drive_mode(msg::RobotMode m) {
   return plant::DriveMode::kHold;
 }
 
-msg::RobotMode to_msg(session::RobotMode m) {
-  switch (m) {
-    case session::RobotMode::kHold:
-      return msg::ROBOT_HOLD;
-    case session::RobotMode::kResist:
-      return msg::ROBOT_RESIST;
-    case session::RobotMode::kAssist:
-      return msg::ROBOT_ASSIST;
-    case session::RobotMode::kReturnToStart:
-      return msg::ROBOT_RETURN_TO_START;
-    case session::RobotMode::kSafe:
-      return msg::ROBOT_SAFE;
-  }
-  return msg::ROBOT_HOLD;
-}
-
 }  // namespace
 
 dsp::FilterChainConfig default_filter(const plant::PlantConfig& plant) {
@@ -60,7 +46,11 @@ dsp::FilterChainConfig default_filter(const plant::PlantConfig& plant) {
 }
 
 VirtualRig::VirtualRig(RigConfig config)
-    : cfg_(std::move(config)), plant_(cfg_.plant), filter_(cfg_.filter), bridge_(cfg_.robot) {
+    : cfg_(std::move(config)),
+      plant_(cfg_.plant),
+      filter_(cfg_.filter),
+      bridge_(cfg_.robot),
+      arm_window_(cfg_.arm_window_s) {
   const double fs = cfg_.plant.emg.sample_rate_hz;
   if (cfg_.filter.fs_hz != fs) {
     throw std::invalid_argument("rig: filter.fs_hz " + std::to_string(cfg_.filter.fs_hz) +
@@ -114,6 +104,7 @@ session::Session& VirtualRig::start_session(const session::SessionConfig& config
   blanking_ms_ = aan_like ? config.emg_trigger.blanking_s * 1000.0 : 0.0;
   pending_triggers_.clear();
   const auto result = session_->command(time_s(), session::Command::start());
+  if (result.accepted) arm_window_.on_accepted(session::CommandKind::kStart, time_s());
   if (!result.accepted) throw std::runtime_error("rig: session refused start: " + result.reason);
   return *session_;
 }
@@ -204,33 +195,29 @@ void VirtualRig::tick(const Hook& hook) {
 void VirtualRig::apply_demands(double t_s) {
   const auto& out = session_->outputs();
   const auto& sc = session_->config();
-  command_.sequence_number(++command_sequence_);
-  command_.mode(to_msg(out.robot.mode));
-  if (sc.uses_joints) {
-    std::vector<double> target(cfg_.robot.joints.size(), 0.0);
-    // A disabled joint stays at the device's start: the session's demand carries a target for
-    // every joint, enabled or not.
-    for (std::size_t j = 0; j < target.size() && j < session::kJointCount; ++j) {
-      target[j] = out.robot.joint_enabled[j] ? out.robot.target_angle_rad[j] : 0.0;
-    }
-    command_.target_position(target);
-  } else {
-    command_.target_position({out.robot.target_position_m / cfg_.robot.path_scale});
+  // The coordinator node's mapping (commands.hpp), with its arm window: what is validated here is
+  // what the running node commands.
+  const session::CommandMapping mapping{sc.uses_path, sc.uses_joints, cfg_.robot_max_speed,
+                                        cfg_.robot.path_scale, cfg_.robot.joints.size()};
+  const auto reading = read_device();
+  std::array<double, session::kJointCount> measured{};
+  for (std::size_t j = 0; j < measured.size() && j < reading.position.size(); ++j) {
+    measured[j] = reading.position[j];
   }
-  const double speed = sc.uses_path ? out.robot.path_speed_m_s : out.robot.joint_speed_rad_s;
-  command_.speed_fraction(std::clamp(speed / cfg_.robot_max_speed, 0.0, 1.0));
-  command_.resistance_fraction(std::clamp(out.robot.resistance_level, 0.0, 1.0));
-  command_.arm(true);
-  command_.repetition(static_cast<std::uint32_t>(out.repetition));
+  command_.sequence_number(++command_sequence_);
+  session::fill_robot_command(out, mapping, measured, arm_window_.arm(t_s), command_);
   std::string why;
   bridge_.on_command(command_, t_s, why);
   apply_setpoint(bridge_.update(t_s, read_device()));
 
-  for (std::size_t i = 0; i < stim_.size(); ++i) {
-    const auto& ch = out.stimulation.channels[i];
-    stim_[i].amplitude_ma = ch.enabled ? ch.amplitude_ma : 0.0;
-    stim_[i].frequency_hz = ch.enabled ? ch.frequency_hz : 0.0;
-    stim_[i].pulse_width_us = ch.enabled ? ch.pulse_width_us : 0.0;
+  session::fill_stim_command(out, arm_window_.arm(t_s), stim_command_);
+  for (auto& o : stim_) o = plant::StimChannelOutput{};
+  for (const auto& ch : stim_command_.channels()) {
+    if (ch.channel() >= stim_.size()) continue;
+    auto& o = stim_[ch.channel()];
+    o.amplitude_ma = ch.amplitude();
+    o.frequency_hz = ch.frequency_hz();
+    o.pulse_width_us = ch.pulse_width_us();
   }
   plant_.set_stimulation(stim_);
 }

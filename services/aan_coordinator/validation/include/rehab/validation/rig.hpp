@@ -12,8 +12,8 @@
 // - the robot bridge recomputes its drive setpoint every 10 ms (its 100 Hz loop) and on every
 // command;
 // - every 20 ms (50 Hz): end-effector position → differentiated → 10-sample moving average, then
-//   Session::update, then the demands become commands exactly as the coordinator node maps them
-//   (speed_fraction = speed / robot_max_speed, resistance_fraction = resistance level, stimulation
+//   Session::update, then the demands become commands through the coordinator node's own mapping
+//   (rehab/session/commands.hpp: targets, speed and resistance fractions, arm window, stimulation
 //   channel n → plant channel n-1);
 // - trigger threshold = mean + k·SD (k from the session's emg_trigger.k_sd) of the rectified
 // filtered
@@ -31,6 +31,7 @@
 #include "rehab/dsp/trigger.hpp"
 #include "rehab/plant/plant.hpp"
 #include "rehab/robot/robot_bridge.hpp"
+#include "rehab/session/commands.hpp"
 #include "rehab/session/session.hpp"
 
 namespace rehab::validation {
@@ -46,6 +47,7 @@ struct RigConfig {
   plant::PlantConfig plant;
   robot::RobotBridgeConfig robot;
   double robot_max_speed = 0.0;   // coordinator: path m/s (joint rad/s) at speed_fraction 1
+  double arm_window_s = 0.2;      // coordinator: arm_window_ms (deploy/coordinator/main.json)
   dsp::FilterChainConfig filter;  // fs_hz and channels must match plant.emg
   TriggerCalibration trigger;
   bool blanking = true;         // detector blanking of emg_trigger.blanking_s at repetition starts
@@ -119,6 +121,8 @@ class VirtualRig {
   std::vector<float> emg_raw_;
   std::vector<double> emg_frame_;
   msg::RobotCommand command_;
+  msg::StimulationCommand stim_command_;
+  session::ArmWindow arm_window_;
   plant::DriveCommand drive_;
   std::vector<plant::StimChannelOutput> stim_;
 };
