@@ -13,9 +13,10 @@ console idle), and each count of --viewers (default 1 and 10) of /ws watching th
   ratio           console / bed (target: below 0.25 with 10 viewers);
   console latency DDS sample received -> its WebSocket frame written, p50/p99: the console's own
                   measurement (GET /api/stats, over its last 4096 frames);
-  end to end      a heartbeat's source_timestamp_ns (CLOCK_REALTIME when its service wrote it) ->
-                  the viewer's receipt (same host, same clock), p50/p99 over every heartbeat
-                  sample every viewer received: DDS delivery + the console + the WebSocket.
+  end to end      a robot status's source_timestamp_ns (CLOCK_REALTIME when the bridge wrote it)
+                  -> the viewer's receipt (same host, same clock), p50/p99 over every robot
+                  status every viewer received: DDS delivery + the console's display thinning
+                  (the latest status at most every 33 ms) + the console + the WebSocket.
 Exit 0 when every figure was measured, 1 when one could not be (never on a figure's value).
 
 usage: console_bench.py BIN SRC [--seconds 20] [--viewers 1,10] [--json FILE]"""
@@ -84,7 +85,7 @@ def window(console, bed, token, seconds, n_viewers):
         r["kb_per_viewer_per_s"] = sum(v["bytes"] for v in res["viewers"]) / n_viewers / res["seconds"] / 1024
         r["dropped_notices"] = sum(v["droppedNotices"] for v in res["viewers"])
         r["viewers_closed"] = sum(1 for v in res["viewers"] if v["closed"] is not None)
-        r["e2e_heartbeats"] = len(lat)
+        r["e2e_samples"] = len(lat)
         r["e2e_p50_ms"] = cs.percentile(lat, 50)
         r["e2e_p99_ms"] = cs.percentile(lat, 99)
     return r
@@ -154,9 +155,9 @@ def main():
           (top["viewers"], ratio, "met" if ratio < 0.25 else "NOT met"))
     if a.json:
         json.dump({"bed": bed.bed, "windows": results, "ratio_top": ratio}, open(a.json, "w"), indent=1)
-    missing = [r["viewers"] for r in results if r["viewers"] and (not r.get("e2e_heartbeats") or "console_latency_p50_us" not in r)]
+    missing = [r["viewers"] for r in results if r["viewers"] and (not r.get("e2e_samples") or "console_latency_p50_us" not in r)]
     if missing or not all(r["bed_cores"] > 0 for r in results):
-        cs.fail("figures missing for the windows with %s viewers (no heartbeat sample received or no /api/stats)" % missing)
+        cs.fail("figures missing for the windows with %s viewers (no robot status received or no /api/stats)" % missing)
     return 0
 
 

@@ -2,8 +2,10 @@
 // (`ws` from tests/console/node_modules). Prints "ready" once every viewer has its hello and has
 // sent its watch, then counts until it reads "stop" on stdin (or SIGTERM), and prints one JSON
 // line: per viewer the messages and bytes received, `dropped` notices, and the end-to-end latency
-// of every heartbeat sample (its source_timestamp_ns, CLOCK_REALTIME when written, to the wall
-// clock at this client's receipt; same host, same clock).
+// of every robot status sample (its source_timestamp_ns, CLOCK_REALTIME when the robot bridge
+// wrote it, to the wall clock at this client's receipt; same host, same clock). The console sends
+// the latest status at most every 33 ms (docs/console.md), so that wait is part of the figure;
+// heartbeats, thinned to 500 ms, would measure the thinning.
 //
 // usage: node viewers.mjs URL_WS TOKEN BED N
 import { createRequire } from "node:module";
@@ -57,7 +59,7 @@ for (let i = 0; i < N; i++) {
     v.bytes += text.length;
     if (m.type === "sample") {
       v.samples++;
-      if (m.topic === "rehab/health/heartbeat" && m.data && m.data.source_timestamp_ns) {
+      if (m.topic === "rehab/robot/status" && m.data && m.data.source_timestamp_ns) {
         v.latenciesMs.push((t - Number(m.data.source_timestamp_ns)) / 1e6);
       }
     } else if (m.type === "emg") v.emg++;

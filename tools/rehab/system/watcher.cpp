@@ -291,6 +291,21 @@ std::map<std::string, msg::EndpointReport> SessionWatcher::endpoint_reports() co
 }
 
 bool SessionWatcher::release_estop(std::string& report) {
+  // Released once both bridges report it, in statuses stamped after the coordinator's answer. The
+  // readers come first: matched (and, under DDS Security, their crypto tokens exchanged) while the
+  // coordinator answers, not after it on a loaded host.
+  std::atomic<std::int64_t> since{0};
+  std::atomic<bool> stim_free{false}, robot_free{false};
+  auto stim_reader = participant_->make_reader<msg::StimulatorStatus>(
+      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
+        const auto t = since.load();
+        if (t != 0 && s.source_timestamp_ns() >= t && !s.estop_latched()) stim_free = true;
+      }});
+  auto robot_reader = participant_->make_reader<msg::RobotStatus>(
+      topics::kRobotStatus, {[&](const msg::RobotStatus& s, const auto&) {
+        const auto t = since.load();
+        if (t != 0 && s.source_timestamp_ns() >= t && !s.estop_latched()) robot_free = true;
+      }});
   // The bridges take a reset from their coordinator only: ask it.
   const auto answer =
       send_confirmed(msg::CMD_RELEASE_ESTOP, 0, msg::STIM_OFF, 3, std::chrono::seconds(3));
@@ -302,17 +317,7 @@ bool SessionWatcher::release_estop(std::string& report) {
     report = answer.text;
     return false;
   }
-  // Released once both bridges report it, in statuses stamped after the coordinator's answer.
-  const std::int64_t since = now_ns();
-  std::atomic<bool> stim_free{false}, robot_free{false};
-  auto stim_reader = participant_->make_reader<msg::StimulatorStatus>(
-      topics::kStimStatus, {[&](const msg::StimulatorStatus& s, const auto&) {
-        if (s.source_timestamp_ns() >= since && !s.estop_latched()) stim_free = true;
-      }});
-  auto robot_reader = participant_->make_reader<msg::RobotStatus>(
-      topics::kRobotStatus, {[&](const msg::RobotStatus& s, const auto&) {
-        if (s.source_timestamp_ns() >= since && !s.estop_latched()) robot_free = true;
-      }});
+  since = now_ns();
   const auto give_up = SteadyClock::now() + std::chrono::seconds(3);
   while (SteadyClock::now() < give_up && !(stim_free && robot_free)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
