@@ -51,6 +51,7 @@ void AuditLog::sync_loop() {
     if (rc != 0) {
       error_ = file_ + ": fsync: " + std::strerror(err);
       sync_failed_ = true;
+      ++sync_failures_;
       if (stopping_) return;
     } else {
       synced_ = upto;
@@ -64,8 +65,9 @@ void AuditLog::sync_loop() {
 bool AuditLog::sync() {
   std::unique_lock<std::mutex> lock(mutex_);
   const auto want = written_;
-  const bool failed_before = sync_failed_;
-  cv_.wait(lock, [&] { return synced_ >= want || (sync_failed_ && !failed_before) || stopping_; });
+  const auto failures_before = sync_failures_;
+  // Until the lines are on disk, or the next fsync fails (a failing disk is retried every 200 ms).
+  cv_.wait(lock, [&] { return synced_ >= want || sync_failures_ != failures_before || stopping_; });
   return synced_ >= want;
 }
 

@@ -64,7 +64,8 @@ class AuditLog {
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::string error_;
-  bool sync_failed_ = false;
+  bool sync_failed_ = false;         // since the last append said so
+  std::uint64_t sync_failures_ = 0;  // every failed fsync
   bool stopping_ = false;
   std::uint64_t written_ = 0;
   std::uint64_t synced_ = 0;
