@@ -88,9 +88,16 @@ std::vector<Role> make_roles() {
   r.push_back({"robot_bridge", Scope::kBed, true,
                service_publish({&kJointState, &kRobotStatus, &kSimRobotDrive}),
                service_subscribe({&kRobotCommand, &kEmergencyStop, &kSimRobotSensors})});
+  // The output stage of the plant only with the simulated backend (a real one drives a device):
+  // permitted, not required at start-up.
   r.push_back({"stimulator_bridge", Scope::kBed, true,
-               service_publish({&kStimStatus, &kSimStimOutput}),
+               service_publish({&kStimStatus}) + later({&kSimStimOutput}),
                service_subscribe({&kStimCommand, &kEmergencyStop, &kSessionCalibration})});
+  // The fake devices of the device-backend tests (tests/devices): each speaks a real device's
+  // protocol on a pseudo-terminal and drives the plant simulator's output stage with what it
+  // applies.
+  r.push_back({"fake_rehastim2", Scope::kBed, true, service_publish({&kSimStimOutput}),
+               service_subscribe({})});
   r.push_back({"session_recorder", Scope::kBed, true, service_publish({}),
                every_topic(true) + later({&kDiscoveryProbe})});
   // A therapist station of one bed (rehab session / estop, the launcher driving a session).

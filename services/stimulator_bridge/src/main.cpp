@@ -21,7 +21,6 @@ int run(int argc, char** argv) {
   const auto file = args.get("--config");
   const auto json = config::load_json_file(file);
   auto cfg = stim::load_stim_config(config::JsonObject(json, file));
-  const auto backend = json.value("backend", std::string());
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("stimulator_bridge", args.get("--log-level"));
   node::install_signal_handlers();
@@ -29,7 +28,11 @@ int run(int argc, char** argv) {
 
   dds::Participant participant(node::participant_options(args, "stimulator_bridge"));
   node::HealthReporter health(participant, "stimulator_bridge");
-  auto device = stim::make_stimulator(backend, participant);
+  auto device =
+      stim::make_stimulator(cfg, participant, [log, backend = cfg.backend](const std::string& l) {
+        const bool bad = l.rfind("device fault", 0) == 0 || l.rfind("link lost", 0) == 0;
+        log->log(bad ? spdlog::level::warn : spdlog::level::info, "{}: {}", backend, l);
+      });
   stim::StimBridgeCore core(cfg);
   dds::WriterBinding binding;  // the coordinator whose commands it takes (writer_binding.hpp)
   std::mutex mutex;

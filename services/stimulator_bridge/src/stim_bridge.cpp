@@ -26,7 +26,21 @@ ModeParameters load_mode(config::JsonObject o, const DeviceProfile& p) {
 StimBridgeConfig load_stim_config(config::JsonObject root) {
   StimBridgeConfig c;
   c.profile = device_profile(root.choice("profile", {"upper_limb_voltage", "current_controlled"}));
-  root.choice("backend", {"simulated"});
+  c.backend = root.choice("backend", {"simulated", "rehastim2"});
+  if (c.backend == "simulated" && root.has("device")) {
+    root.fail("device", "a device link is for a real backend, not \"simulated\"");
+  }
+  if (c.backend == "rehastim2") {
+    if (c.profile.amplitude_unit != "mA") {
+      root.fail("backend", "the RehaStim 2 is current-controlled: profile \"" + c.profile.name +
+                               "\" drives volts (take \"current_controlled\")");
+    }
+    auto dev = root.object("device");
+    c.device.port = dev.string("port");
+    if (c.device.port.empty()) dev.fail("port", "empty");
+    c.device.keepalive_s = dev.optional_number("keepalive_ms", 50, 400).value_or(400) / 1000.0;
+    dev.finish();
+  }
   c.amplitude_ceiling =
       root.numbers("amplitude_ceiling", 1, static_cast<std::size_t>(c.profile.channels), 0,
                    c.profile.max_amplitude);

@@ -1,5 +1,7 @@
 #include "rehab/stim/stimulator.hpp"
 
+#include "rehab/stim/rehastim2_stimulator.hpp"
+
 namespace rehab::stim {
 
 SimulatedStimulator::SimulatedStimulator(dds::Participant& participant)
@@ -29,10 +31,19 @@ bool SimulatedStimulator::fault(std::string& reason) {
   return true;
 }
 
-std::unique_ptr<Stimulator> make_stimulator(const std::string& backend,
-                                            dds::Participant& participant) {
-  if (backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
-  throw std::invalid_argument("unknown stimulator backend '" + backend + "'");
+std::unique_ptr<Stimulator> make_stimulator(const StimBridgeConfig& config,
+                                            dds::Participant& participant,
+                                            std::function<void(const std::string&)> log) {
+  if (config.backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
+  if (config.backend == "rehastim2") {
+    Rehastim2Options o;
+    o.port = config.device.port;
+    o.protocol.channels = config.profile.channels;
+    o.protocol.keepalive_s = config.device.keepalive_s;
+    o.log = std::move(log);
+    return std::make_unique<Rehastim2Stimulator>(std::move(o));
+  }
+  throw std::invalid_argument("unknown stimulator backend '" + config.backend + "'");
 }
 
 }  // namespace rehab::stim

@@ -44,7 +44,15 @@ struct ModeParameters {
   double frequency_hz = 0, pulse_width_us = 0, amplitude_fraction = 0;
 };
 
+// The real device's link ("device" in the configuration; only for a real backend).
+struct DeviceLink {
+  std::string port;          // serial port, e.g. /dev/ttyUSB0 (or a fake device's pty)
+  double keepalive_s = 0.4;  // RehaStim 2: at most a third of its 1.2 s watchdog
+};
+
 struct StimBridgeConfig {
+  std::string backend = "simulated";  // "simulated" or "rehastim2" (ScienceMode 2)
+  DeviceLink device;
   DeviceProfile profile;
   std::vector<double> amplitude_ceiling;  // per channel, the patient's maximum; 0 = channel unused
   double ramp_rate_per_s = 0;             // amplitude unit per second

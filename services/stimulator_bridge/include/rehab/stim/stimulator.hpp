@@ -2,6 +2,7 @@
 // stage, a real backend (e.g. a serial-protocol stimulator) implements the same call.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -37,7 +38,9 @@ class SimulatedStimulator : public Stimulator {
   dds::ChangeGate<sim::SimStimOutput> gate_{kLinkRefresh};
 };
 
-std::unique_ptr<Stimulator> make_stimulator(const std::string& backend,
-                                            dds::Participant& participant);
+// The backend the configuration names; `log` takes the backend's own log lines.
+std::unique_ptr<Stimulator> make_stimulator(const StimBridgeConfig& config,
+                                            dds::Participant& participant,
+                                            std::function<void(const std::string&)> log);
 
 }  // namespace rehab::stim
