@@ -134,9 +134,32 @@ def bad_config():
     print("PASS")
 
 
-def ctrl_c():
+# A safety stop of the coordinator's watchdog (its line in the launcher's output).
+WATCHDOG_STOP = re.compile(r"watchdog: (.*) — safety stop")
+
+
+def ctrl_c(attempts=3):
+    """Ctrl-C during a session stops every process, bridges after the services, the simulator last.
+    On this shared host the coordinator's watchdog may rightly stop the session before it starts
+    (e.g. a 20 Hz feature sample 11 ms late against the 60 ms input bound): then the situation this
+    test needs never arose, and the run is repeated (at most `attempts` runs), but only with the
+    watchdog's own safety stop in the output as the evidence."""
+    for attempt in range(1, attempts + 1):
+        lines = ctrl_c_run(attempt)
+        if lines is None:
+            return
+        stops = [m.group(1) for m in map(WATCHDOG_STOP.search, lines) if m]
+        print("run %d: the session did not start; the watchdog's stops: %s" % (attempt, stops or "none"))
+        if not stops or attempt == attempts:
+            it.fail("the session did not start:\n" + "\n".join(lines[-30:]))
+        print("note: run %d never reached the Ctrl-C under test; running again" % attempt)
+
+
+def ctrl_c_run(attempt):
+    """None when the run tested Ctrl-C (and passed); the launcher's lines when the session never
+    started."""
     tmp, dep_file = it.make_deployment(["voluntary"] * 12, os.path.join(it.DEPLOY, "sessions/main_hybrid.json"))
-    domain, bed = it.unique_domain_and_bed()
+    domain, bed = it.unique_domain_and_bed(7 * attempt)
     shm_before = it.shm_files()
     proc = subprocess.Popen([it.REHAB, "launch", dep_file, "--domain", str(domain), "--bed", bed],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -155,9 +178,15 @@ def ctrl_c():
 
     t = threading.Thread(target=reader, daemon=True)
     t.start()
-    if not started.wait(60):
-        os.killpg(proc.pid, signal.SIGKILL)
-        it.fail("the session did not start:\n" + "\n".join(lines[-30:]))
+    end = time.monotonic() + 60
+    while not started.wait(0.5) and proc.poll() is None and time.monotonic() < end:
+        pass
+    if not started.is_set():
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        t.join(5)
+        return lines
     time.sleep(2.0)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does to the foreground group
     try:
@@ -180,6 +209,7 @@ def ctrl_c():
         it.fail("new files in /dev/shm after Ctrl-C: %s" % sorted(left))
     print("ok: launcher exit %d, stop order %s, no process left, no new /dev/shm file" % (rc, order))
     print("PASS")
+    return None
 
 
 
