@@ -1,6 +1,6 @@
 // bench_devices: the time from the stimulator bridge's apply() to the fake device applying the
-// change, through the RehaStim 2 backend (its I/O thread, ScienceMode 2 framing, the pty), p50
-// and p99; and, measured in the same run as the baseline, the pty alone carrying the same frame
+// change, through each serial backend (its I/O thread, the protocol's framing, the pty), p50 and
+// p99; and, measured in the same run as the baseline, the pty alone carrying the same frame
 // from one end to the other. The device side runs in a thread of this process on the pty's master.
 #include <poll.h>
 
@@ -13,8 +13,10 @@
 
 #include "rehab/common/cli.hpp"
 #include "rehab/common/serial_port.hpp"
-#include "rehab/devices/fake_rehastim2.hpp"
-#include "rehab/stim/rehastim2_stimulator.hpp"
+#include "rehab/devices/fake_stimulator.hpp"
+#include "rehab/sciencemode/rehamove3_master.hpp"
+#include "rehab/sciencemode/rehastim2_master.hpp"
+#include "rehab/stim/serial_stimulator.hpp"
 
 namespace {
 using Clock = std::chrono::steady_clock;
@@ -36,81 +38,47 @@ double p(std::vector<double> v, double q) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  rehab::cli::ArgParser args("bench_devices",
-                             "Bridge command -> fake device applying it (RehaStim 2 backend on a\n"
-                             "pty), against the pty alone carrying the same frame.");
-  args.option("--samples", "N", "changes measured per case", std::string("200"));
-  if (!args.parse(argc, argv)) return 0;
-  const int n = std::stoi(args.get("--samples"));
-  if (n < 10 || n > 100000) {
-    std::fprintf(stderr, "bench_devices: --samples %d outside [10, 100000]\n", n);
-    return 2;
-  }
-
-  // Baseline: the frame of one update, slave end to master end.
-  std::vector<double> raw;
-  {
-    rehab::serial::Pty pty;
-    rehab::serial::Port port(pty.slave_path(), rehab::stim::Rehastim2Stimulator::kLine);
-    const auto frame = sm2::encode(
-        {1, 32, sm2::start_channel_list_data(std::vector<sm2::ChannelPulse>(8, {0, 250, 20}))});
-    std::uint8_t buf[256];
-    for (int i = 0; i < n; ++i) {
-      const auto t0 = Clock::now();
-      port.write_all(frame.data(), frame.size(), std::chrono::milliseconds(100));
-      std::size_t got = 0;
-      while (got < frame.size()) {
-        pollfd pf{pty.fd(), POLLIN, 0};
-        ::poll(&pf, 1, 100);
-        got += pty.read_some(buf, sizeof buf);
+// The backend on a pty with the fake device in a thread that notes when what it applies changes:
+// the time from apply() to that change, `n` times (alternately 20 and 21 mA on channel 1).
+std::vector<double> through(std::unique_ptr<rehab::sciencemode::StimProtocol> protocol,
+                            std::unique_ptr<rehab::devices::FakeStimulator> device,
+                            rehab::serial::Settings line, int n) {
+  std::vector<double> out_ms;
+  rehab::serial::Pty pty;
+  std::mutex mutex;
+  Clock::time_point changed_at{};
+  std::atomic<bool> stop{false};
+  std::thread dev([&] {
+    const auto t0 = Clock::now();
+    std::uint8_t buf[512];
+    while (!stop) {
+      pollfd pf{pty.fd(), POLLIN, 0};
+      ::poll(&pf, 1, 1);
+      std::lock_guard<std::mutex> lock(mutex);
+      const double now = std::chrono::duration<double>(Clock::now() - t0).count();
+      auto out = device->tick(now);
+      for (std::size_t k; (k = pty.read_some(buf, sizeof buf)) > 0;) {
+        const auto a = device->on_bytes(buf, k, now);
+        out.insert(out.end(), a.begin(), a.end());
       }
-      raw.push_back(ms(Clock::now() - t0));
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      if (device->take_changed()) changed_at = Clock::now();
+      pty.write_all(out.data(), out.size());
     }
-  }
-
-  // The backend: the fake device notes when what it applies changes.
-  std::vector<double> backend;
-  {
-    rehab::serial::Pty pty;
-    rehab::devices::FakeRehastim2 device;
-    std::mutex mutex;
-    Clock::time_point changed_at{};
-    std::atomic<bool> stop{false};
-    std::thread dev([&] {
-      const auto t0 = Clock::now();
-      std::uint8_t buf[256];
-      while (!stop) {
-        pollfd pf{pty.fd(), POLLIN, 0};
-        ::poll(&pf, 1, 1);
-        std::lock_guard<std::mutex> lock(mutex);
-        const double now = std::chrono::duration<double>(Clock::now() - t0).count();
-        auto out = device.tick(now);
-        for (std::size_t k; (k = pty.read_some(buf, sizeof buf)) > 0;) {
-          const auto a = device.on_bytes(buf, k, now);
-          out.insert(out.end(), a.begin(), a.end());
-        }
-        if (device.take_changed()) changed_at = Clock::now();
-        pty.write_all(out.data(), out.size());
-      }
-    });
-    rehab::stim::Rehastim2Options o;
-    o.port = pty.slave_path();
-    rehab::stim::Rehastim2Stimulator stim(o);
-    std::string why;
-    const auto until = Clock::now() + std::chrono::seconds(3);
-    while (stim.fault(why) && Clock::now() < until)
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    if (stim.fault(why)) {
-      std::fprintf(stderr, "bench_devices: the backend did not connect: %s\n", why.c_str());
-      stop = true;
-      dev.join();
-      return 1;
-    }
+  });
+  rehab::stim::SerialStimulatorOptions o;
+  o.port = pty.slave_path();
+  o.line = line;
+  rehab::stim::SerialStimulator stim(std::move(protocol), o);
+  std::string why;
+  const auto until = Clock::now() + std::chrono::seconds(3);
+  while (stim.fault(why) && Clock::now() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  if (stim.fault(why)) {
+    std::fprintf(stderr, "bench_devices: the backend did not connect: %s\n", why.c_str());
+  } else {
     std::vector<rehab::stim::ChannelOutput> out(8);
     for (int i = 0; i < n + 1; ++i) {
-      out[1] = {20.0 + (i % 2), 35, 250};  // alternately 20 and 21 mA: one update each
+      out[1] = {20.0 + (i % 2), 35, 250};
       {
         std::lock_guard<std::mutex> lock(mutex);
         changed_at = {};
@@ -130,16 +98,65 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench_devices: change %d never applied\n", i);
         break;
       }
-      if (i > 0) backend.push_back(ms(seen - t0));  // the first one also initialises the list
-      // Updates go at most once per main interval (28.5 ms at 35 Hz): wait past it.
+      if (i > 0) out_ms.push_back(ms(seen - t0));  // the first one also initialises
+      // RehaStim 2 updates go at most once per main interval (28.5 ms at 35 Hz): wait past it.
       std::this_thread::sleep_for(std::chrono::milliseconds(30));
     }
-    stop = true;
-    dev.join();
   }
+  stop = true;
+  dev.join();
+  return out_ms;
+}
+
+int main(int argc, char** argv) {
+  rehab::cli::ArgParser args("bench_devices",
+                             "Bridge command -> fake device applying it (RehaStim 2 backend on a\n"
+                             "pty), against the pty alone carrying the same frame.");
+  args.option("--samples", "N", "changes measured per case", std::string("200"));
+  if (!args.parse(argc, argv)) return 0;
+  const int n = std::stoi(args.get("--samples"));
+  if (n < 10 || n > 100000) {
+    std::fprintf(stderr, "bench_devices: --samples %d outside [10, 100000]\n", n);
+    return 2;
+  }
+
+  // Baseline: the frame of one update, slave end to master end.
+  std::vector<double> raw;
+  {
+    rehab::serial::Pty pty;
+    rehab::serial::Port port(pty.slave_path(), rehab::stim::kRehastim2Line);
+    const auto frame = sm2::encode(
+        {1, 32, sm2::start_channel_list_data(std::vector<sm2::ChannelPulse>(8, {0, 250, 20}))});
+    std::uint8_t buf[256];
+    for (int i = 0; i < n; ++i) {
+      const auto t0 = Clock::now();
+      port.write_all(frame.data(), frame.size(), std::chrono::milliseconds(100));
+      std::size_t got = 0;
+      while (got < frame.size()) {
+        pollfd pf{pty.fd(), POLLIN, 0};
+        ::poll(&pf, 1, 100);
+        got += pty.read_some(buf, sizeof buf);
+      }
+      raw.push_back(ms(Clock::now() - t0));
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+
+  const auto rs2 = through(
+      std::make_unique<rehab::sciencemode::Rehastim2Master>(rehab::sciencemode::Rehastim2Config{}),
+      rehab::devices::make_fake_stimulator("rehastim2", {}), rehab::stim::kRehastim2Line, n);
+  const auto rm3 = through(
+      std::make_unique<rehab::sciencemode::Rehamove3Master>(rehab::sciencemode::Rehamove3Config{}),
+      rehab::devices::make_fake_stimulator("rehamove3", {}), rehab::stim::kRehamove3Line, n);
+  if (rs2.empty() || rm3.empty()) return 1;
   report("pty alone, one update frame (baseline)", raw);
-  report("RehaStim 2 backend: apply() -> device applies", backend);
-  std::printf("ratio p50 %.1f, p99 %.1f (backend / baseline, same run)\n",
-              p(backend, 0.5) / p(raw, 0.5), p(backend, 0.99) / p(raw, 0.99));
+  report("RehaStim 2: apply() -> device applies", rs2);
+  report("RehaMove 3: apply() -> device applies", rm3);
+  for (const auto& [name, v] :
+       {std::pair<const char*, const std::vector<double>*>{"RehaStim 2", &rs2},
+        {"RehaMove 3", &rm3}}) {
+    std::printf("%s / baseline (same run): p50 %.1f, p99 %.1f\n", name, p(*v, 0.5) / p(raw, 0.5),
+                p(*v, 0.99) / p(raw, 0.99));
+  }
   return 0;
 }

@@ -96,7 +96,7 @@ std::vector<Role> make_roles() {
   // The fake devices of the device-backend tests (tests/devices): each speaks a real device's
   // protocol on a pseudo-terminal and drives the plant simulator's output stage with what it
   // applies.
-  r.push_back({"fake_rehastim2", Scope::kBed, true, service_publish({&kSimStimOutput}),
+  r.push_back({"fake_stimulator", Scope::kBed, true, service_publish({&kSimStimOutput}),
                service_subscribe({})});
   r.push_back({"session_recorder", Scope::kBed, true, service_publish({}),
                every_topic(true) + later({&kDiscoveryProbe})});

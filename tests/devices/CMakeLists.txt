@@ -3,18 +3,20 @@
 if(NOT TARGET rehab_sciencemode)
   return()
 endif()
-add_library(rehab_fake_devices STATIC src/fake_rehastim2.cpp)
+add_library(rehab_fake_devices STATIC src/fake_rehastim2.cpp src/fake_rehamove3.cpp src/fake_stimulator.cpp)
 target_include_directories(rehab_fake_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rehab_fake_devices PUBLIC rehab_sciencemode PRIVATE rehab_warnings)
 
-add_executable(fake_rehastim2 fake_rehastim2_main.cpp)
-target_link_libraries(fake_rehastim2 PRIVATE rehab_fake_devices rehab_common rehab_serial rehab_warnings)
+add_executable(fake_stimulator fake_stimulator_main.cpp)
+target_link_libraries(fake_stimulator PRIVATE rehab_fake_devices rehab_common rehab_serial rehab_warnings)
 
-# The backend with its fake device in the loop, in a whole deployment (rehastim2_test.py).
+# Each backend with its fake device in the loop, in a whole deployment (stimulator_test.py).
 find_program(REHAB_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
-foreach(part session coordinator bridge error unplug)
-  add_test(NAME devices.rehastim2_${part}
-           COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/rehastim2_test.py ${CMAKE_BINARY_DIR}/bin
-                   ${CMAKE_SOURCE_DIR} --only ${part})
-  set_tests_properties(devices.rehastim2_${part} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+foreach(device rehastim2 rehamove3)
+  foreach(part session coordinator bridge error unplug)
+    add_test(NAME devices.${device}_${part}
+             COMMAND ${REHAB_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/stimulator_test.py ${CMAKE_BINARY_DIR}/bin
+                     ${CMAKE_SOURCE_DIR} --device ${device} --only ${part})
+    set_tests_properties(devices.${device}_${part} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
 endforeach()

@@ -43,8 +43,8 @@ rehab_fuzzer(fuzz_fis_json rehab_fuzzy 8192 ${_c}/fis_json)
 rehab_fuzzer(fuzz_config_json rehab_gateway 4096 ${CMAKE_SOURCE_DIR}/deploy)
 rehab_fuzzer(fuzz_emg_rows rehab_dsp 4096 ${_c}/emg_rows)
 rehab_fuzzer(fuzz_idl_cdr rehab_mcap 4096 ${_c}/idl_cdr)
-# ScienceMode 2 from the serial line: the codec, the bridge's side and the fake device's side.
-rehab_fuzzer(fuzz_sm2 rehab_fake_devices 2048 ${_c}/sm2)
+# ScienceMode 2 and 4 from the serial line: the codecs, the bridge's sides and the fake devices' sides.
+rehab_fuzzer(fuzz_sciencemode rehab_fake_devices 2048 ${_c}/sciencemode)
 # The recordings written by tests/unit/mcap's fixture (one recovered after SIGKILL) and the crafted
 # ones of ../shared/data/hostile.
 rehab_fuzzer(fuzz_mcap_reader rehab_mcap 65536 FIXTURE mcap_js_files

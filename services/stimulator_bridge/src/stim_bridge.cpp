@@ -26,25 +26,38 @@ ModeParameters load_mode(config::JsonObject o, const DeviceProfile& p) {
 StimBridgeConfig load_stim_config(config::JsonObject root) {
   StimBridgeConfig c;
   c.profile = device_profile(root.choice("profile", {"upper_limb_voltage", "current_controlled"}));
-  c.backend = root.choice("backend", {"simulated", "rehastim2"});
+  c.backend = root.choice("backend", {"simulated", "rehastim2", "rehamove3"});
   if (c.backend == "simulated" && root.has("device")) {
     root.fail("device", "a device link is for a real backend, not \"simulated\"");
   }
-  if (c.backend == "rehastim2") {
+  if (c.backend != "simulated") {
+    const auto device = c.backend == "rehastim2" ? "RehaStim 2" : "RehaMove 3";
     if (c.profile.amplitude_unit != "mA") {
-      root.fail("backend", "the RehaStim 2 is current-controlled: profile \"" + c.profile.name +
-                               "\" drives volts (take \"current_controlled\")");
+      root.fail("backend", std::string("the ") + device + " is current-controlled: profile \"" +
+                               c.profile.name + "\" drives volts (take \"current_controlled\")");
     }
     auto dev = root.object("device");
     c.device.port = dev.string("port");
     if (c.device.port.empty()) dev.fail("port", "empty");
-    c.device.keepalive_s = dev.optional_number("keepalive_ms", 50, 400).value_or(400) / 1000.0;
+    // At most a third of the device's watchdog: 1.2 s (RehaStim 2), 2 s (RehaMove 3).
+    const double max_ms = c.backend == "rehastim2" ? 400 : 666;
+    c.device.keepalive_s = dev.optional_number("keepalive_ms", 50, max_ms)
+                               .value_or(c.backend == "rehastim2" ? 400 : 500) /
+                           1000.0;
     dev.finish();
   }
   c.amplitude_ceiling =
       root.numbers("amplitude_ceiling", 1, static_cast<std::size_t>(c.profile.channels), 0,
                    c.profile.max_amplitude);
   c.amplitude_ceiling.resize(static_cast<std::size_t>(c.profile.channels), 0.0);
+  if (c.backend == "rehamove3") {
+    for (std::size_t ch = 4; ch < c.amplitude_ceiling.size(); ++ch) {
+      if (c.amplitude_ceiling[ch] > 0) {
+        root.fail("amplitude_ceiling", "channel " + std::to_string(ch) +
+                                           " has a ceiling, but the RehaMove 3 has 4 channels");
+      }
+    }
+  }
   c.ramp_rate_per_s = root.number("ramp_rate_per_s", 0.1, 1000);
   c.command_timeout_s = root.number("command_timeout_ms", 5, 1000) / 1000.0;
   auto modes = root.object("modes");

@@ -1,6 +1,10 @@
 #include "rehab/stim/stimulator.hpp"
 
-#include "rehab/stim/rehastim2_stimulator.hpp"
+#include <algorithm>
+
+#include "rehab/sciencemode/rehamove3_master.hpp"
+#include "rehab/sciencemode/rehastim2_master.hpp"
+#include "rehab/stim/serial_stimulator.hpp"
 
 namespace rehab::stim {
 
@@ -35,13 +39,25 @@ std::unique_ptr<Stimulator> make_stimulator(const StimBridgeConfig& config,
                                             dds::Participant& participant,
                                             std::function<void(const std::string&)> log) {
   if (config.backend == "simulated") return std::make_unique<SimulatedStimulator>(participant);
+  SerialStimulatorOptions o;
+  o.port = config.device.port;
+  o.log = std::move(log);
   if (config.backend == "rehastim2") {
-    Rehastim2Options o;
-    o.port = config.device.port;
-    o.protocol.channels = config.profile.channels;
-    o.protocol.keepalive_s = config.device.keepalive_s;
-    o.log = std::move(log);
-    return std::make_unique<Rehastim2Stimulator>(std::move(o));
+    sciencemode::Rehastim2Config p;
+    p.channels = config.profile.channels;
+    p.keepalive_s = config.device.keepalive_s;
+    o.line = kRehastim2Line;
+    return std::make_unique<SerialStimulator>(std::make_unique<sciencemode::Rehastim2Master>(p),
+                                              std::move(o));
+  }
+  if (config.backend == "rehamove3") {
+    sciencemode::Rehamove3Config p;
+    p.channels = std::min(config.profile.channels, 4);
+    p.poll_idle_s = config.device.keepalive_s;
+    p.poll_running_s = std::min(p.poll_running_s, p.poll_idle_s);
+    o.line = kRehamove3Line;
+    return std::make_unique<SerialStimulator>(std::make_unique<sciencemode::Rehamove3Master>(p),
+                                              std::move(o));
   }
   throw std::invalid_argument("unknown stimulator backend '" + config.backend + "'");
 }

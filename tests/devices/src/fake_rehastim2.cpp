@@ -19,32 +19,7 @@ const char* FakeRehastim2::mode_name(Mode m) {
   return "?";
 }
 
-FakeRehastim2::FakeRehastim2(FakeRehastim2Config config) : cfg_(config), outputs_(sm2::kChannels) {}
-
-bool FakeRehastim2::stimulating() const {
-  for (const auto& o : outputs_) {
-    if (o.amplitude_ma > 0) return true;
-  }
-  return false;
-}
-
-bool FakeRehastim2::take_changed() {
-  const bool c = changed_;
-  changed_ = false;
-  return c;
-}
-
-std::vector<std::string> FakeRehastim2::take_events() {
-  std::vector<std::string> out;
-  out.swap(events_);
-  return out;
-}
-
-void FakeRehastim2::stop(const std::string& why) {
-  if (stimulating()) changed_ = true;
-  for (auto& o : outputs_) o = {};
-  events_.push_back("stopped: " + why);
-}
+FakeRehastim2::FakeRehastim2(FakeRehastim2Config config) : FakeBase(sm2::kChannels), cfg_(config) {}
 
 std::vector<std::uint8_t> FakeRehastim2::own_packet(Command c, std::vector<std::uint8_t> data) {
   return sm2::encode({own_number_++, static_cast<std::uint8_t>(c), std::move(data)});
@@ -82,6 +57,13 @@ std::vector<std::uint8_t> FakeRehastim2::inject_error(std::int8_t code, double) 
   stop(std::string("stimulation error: ") + sm2::stimulation_error_name(code));
   if (mode_ != Mode::kGreeting) mode_ = Mode::kStart;
   return own_packet(Command::kStimulationError, {static_cast<std::uint8_t>(code)});
+}
+
+std::vector<std::uint8_t> FakeRehastim2::inject(const std::string& error, double now_s) {
+  return inject_error(error == "switch"      ? sm2::kErrorEmergencySwitch
+                      : error == "electrode" ? sm2::kErrorElectrode
+                                             : sm2::kErrorModule,
+                      now_s);
 }
 
 std::vector<std::uint8_t> FakeRehastim2::on_bytes(const std::uint8_t* bytes, std::size_t n,
@@ -165,8 +147,8 @@ std::vector<std::uint8_t> FakeRehastim2::answer(const sm2::Packet& p, double now
         }
       }
       std::size_t k = 0;
+      std::vector<AppliedChannel> next(sm2::kChannels);
       for (int ch = 0; ch < sm2::kChannels; ++ch) {
-        AppliedChannel next;
         if ((list_.active_mask >> ch) & 1) {
           const auto& pulse = (*pulses)[k++];
           const bool low = (list_.low_frequency_mask >> ch) & 1;
@@ -174,16 +156,13 @@ std::vector<std::uint8_t> FakeRehastim2::answer(const sm2::Packet& p, double now
               list_.main_interval_ms * (low ? list_.low_frequency_factor + 1 : 1);
           if (pulse.current_ma > 0) {
             // The device makes pulse widths below 20 us into 20 (SM2-PDF §4.3).
-            next = {double(pulse.current_ma), 1000.0 / period_ms,
-                    double(pulse.pulse_width_us < 20 ? 20 : pulse.pulse_width_us)};
+            next[static_cast<std::size_t>(ch)] = {
+                double(pulse.current_ma), 1000.0 / period_ms,
+                double(pulse.pulse_width_us < 20 ? 20 : pulse.pulse_width_us)};
           }
         }
-        auto& o = outputs_[static_cast<std::size_t>(ch)];
-        if (o.amplitude_ma != next.amplitude_ma || o.frequency_hz != next.frequency_hz ||
-            o.pulse_width_us != next.pulse_width_us)
-          changed_ = true;
-        o = next;
       }
+      set_outputs(next);
       mode_ = Mode::kStimulating;
       return ack(p, sm2::kResultOk);
     }

@@ -1,5 +1,5 @@
 // The RehaStim 2 PC side (Rehastim2Master) against the fake device (FakeRehastim2) in virtual
-// time, byte for byte through both codecs; then the backend (Rehastim2Stimulator) on a real
+// time, byte for byte through both codecs; then the backend (SerialStimulator) on a real
 // pseudo-terminal with the fake device on its other end.
 #include <gtest/gtest.h>
 #include <poll.h>
@@ -9,7 +9,7 @@
 
 #include "rehab/devices/fake_rehastim2.hpp"
 #include "rehab/sciencemode/rehastim2_master.hpp"
-#include "rehab/stim/rehastim2_stimulator.hpp"
+#include "rehab/stim/serial_stimulator.hpp"
 
 namespace {
 namespace sm2 = rehab::sciencemode::sm2;
@@ -254,6 +254,16 @@ struct PtyDevice {
   }
 };
 
+std::unique_ptr<rehab::stim::SerialStimulator> rehastim2_on(
+    const std::string& port, std::function<void(const std::string&)> log = {}) {
+  rehab::stim::SerialStimulatorOptions o;
+  o.port = port;
+  o.line = rehab::stim::kRehastim2Line;
+  o.log = std::move(log);
+  return std::make_unique<rehab::stim::SerialStimulator>(
+      std::make_unique<Rehastim2Master>(Rehastim2Config{}), std::move(o));
+}
+
 template <typename F>
 bool wait_for(F f, std::chrono::milliseconds limit) {
   const auto until = std::chrono::steady_clock::now() + limit;
@@ -268,13 +278,10 @@ TEST(Rehastim2Backend, OnAPseudoTerminal) {
   PtyDevice dev;
   std::vector<std::string> log;
   std::mutex log_mutex;
-  rehab::stim::Rehastim2Options o;
-  o.port = dev.pty.slave_path();
-  o.log = [&](const std::string& l) {
+  auto stim = rehastim2_on(dev.pty.slave_path(), [&](const std::string& l) {
     std::lock_guard<std::mutex> lock(log_mutex);
     log.push_back(l);
-  };
-  auto stim = std::make_unique<rehab::stim::Rehastim2Stimulator>(o);
+  });
   std::string why;
   ASSERT_TRUE(wait_for([&] { return !stim->fault(why); }, std::chrono::seconds(3))) << why;
   std::vector<rehab::stim::ChannelOutput> out(8);
@@ -300,9 +307,7 @@ TEST(Rehastim2Backend, OnAPseudoTerminal) {
 
 TEST(Rehastim2Backend, ShutdownSendsAStop) {
   PtyDevice dev;
-  rehab::stim::Rehastim2Options o;
-  o.port = dev.pty.slave_path();
-  auto stim = std::make_unique<rehab::stim::Rehastim2Stimulator>(o);
+  auto stim = rehastim2_on(dev.pty.slave_path());
   std::string why;
   ASSERT_TRUE(wait_for([&] { return !stim->fault(why); }, std::chrono::seconds(3))) << why;
   std::vector<rehab::stim::ChannelOutput> out(8);
@@ -316,11 +321,9 @@ TEST(Rehastim2Backend, ShutdownSendsAStop) {
 }
 
 TEST(Rehastim2Backend, AMissingPortIsAFaultNamingIt) {
-  rehab::stim::Rehastim2Options o;
-  o.port = "/nonexistent/ttyUSB9";
-  rehab::stim::Rehastim2Stimulator stim(o);
+  auto stim = rehastim2_on("/nonexistent/ttyUSB9");
   std::string why;
-  ASSERT_TRUE(wait_for([&] { return stim.fault(why) && why.find("ttyUSB9") != std::string::npos; },
+  ASSERT_TRUE(wait_for([&] { return stim->fault(why) && why.find("ttyUSB9") != std::string::npos; },
                        std::chrono::seconds(1)))
       << why;
   EXPECT_NE(why.find("No such file"), std::string::npos) << why;

@@ -108,7 +108,7 @@ Deployment load_deployment(const std::string& file) {
                      {"plant_simulator", "sensor_gateway", "feature_service", "fuzzy_inference",
                       "aan_coordinator", "robot_bridge", "stimulator_bridge", "session_recorder",
                       // a fake device of tests/devices (a simulated session with a real protocol)
-                      "fake_rehastim2"});
+                      "fake_stimulator"});
         const auto cfg = s.string("config");
         e.config = config::resolve_relative(file, cfg);
         if (!fs::exists(e.config)) s.fail("config", "file not found: " + e.config);

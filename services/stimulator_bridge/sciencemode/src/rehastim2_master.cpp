@@ -58,7 +58,8 @@ const char* Rehastim2Master::state_name(State s) {
   return "?";
 }
 
-Rehastim2Master::Rehastim2Master(Rehastim2Config config) : cfg_(config) {
+Rehastim2Master::Rehastim2Master(Rehastim2Config config)
+    : StimProtocolBase(config.channels, config.fault_hold_s), cfg_(config) {
   if (cfg_.channels < 1 || cfg_.channels > sm2::kChannels) {
     throw std::invalid_argument("RehaStim 2: " + std::to_string(cfg_.channels) +
                                 " channels configured (the device has 1 to 8)");
@@ -67,8 +68,6 @@ Rehastim2Master::Rehastim2Master(Rehastim2Config config) : cfg_(config) {
     throw std::invalid_argument("RehaStim 2: keep-alive " + fmt(cfg_.keepalive_s) +
                                 " s (at most 0.4 s, a third of the device's 1.2 s watchdog)");
   }
-  wanted_.resize(static_cast<std::size_t>(cfg_.channels));
-  applied_.resize(wanted_.size());
 }
 
 void Rehastim2Master::on_link_open(double) {
@@ -78,50 +77,19 @@ void Rehastim2Master::on_link_open(double) {
   pending_.clear();
   list_.reset();
   reconnect_ = false;
-  link_fault_ = true;
-  link_why_ = "link open, waiting for the device's Init (it greets every 500 ms)";
+  faults_.link_down("link open, waiting for the device's Init (it greets every 500 ms)");
 }
 
 void Rehastim2Master::on_link_closed(const std::string& why, double) {
-  if (state_ != State::kDisconnected) log_.push_back("link lost: " + why);
+  if (state_ != State::kDisconnected) faults_.log("link lost: " + why);
   state_ = State::kDisconnected;
   outstanding_.clear();
   pending_.clear();
   list_.reset();
-  link_fault_ = true;
-  link_why_ = why;
+  faults_.link_down(why);
   // What the device does now is its own watchdog's business (it stops within 1.2 s); the bridge
   // reports a fault and every output at 0.
   all_applied_off();
-}
-
-void Rehastim2Master::set_outputs(const std::vector<StimOutput>& outputs) {
-  for (std::size_t i = 0; i < wanted_.size(); ++i)
-    wanted_[i] = i < outputs.size() ? outputs[i] : StimOutput{};
-}
-
-void Rehastim2Master::raise(const std::string& why, double now_s) {
-  if (why != fault_ || now_s >= fault_until_s_) log_.push_back("device fault: " + why);
-  fault_ = why;
-  fault_until_s_ = now_s + cfg_.fault_hold_s;
-}
-
-bool Rehastim2Master::fault(double now_s, std::string& why) const {
-  if (link_fault_) {
-    why = link_why_;
-    return true;
-  }
-  if (now_s < fault_until_s_) {
-    why = fault_;
-    return true;
-  }
-  return false;
-}
-
-std::vector<std::string> Rehastim2Master::take_log() {
-  std::vector<std::string> out;
-  out.swap(log_);
-  return out;
 }
 
 void Rehastim2Master::all_applied_off() {
@@ -286,8 +254,7 @@ void Rehastim2Master::on_bytes(const std::uint8_t* bytes, std::size_t n, double 
     if (state_ == State::kIdle || state_ == State::kInitialised || state_ == State::kRunning) {
       raise(std::string("garbage from the device: ") + sm2::Decoder::drop_name(r.why), now_s);
     } else {
-      log_.push_back(std::string("before the greeting, dropped: ") +
-                     sm2::Decoder::drop_name(r.why));
+      faults_.log(std::string("before the greeting, dropped: ") + sm2::Decoder::drop_name(r.why));
     }
   }
   for (const auto& p : packets) on_packet(p, now_s);
@@ -308,12 +275,12 @@ void Rehastim2Master::on_packet(const sm2::Packet& p, double now_s) {
       raise("the device restarted (it greeted again): it stopped stimulating and reset its modes",
             now_s);
     }
-    log_.push_back("device greeted (protocol version " + version + "), answered InitAck");
+    faults_.log("device greeted (protocol version " + version + "), answered InitAck");
     state_ = State::kIdle;
     outstanding_.clear();
     list_.reset();
     all_applied_off();
-    link_fault_ = false;
+    faults_.link_up();
     greeted_once_ = true;
     return;
   }

@@ -4,15 +4,13 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "rehab/sciencemode/framing.hpp"
+
 namespace rehab::sciencemode::sm2 {
 namespace {
 
 // Header: 81 checksum^55 81 length^55, read by position (the stuffed checksum may be F0 or 0F).
 constexpr std::size_t kHeader = 4;
-// The longest valid frame body: the header and a payload of every byte stuffed.
-constexpr std::size_t kMaxBody = kHeader + 2 * (2 + kMaxData);
-
-bool special(std::uint8_t b) { return b == kStart || b == kStop || b == kStuff; }
 
 std::string field_error(const char* field, double value, const char* range) {
   char buf[160];
@@ -116,110 +114,40 @@ std::vector<std::uint8_t> encode(const Packet& p) {
   }
   std::vector<std::uint8_t> stuffed;
   stuffed.reserve(2 * (2 + p.data.size()));
-  const auto put = [&](std::uint8_t b) {
-    if (special(b)) {
-      stuffed.push_back(kStuff);
-      stuffed.push_back(static_cast<std::uint8_t>(b ^ kStuffKey));
-    } else {
-      stuffed.push_back(b);
-    }
-  };
-  put(p.number);
-  put(p.command);
-  for (const auto b : p.data) put(b);
+  framing::put_stuffed(stuffed, p.number);
+  framing::put_stuffed(stuffed, p.command);
+  for (const auto b : p.data) framing::put_stuffed(stuffed, b);
   std::vector<std::uint8_t> frame;
   frame.reserve(stuffed.size() + 6);
   frame.push_back(kStart);
-  frame.push_back(kStuff);
-  frame.push_back(static_cast<std::uint8_t>(crc8(stuffed.data(), stuffed.size()) ^ kStuffKey));
-  frame.push_back(kStuff);
-  frame.push_back(static_cast<std::uint8_t>(stuffed.size() ^ kStuffKey));
+  framing::put_always_stuffed(frame, crc8(stuffed.data(), stuffed.size()));
+  framing::put_always_stuffed(frame, static_cast<std::uint8_t>(stuffed.size()));
   frame.insert(frame.end(), stuffed.begin(), stuffed.end());
   frame.push_back(kStop);
   return frame;
 }
 
-const char* Decoder::drop_name(Drop d) {
-  switch (d) {
-    case Drop::kNoise:
-      return "bytes outside a frame";
-    case Drop::kTruncated:
-      return "frame cut off by a new start byte";
-    case Drop::kTooLong:
-      return "frame longer than any packet";
-    case Drop::kChecksum:
-      return "checksum mismatch";
-    case Drop::kLength:
-      return "length mismatch";
-    case Drop::kStuffing:
-      return "broken byte stuffing";
-    case Drop::kShort:
-      return "frame too short for a packet";
-  }
-  return "?";
-}
-
-void Decoder::drop(Drop why, std::vector<Rejected>* rejected, std::optional<Packet> p) {
-  ++dropped_;
-  if (rejected != nullptr) rejected->push_back({why, std::move(p)});
-}
-
-void Decoder::feed(const std::uint8_t* bytes, std::size_t n, std::vector<Packet>& out,
-                   std::vector<Rejected>* rejected) {
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto b = bytes[i];
-    if (in_frame_ && body_.size() < kHeader) {
-      body_.push_back(b);  // by position: the stuffed checksum and length may be any byte
-      continue;
-    }
-    if (b == kStart) {
-      if (in_frame_) drop(Drop::kTruncated, rejected);
-      in_frame_ = true;
-      noise_ = false;
-      body_.clear();
-    } else if (!in_frame_) {
-      if (!noise_) drop(Drop::kNoise, rejected);
-      noise_ = true;
-    } else if (b == kStop) {
-      finish(out, rejected);
-      in_frame_ = false;
-    } else if (body_.size() >= kMaxBody) {
-      drop(Drop::kTooLong, rejected);
-      in_frame_ = false;
-      noise_ = true;  // the rest of it is noise until the next start byte
-    } else {
-      body_.push_back(b);
-    }
-  }
-}
-
-void Decoder::finish(std::vector<Packet>& out, std::vector<Rejected>* rejected) {
-  if (body_.size() < kHeader + 2) return drop(Drop::kShort, rejected);
-  if (body_[0] != kStuff || body_[2] != kStuff) return drop(Drop::kStuffing, rejected);
-  const std::uint8_t crc = body_[1] ^ kStuffKey;
-  const std::size_t length = body_[3] ^ kStuffKey;
-  const std::uint8_t* payload = body_.data() + kHeader;
-  const std::size_t stuffed = body_.size() - kHeader;
+framing::Parsed<Packet> parse_body(const std::vector<std::uint8_t>& body) {
+  using framing::Drop;
+  const auto refuse = [](Drop why, std::optional<Packet> p = std::nullopt) {
+    return framing::Parsed<Packet>{std::nullopt, why, std::move(p)};
+  };
+  if (body.size() < kHeader + 2) return refuse(Drop::kShort);
+  if (body[0] != kStuff || body[2] != kStuff) return refuse(Drop::kStuffing);
+  const std::uint8_t crc = body[1] ^ kStuffKey;
+  const std::size_t length = body[3] ^ kStuffKey;
+  const std::uint8_t* payload = body.data() + kHeader;
+  const std::size_t stuffed = body.size() - kHeader;
   std::vector<std::uint8_t> raw;
-  raw.reserve(stuffed);
-  for (std::size_t i = 0; i < stuffed; ++i) {
-    if (payload[i] != kStuff) {
-      raw.push_back(payload[i]);
-      continue;
-    }
-    if (i + 1 == stuffed) return drop(Drop::kStuffing, rejected);
-    const auto v = static_cast<std::uint8_t>(payload[++i] ^ kStuffKey);
-    if (!special(v)) return drop(Drop::kStuffing, rejected);  // only specials are escaped
-    raw.push_back(v);
-  }
-  if (raw.size() < 2) return drop(Drop::kShort, rejected);
+  if (!framing::unstuff(payload, stuffed, raw)) return refuse(Drop::kStuffing);
+  if (raw.size() < 2) return refuse(Drop::kShort);
   Packet p;
   p.number = raw[0];
   p.command = raw[1];
   p.data.assign(raw.begin() + 2, raw.end());
-  if (length != stuffed) return drop(Drop::kLength, rejected, std::move(p));
-  if (crc8(payload, stuffed) != crc) return drop(Drop::kChecksum, rejected, std::move(p));
-  out.push_back(std::move(p));
+  if (length != stuffed) return refuse(Drop::kLength, std::move(p));
+  if (crc8(payload, stuffed) != crc) return refuse(Drop::kChecksum, std::move(p));
+  return {std::move(p), Drop::kShort, std::nullopt};
 }
 
 int active_channel_count(std::uint8_t mask) {

@@ -46,12 +46,15 @@ struct ModeParameters {
 
 // The real device's link ("device" in the configuration; only for a real backend).
 struct DeviceLink {
-  std::string port;          // serial port, e.g. /dev/ttyUSB0 (or a fake device's pty)
-  double keepalive_s = 0.4;  // RehaStim 2: at most a third of its 1.2 s watchdog
+  std::string port;  // serial port, e.g. /dev/ttyUSB0 (or a fake device's pty)
+  // At most a third of the device's watchdog: RehaStim 2 0.4 s (of 1.2 s), RehaMove 3 its
+  // Ml_Get_Current_Data while idle, 0.5 s (of 2 s).
+  double keepalive_s = 0.4;
 };
 
 struct StimBridgeConfig {
-  std::string backend = "simulated";  // "simulated" or "rehastim2" (ScienceMode 2)
+  // "simulated", "rehastim2" (ScienceMode 2) or "rehamove3" (ScienceMode 4 mid level)
+  std::string backend = "simulated";
   DeviceLink device;
   DeviceProfile profile;
   std::vector<double> amplitude_ceiling;  // per channel, the patient's maximum; 0 = channel unused

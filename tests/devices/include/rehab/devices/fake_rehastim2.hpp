@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "rehab/devices/fake_stimulator.hpp"
 #include "rehab/sciencemode/sm2.hpp"
 
 namespace rehab::devices {
@@ -28,11 +29,7 @@ struct FakeRehastim2Config {
   std::uint8_t protocol_version = 1;
 };
 
-struct AppliedChannel {
-  double amplitude_ma = 0, frequency_hz = 0, pulse_width_us = 0;
-};
-
-class FakeRehastim2 {
+class FakeRehastim2 : public FakeBase {
  public:
   enum class Mode { kGreeting, kStart, kInitialised, kStimulating };
   static const char* mode_name(Mode m);
@@ -40,28 +37,25 @@ class FakeRehastim2 {
   explicit FakeRehastim2(FakeRehastim2Config config = {});
 
   // Bytes from the PC; returns the device's answers.
-  std::vector<std::uint8_t> on_bytes(const std::uint8_t* bytes, std::size_t n, double now_s);
+  std::vector<std::uint8_t> on_bytes(const std::uint8_t* bytes, std::size_t n,
+                                     double now_s) override;
   // Time passing: the greeting and the watchdog. Returns what the device sends.
-  std::vector<std::uint8_t> tick(double now_s);
+  std::vector<std::uint8_t> tick(double now_s) override;
   // An emergency switch, electrode or module error (sm2::kError*): stops and reports it.
   std::vector<std::uint8_t> inject_error(std::int8_t code, double now_s);
+  std::vector<std::uint8_t> inject(const std::string& error, double now_s) override;
 
   Mode mode() const { return mode_; }
-  const std::vector<AppliedChannel>& outputs() const { return outputs_; }
-  bool stimulating() const;
-  // True once after every change of the outputs.
-  bool take_changed();
   // One line per event (greeting answered, commands refused, the watchdog, an applied output).
-  std::vector<std::string> take_events();
-  std::uint64_t valid_packets() const { return valid_; }
-  std::uint64_t rejected_frames() const { return decoder_.dropped(); }
+  std::string state() const override { return mode_name(mode_); }
+  std::uint64_t valid_packets() const override { return valid_; }
+  std::uint64_t rejected_frames() const override { return decoder_.dropped(); }
 
  private:
   std::vector<std::uint8_t> answer(const sm2::Packet& p, double now_s);
   std::vector<std::uint8_t> ack(const sm2::Packet& p, std::int8_t result,
                                 std::vector<std::uint8_t> more = {});
   std::vector<std::uint8_t> own_packet(sm2::Command c, std::vector<std::uint8_t> data);
-  void stop(const std::string& why);
 
   FakeRehastim2Config cfg_;
   sm2::Decoder decoder_;
@@ -69,9 +63,6 @@ class FakeRehastim2 {
   double last_init_s_ = -1e9, last_valid_s_ = 0;
   std::uint8_t own_number_ = 0;
   sm2::ChannelListConfig list_;
-  std::vector<AppliedChannel> outputs_;
-  bool changed_ = false;
-  std::vector<std::string> events_;
   std::uint64_t valid_ = 0;
 };
 

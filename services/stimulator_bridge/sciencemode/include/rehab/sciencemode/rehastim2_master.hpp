@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "rehab/sciencemode/protocol.hpp"
 #include "rehab/sciencemode/sm2.hpp"
 
 namespace rehab::sciencemode {
@@ -38,11 +39,7 @@ struct Rehastim2Config {
   double fault_hold_s = 1.0;
 };
 
-struct StimOutput {
-  double amplitude_ma = 0, frequency_hz = 0, pulse_width_us = 0;
-};
-
-class Rehastim2Master {
+class Rehastim2Master : public StimProtocolBase {
  public:
   enum class State {
     kDisconnected,  // no link
@@ -54,28 +51,24 @@ class Rehastim2Master {
   static const char* state_name(State s);
 
   explicit Rehastim2Master(Rehastim2Config config);
+  const char* name() const override { return "RehaStim 2 (ScienceMode 2)"; }
 
-  void on_link_open(double now_s);
-  void on_link_closed(const std::string& why, double now_s);
+  void on_link_open(double now_s) override;
+  void on_link_closed(const std::string& why, double now_s) override;
   // The outputs wanted from now on (one per channel; missing channels are off).
-  void set_outputs(const std::vector<StimOutput>& outputs);
-  void on_bytes(const std::uint8_t* bytes, std::size_t n, double now_s);
+  void on_bytes(const std::uint8_t* bytes, std::size_t n, double now_s) override;
   // The bytes to write now (empty: nothing to send).
-  std::vector<std::uint8_t> poll(double now_s);
+  std::vector<std::uint8_t> poll(double now_s) override;
   // A StopChannelListMode to write before the port is closed (shutdown, reconnect).
-  std::vector<std::uint8_t> stop_frame(double now_s);
+  std::vector<std::uint8_t> stop_frame(double now_s) override;
 
   // True while the device cannot be trusted to apply what the bridge commands, with why.
-  bool fault(double now_s, std::string& why) const;
   // The link stalled or broke (no answer in time): close the port and open it again.
-  bool wants_reconnect() const { return reconnect_; }
   bool greeted_once() const { return greeted_once_; }
   State state() const { return state_; }
-  bool awaiting_answer() const { return !outstanding_.empty(); }
+  bool awaiting_answer() const override { return !outstanding_.empty(); }
   // The outputs the device applies, as its last acknowledgements say.
-  const std::vector<StimOutput>& applied() const { return applied_; }
   // Every event worth a log line since the last call (faults, the device's greeting, refusals).
-  std::vector<std::string> take_log();
 
   struct Counters {
     std::uint64_t sent = 0, received = 0, updates = 0, keepalives = 0, dropped_frames = 0;
@@ -94,7 +87,6 @@ class Rehastim2Master {
     double sent_s;
   };
   std::vector<std::uint8_t> send(sm2::Command c, std::vector<std::uint8_t> data, double now_s);
-  void raise(const std::string& why, double now_s);
   void on_packet(const sm2::Packet& p, double now_s);
   void apply_acknowledged(const sm2::Packet& ack, double now_s);
   void all_applied_off();
@@ -103,8 +95,6 @@ class Rehastim2Master {
   Rehastim2Config cfg_;
   State state_ = State::kDisconnected;
   sm2::Decoder decoder_;
-  std::vector<StimOutput> wanted_;
-  std::vector<StimOutput> applied_;
   std::vector<InFlight> outstanding_;  // sent, not yet answered (a stop may pass another)
   // What the in-flight (or last acknowledged) channel list and pulses are.
   std::optional<sm2::ChannelListConfig> list_, list_sent_;
@@ -112,13 +102,7 @@ class Rehastim2Master {
   std::uint8_t next_number_ = 0;
   double last_sent_s_ = -1e9, last_start_s_ = -1e9;
   std::vector<std::uint8_t> pending_;  // bytes decided in on_bytes (InitAck), sent by poll
-  bool reconnect_ = false;
-  bool greeted_once_ = false;  // the device greeted since the bridge started
-  std::string fault_;
-  double fault_until_s_ = -1e9;
-  bool link_fault_ = true;  // until the device has greeted on an open link
-  std::string link_why_ = "no link to the stimulator yet";
-  std::vector<std::string> log_;
+  bool greeted_once_ = false;          // the device greeted since the bridge started
   Counters counters_;
 };
 

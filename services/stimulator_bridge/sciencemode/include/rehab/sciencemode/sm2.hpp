@@ -17,12 +17,14 @@
 #include <string>
 #include <vector>
 
+#include "rehab/sciencemode/framing.hpp"
+
 namespace rehab::sciencemode::sm2 {
 
-constexpr std::uint8_t kStart = 0xF0;
-constexpr std::uint8_t kStop = 0x0F;
-constexpr std::uint8_t kStuff = 0x81;
-constexpr std::uint8_t kStuffKey = 0x55;
+using framing::kStart;
+using framing::kStop;
+using framing::kStuff;
+using framing::kStuffKey;
 constexpr std::size_t kMaxData = 60;  // "data (< 61 bytes)"
 constexpr int kChannels = 8;
 
@@ -72,33 +74,9 @@ std::uint8_t crc8(const std::uint8_t* bytes, std::size_t n);
 // The frame of a packet; throws std::invalid_argument for data longer than kMaxData.
 std::vector<std::uint8_t> encode(const Packet& packet);
 
-// The receive side: bytes in any pieces, complete packets out. A frame with a bad checksum, a
-// wrong length or broken stuffing is dropped and counted; so are bytes outside a frame and a frame
-// cut off by a new start byte. The decoder resynchronises on the next start byte.
-class Decoder {
- public:
-  enum class Drop { kNoise, kTruncated, kTooLong, kChecksum, kLength, kStuffing, kShort };
-  struct Rejected {
-    Drop why;
-    // The packet number and command as received (unverified), when the frame had them: the device
-    // answers a transfer error with that command's acknowledgement.
-    std::optional<Packet> unverified;
-  };
-  // Appends every packet completed by these bytes to `out` and every frame dropped to `rejected`.
-  void feed(const std::uint8_t* bytes, std::size_t n, std::vector<Packet>& out,
-            std::vector<Rejected>* rejected = nullptr);
-  std::uint64_t dropped() const { return dropped_; }
-  static const char* drop_name(Drop d);
-
- private:
-  void finish(std::vector<Packet>& out, std::vector<Rejected>* rejected);
-  void drop(Drop why, std::vector<Rejected>* rejected, std::optional<Packet> p = std::nullopt);
-
-  bool in_frame_ = false;
-  std::vector<std::uint8_t> body_;  // stuffed bytes between start and stop
-  bool noise_ = false;              // bytes outside a frame since the last drop
-  std::uint64_t dropped_ = 0;
-};
+// One frame body (between start and stop) as a packet, or why not.
+framing::Parsed<Packet> parse_body(const std::vector<std::uint8_t>& body);
+using Decoder = framing::Decoder<Packet, parse_body, 4, 4 + 2 * (2 + kMaxData)>;
 
 // InitChannelListMode: the channel list, fixed until the next StopChannelListMode.
 struct ChannelListConfig {

@@ -1,7 +1,9 @@
-// fake_rehastim2: a RehaStim 2 of the project's own on a pseudo-terminal. It speaks the device
-// side of ScienceMode 2 (rehab/devices/fake_rehastim2.hpp: greeting, acknowledgements, limits,
-// the 1.2 s watchdog) and drives the plant simulator's output stage with what it applies, so a
-// whole simulated session runs with the real protocol stack in the loop.
+// fake_stimulator: a stimulator of the project's own on a pseudo-terminal, "device" in its
+// configuration: "rehastim2" speaks the device side of ScienceMode 2 (fake_rehastim2.hpp:
+// greeting, acknowledgements, limits, the 1.2 s watchdog), "rehamove3" the ScienceMode 4 mid level
+// (fake_rehamove3.hpp: Ml_Init first, results, the 2 s watchdog). It drives the plant simulator's
+// output stage with what it applies, so a whole simulated session runs with the real protocol
+// stack in the loop.
 //
 // Every change of what it applies is printed as one line,
 //   applied t_ns=<CLOCK_MONOTONIC ns> max_ma=<largest current> ch=<mA,...>
@@ -21,12 +23,10 @@
 #include "rehab/common/config.hpp"
 #include "rehab/common/node.hpp"
 #include "rehab/common/serial_port.hpp"
-#include "rehab/devices/fake_rehastim2.hpp"
+#include "rehab/devices/fake_stimulator.hpp"
 
 namespace rehab {
 namespace {
-
-namespace sm2 = sciencemode::sm2;
 
 long long mono_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -36,36 +36,38 @@ long long mono_ns() {
 
 int run(int argc, char** argv) {
   cli::ArgParser args(
-      "fake_rehastim2",
-      "A fake RehaStim 2 (ScienceMode 2, device side) on a pseudo-terminal, driving\n"
-      "the plant simulator's output stage with what it applies.");
+      "fake_stimulator",
+      "A fake stimulator (RehaStim 2 or RehaMove 3, the device side of its protocol)\n"
+      "on a pseudo-terminal, driving the plant simulator's output stage with what it\n"
+      "applies.");
   node::add_service_options(args, true);
   args.flag("--control-stdin", "take fault commands on standard input (see the source's header)");
   if (!args.parse(argc, argv)) return 0;
   const auto file = args.get("--config");
   const auto json = config::load_json_file(file);
   config::JsonObject root(json, file);
+  const auto kind = root.choice("device", {"rehastim2", "rehamove3"});
   const auto link = root.string("link");
-  devices::FakeRehastim2Config dc;
-  dc.watchdog_s = root.optional_number("watchdog_ms", 100, 10000).value_or(1200) / 1000.0;
-  dc.max_current_ma =
-      static_cast<int>(root.optional_integer("max_current_ma", 1, 130).value_or(130));
+  devices::FakeLimits limits;
+  limits.watchdog_s = root.optional_number("watchdog_ms", 100, 10000).value_or(0) / 1000.0;
+  limits.max_current_ma =
+      static_cast<int>(root.optional_integer("max_current_ma", 1, 130).value_or(0));
   root.finish();
   if (node::check_only(args, file)) return 0;
-  auto log = node::make_logger("fake_rehastim2", args.get("--log-level"));
+  auto log = node::make_logger("fake_stimulator", args.get("--log-level"));
   node::install_signal_handlers();
 
   auto pty = std::make_unique<serial::Pty>(link);
   std::printf("event t_ns=%lld pty %s linked at %s\n", mono_ns(), pty->slave_path().c_str(),
               link.c_str());
   std::fflush(stdout);
-  dds::Participant participant(node::participant_options(args, "fake_rehastim2"));
-  node::HealthReporter health(participant, "fake_rehastim2");
+  dds::Participant participant(node::participant_options(args, "fake_stimulator"));
+  node::HealthReporter health(participant, "fake_stimulator");
   auto writer = participant.make_writer<sim::SimStimOutput>(topics::kSimStimOutput);
   sim::SimStimOutput sample;
   // As the simulated backend: the output stage switches off after 50 ms without a sample.
   dds::ChangeGate<sim::SimStimOutput> gate{std::chrono::milliseconds(15)};
-  devices::FakeRehastim2 device(dc);
+  auto device = devices::make_fake_stimulator(kind, limits);
   const auto t0 = std::chrono::steady_clock::now();
   const auto now_s = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -84,15 +86,15 @@ int run(int argc, char** argv) {
     std::vector<std::uint8_t> out;
     if (pty && pty->open() && !stalled) {
       for (std::size_t n; (n = pty->read_some(buf, sizeof buf)) > 0;) {
-        const auto a = device.on_bytes(buf, n, now);
+        const auto a = device->on_bytes(buf, n, now);
         out.insert(out.end(), a.begin(), a.end());
       }
     }
     if (!stalled) {
-      const auto t = device.tick(now);
+      const auto t = device->tick(now);
       out.insert(out.end(), t.begin(), t.end());
     } else {
-      device.tick(now);  // stalled on the line, the device's watchdog still runs
+      device->tick(now);  // stalled on the line, the device's watchdog still runs
     }
     if (control && (fds[1].revents & POLLIN)) {
       char c[256];
@@ -104,10 +106,7 @@ int run(int argc, char** argv) {
         std::string verb, arg;
         cmd >> verb >> arg;
         if (verb == "error") {
-          const std::int8_t code = arg == "switch"      ? sm2::kErrorEmergencySwitch
-                                   : arg == "electrode" ? sm2::kErrorElectrode
-                                                        : sm2::kErrorModule;
-          const auto e = device.inject_error(code, now);
+          const auto e = device->inject(arg, now);
           out.insert(out.end(), e.begin(), e.end());
         } else if (verb == "unplug" && pty) {
           pty->close();
@@ -126,10 +125,9 @@ int run(int argc, char** argv) {
       }
     }
     if (!out.empty() && pty && !stalled) pty->write_all(out.data(), out.size());
-    for (const auto& e : device.take_events())
-      std::printf("event t_ns=%lld %s (%s)\n", mono_ns(), e.c_str(),
-                  devices::FakeRehastim2::mode_name(device.mode()));
-    const auto& o = device.outputs();
+    for (const auto& e : device->take_events())
+      std::printf("event t_ns=%lld %s (%s)\n", mono_ns(), e.c_str(), device->state().c_str());
+    const auto& o = device->outputs();
     sample.amplitude().resize(o.size());
     sample.frequency_hz().resize(o.size());
     sample.pulse_width_us().resize(o.size());
@@ -138,7 +136,7 @@ int run(int argc, char** argv) {
       sample.frequency_hz()[i] = o[i].frequency_hz;
       sample.pulse_width_us()[i] = o[i].pulse_width_us;
     }
-    if (device.take_changed()) {
+    if (device->take_changed()) {
       double max_ma = 0;
       std::string ch;
       for (const auto& c : o) {
@@ -154,8 +152,8 @@ int run(int argc, char** argv) {
       health.publish(0, 0, 0, 0);
     }
   }
-  log->info("stopped ({} valid packets, {} frames dropped)", device.valid_packets(),
-            device.rejected_frames());
+  log->info("stopped ({} valid packets, {} frames dropped)", device->valid_packets(),
+            device->rejected_frames());
   return 0;
 }
 
