@@ -4,9 +4,9 @@ target_include_directories(rehab_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 target_link_libraries(rehab_config PUBLIC nlohmann_json::nlohmann_json PRIVATE rehab_warnings)
 
 # rehab_serial: serial ports for the device backends and pseudo-terminals for their fake devices.
-add_library(rehab_serial STATIC src/serial_port.cpp)
+add_library(rehab_serial STATIC src/serial_port.cpp src/serial_link.cpp)
 target_include_directories(rehab_serial PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rehab_serial PRIVATE rehab_warnings util)
+target_link_libraries(rehab_serial PUBLIC Threads::Threads PRIVATE rehab_warnings util)
 
 # rehab_common: the DDS runtime (participant, topic contracts, typed writers/readers) and what every
 # service process shares (logging, signals, loop timing, heartbeat).

@@ -6,7 +6,7 @@ target_link_libraries(rehab_stim PUBLIC rehab_config rehab_idl PRIVATE rehab_war
 add_library(rehab_sciencemode STATIC sciencemode/src/sm2.cpp sciencemode/src/rehastim2_master.cpp
             sciencemode/src/sm4.cpp sciencemode/src/rehamove3_master.cpp)
 target_include_directories(rehab_sciencemode PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/sciencemode/include)
-target_link_libraries(rehab_sciencemode PRIVATE rehab_warnings)
+target_link_libraries(rehab_sciencemode PUBLIC rehab_serial PRIVATE rehab_warnings)
 
 # rehab_stim_backends: the Stimulator backends (simulated; RehaStim 2 on a serial port).
 add_library(rehab_stim_backends STATIC src/stimulator.cpp src/serial_stimulator.cpp)

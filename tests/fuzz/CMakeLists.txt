@@ -45,6 +45,8 @@ rehab_fuzzer(fuzz_emg_rows rehab_dsp 4096 ${_c}/emg_rows)
 rehab_fuzzer(fuzz_idl_cdr rehab_mcap 4096 ${_c}/idl_cdr)
 # ScienceMode 2 and 4 from the serial line: the codecs, the bridge's sides and the fake devices' sides.
 rehab_fuzzer(fuzz_sciencemode rehab_fake_devices 2048 ${_c}/sciencemode)
+# Dynamixel Protocol 2.0 from the bus: the codec, the servo master and the fake servos.
+rehab_fuzzer(fuzz_dynamixel rehab_fake_devices 2048 ${_c}/dynamixel)
 # The recordings written by tests/unit/mcap's fixture (one recovered after SIGKILL) and the crafted
 # ones of ../shared/data/hostile.
 rehab_fuzzer(fuzz_mcap_reader rehab_mcap 65536 FIXTURE mcap_js_files

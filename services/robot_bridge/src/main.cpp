@@ -21,8 +21,8 @@ int run(int argc, char** argv) {
   const auto file = args.get("--config");
   const auto json = config::load_json_file(file);
   config::JsonObject root(json, file);
-  const auto backend = json.value("backend", std::string());
   auto cfg = robot::load_robot_config(root);
+  const auto backend = cfg.backend;
   if (node::check_only(args, file)) return 0;
   auto log = node::make_logger("robot_bridge", args.get("--log-level"));
   node::install_signal_handlers();
@@ -30,7 +30,10 @@ int run(int argc, char** argv) {
 
   dds::Participant participant(node::participant_options(args, "robot_bridge"));
   node::HealthReporter health(participant, "robot_bridge");
-  auto device = robot::make_robot_device(backend, participant);
+  auto device = robot::make_robot_device(cfg, participant, [log, backend](const std::string& l) {
+    const bool bad = l.rfind("device fault", 0) == 0 || l.rfind("link lost", 0) == 0;
+    log->log(bad ? spdlog::level::warn : spdlog::level::info, "{}: {}", backend, l);
+  });
   robot::RobotBridgeCore core(cfg);
   dds::WriterBinding binding;  // the coordinator whose commands it takes (writer_binding.hpp)
   std::mutex mutex;

@@ -7,7 +7,10 @@ namespace rehab::robot {
 RobotBridgeConfig load_robot_config(config::JsonObject root) {
   RobotBridgeConfig c;
   c.device = root.choice("device", {"lower_limb_end_effector", "upper_limb_exoskeleton"});
-  root.choice("backend", {"simulated"});
+  c.backend = root.choice("backend", {"simulated", "dynamixel"});
+  if (c.backend == "simulated" && root.has("link")) {
+    root.fail("link", "a servo link is for a real backend, not \"simulated\"");
+  }
   for (auto j : root.objects("joints", 1, 8)) {
     JointLimits l;
     l.name = j.string("name");
@@ -26,6 +29,23 @@ RobotBridgeConfig load_robot_config(config::JsonObject root) {
   c.at_target_tolerance = root.number("at_target_tolerance", 1e-6, 1);
   c.command_timeout_s = root.number("command_timeout_ms", 5, 1000) / 1000.0;
   c.joint_state_rate_hz = root.number("joint_state_rate_hz", 100, 1000);
+  if (c.backend == "dynamixel") {
+    auto l = root.object("link");
+    c.link.port = l.string("port");
+    if (c.link.port.empty()) l.fail("port", "empty");
+    c.link.baud = static_cast<int>(l.optional_integer("baud", 9600, 4000000).value_or(57600));
+    for (const double id : l.numbers("ids", c.joints.size(), c.joints.size(), 0, 252)) {
+      if (id != static_cast<int>(id)) l.fail("ids", "a servo id is a whole number 0-252");
+      c.link.ids.push_back(static_cast<int>(id));
+    }
+    c.link.zero_ticks = static_cast<int>(l.optional_integer("zero_ticks", 0, 4095).value_or(2048));
+    c.link.current_limit_ma = l.optional_number("current_limit_ma", 1, 10000).value_or(1000);
+    c.link.resist_current_ma = l.optional_number("resist_current_ma", 1, 10000).value_or(150);
+    c.link.bus_watchdog_ms =
+        static_cast<int>(l.optional_integer("bus_watchdog_ms", 20, 2540).value_or(100));
+    if (c.link.bus_watchdog_ms % 20 != 0) l.fail("bus_watchdog_ms", "a multiple of 20 ms");
+    l.finish();
+  }
   root.finish();
   return c;
 }

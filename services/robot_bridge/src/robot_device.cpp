@@ -1,5 +1,7 @@
 #include "rehab/robot/robot_device.hpp"
 
+#include "rehab/robot/dynamixel_robot.hpp"
+
 namespace rehab::robot {
 
 SimulatedRobotDevice::SimulatedRobotDevice(dds::Participant& participant) {
@@ -52,10 +54,13 @@ bool SimulatedRobotDevice::read(DeviceReading& out) {
   return true;
 }
 
-std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend,
-                                               dds::Participant& participant) {
-  if (backend == "simulated") return std::make_unique<SimulatedRobotDevice>(participant);
-  throw std::invalid_argument("unknown robot backend '" + backend + "'");
+std::unique_ptr<RobotDevice> make_robot_device(const RobotBridgeConfig& config,
+                                               dds::Participant& participant,
+                                               std::function<void(const std::string&)> log) {
+  if (config.backend == "simulated") return std::make_unique<SimulatedRobotDevice>(participant);
+  if (config.backend == "dynamixel")
+    return std::make_unique<DynamixelRobot>(config.link, std::move(log));
+  throw std::invalid_argument("unknown robot backend '" + config.backend + "'");
 }
 
 }  // namespace rehab::robot

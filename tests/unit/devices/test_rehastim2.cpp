@@ -7,6 +7,7 @@
 #include <atomic>
 #include <thread>
 
+#include "pty_device.hpp"
 #include "rehab/devices/fake_rehastim2.hpp"
 #include "rehab/sciencemode/rehastim2_master.hpp"
 #include "rehab/stim/serial_stimulator.hpp"
@@ -214,44 +215,20 @@ TEST(Rehastim2, FrequenciesOfOneChannelList) {
 
 // The backend on a pseudo-terminal: the fake device runs on its master end in a thread.
 struct PtyDevice {
-  rehab::serial::Pty pty;
   FakeRehastim2 device;
-  std::mutex mutex;
-  std::atomic<bool> stop{false}, unplugged{false};
-  std::thread thread;
-  PtyDevice() {
-    thread = std::thread([this] {
-      const auto t0 = std::chrono::steady_clock::now();
-      std::uint8_t buf[256];
-      while (!stop) {
-        pollfd p{pty.fd(), POLLIN, 0};
-        ::poll(&p, 1, 1);
-        const double now =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::lock_guard<std::mutex> lock(mutex);
-        if (unplugged) continue;
-        std::vector<std::uint8_t> out = device.tick(now);
-        for (std::size_t n; (n = pty.read_some(buf, sizeof buf)) > 0;) {
-          const auto a = device.on_bytes(buf, n, now);
-          out.insert(out.end(), a.begin(), a.end());
-        }
-        pty.write_all(out.data(), out.size());
-      }
-    });
-  }
-  ~PtyDevice() {
-    stop = true;
-    thread.join();
-  }
+  rehab::testing::PtyDevice link{[this](double now, const std::vector<std::uint8_t>& in) {
+    auto out = device.tick(now);
+    const auto a = device.on_bytes(in.data(), in.size(), now);
+    out.insert(out.end(), a.begin(), a.end());
+    return out;
+  }};
+  rehab::serial::Pty& pty = link.pty;
+  std::mutex& mutex = link.mutex;
   double current(int ch) {
     std::lock_guard<std::mutex> lock(mutex);
     return device.outputs()[static_cast<std::size_t>(ch)].amplitude_ma;
   }
-  void unplug() {
-    std::lock_guard<std::mutex> lock(mutex);
-    unplugged = true;
-    pty.close();
-  }
+  void unplug() { link.unplug(); }
 };
 
 std::unique_ptr<rehab::stim::SerialStimulator> rehastim2_on(
@@ -264,15 +241,7 @@ std::unique_ptr<rehab::stim::SerialStimulator> rehastim2_on(
       std::make_unique<Rehastim2Master>(Rehastim2Config{}), std::move(o));
 }
 
-template <typename F>
-bool wait_for(F f, std::chrono::milliseconds limit) {
-  const auto until = std::chrono::steady_clock::now() + limit;
-  while (!f()) {
-    if (std::chrono::steady_clock::now() > until) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  return true;
-}
+using rehab::testing::wait_for;
 
 TEST(Rehastim2Backend, OnAPseudoTerminal) {
   PtyDevice dev;

@@ -9,6 +9,7 @@
 #include <random>
 #include <thread>
 
+#include "pty_device.hpp"
 #include "rehab/devices/fake_rehamove3.hpp"
 #include "rehab/sciencemode/rehamove3_master.hpp"
 #include "rehab/stim/serial_stimulator.hpp"
@@ -235,58 +236,29 @@ TEST(Rehamove3, RefusalsAreFaults) {
 }
 
 TEST(Rehamove3Backend, OnAPseudoTerminal) {
-  rehab::serial::Pty pty;
   FakeRehamove3 device;
-  std::mutex mutex;
-  std::atomic<bool> stop{false}, unplugged{false};
-  std::thread dev([&] {
-    const auto t0 = std::chrono::steady_clock::now();
-    std::uint8_t buf[512];
-    while (!stop) {
-      pollfd p{pty.fd(), POLLIN, 0};
-      ::poll(&p, 1, 1);
-      std::lock_guard<std::mutex> lock(mutex);
-      if (unplugged) continue;
-      const double now =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      device.tick(now);
-      for (std::size_t n; (n = pty.read_some(buf, sizeof buf)) > 0;) {
-        const auto a = device.on_bytes(buf, n, now);
-        pty.write_all(a.data(), a.size());
-      }
-    }
+  rehab::testing::PtyDevice dev([&](double now, const Bytes& in) {
+    device.tick(now);
+    return device.on_bytes(in.data(), in.size(), now);
   });
   const auto current = [&](int ch) {
-    std::lock_guard<std::mutex> lock(mutex);
+    std::lock_guard<std::mutex> lock(dev.mutex);
     return device.outputs()[static_cast<std::size_t>(ch)].amplitude_ma;
   };
-  const auto wait_for = [](auto f, std::chrono::milliseconds limit) {
-    const auto until = std::chrono::steady_clock::now() + limit;
-    while (!f() && std::chrono::steady_clock::now() < until)
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    return f();
-  };
-  {
-    rehab::stim::SerialStimulatorOptions o;
-    o.port = pty.slave_path();
-    o.line = rehab::stim::kRehamove3Line;
-    rehab::stim::SerialStimulator stim(std::make_unique<Rehamove3Master>(Rehamove3Config{}), o);
-    std::string why;
-    ASSERT_TRUE(wait_for([&] { return !stim.fault(why); }, std::chrono::seconds(2))) << why;
-    std::vector<rehab::stim::ChannelOutput> out(8);
-    out[0] = {12, 40, 250};
-    stim.apply(out);
-    ASSERT_TRUE(wait_for([&] { return current(0) == 12; }, std::chrono::seconds(1)));
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      unplugged = true;
-      pty.close();
-    }
-    ASSERT_TRUE(wait_for([&] { return stim.fault(why); }, std::chrono::milliseconds(100)));
-    EXPECT_EQ(stim.applied()[0].amplitude_ma, 0);
-  }
-  stop = true;
-  dev.join();
+  using rehab::testing::wait_for;
+  rehab::stim::SerialStimulatorOptions o;
+  o.port = dev.pty.slave_path();
+  o.line = rehab::stim::kRehamove3Line;
+  rehab::stim::SerialStimulator stim(std::make_unique<Rehamove3Master>(Rehamove3Config{}), o);
+  std::string why;
+  ASSERT_TRUE(wait_for([&] { return !stim.fault(why); }, std::chrono::seconds(2))) << why;
+  std::vector<rehab::stim::ChannelOutput> out(8);
+  out[0] = {12, 40, 250};
+  stim.apply(out);
+  ASSERT_TRUE(wait_for([&] { return current(0) == 12; }, std::chrono::seconds(1)));
+  dev.unplug();
+  ASSERT_TRUE(wait_for([&] { return stim.fault(why); }, std::chrono::milliseconds(100)));
+  EXPECT_EQ(stim.applied()[0].amplitude_ma, 0);
 }
 
 }  // namespace

@@ -28,8 +28,21 @@ struct JointLimits {
   double safe_torque = 0;                     // |T| above this → SAFE
 };
 
+// A bus of serial servos, one per joint ("link" in the configuration; backend "dynamixel").
+struct ServoLink {
+  std::string port;  // e.g. /dev/ttyUSB0
+  int baud = 57600;
+  std::vector<int> ids;            // one servo id per joint, in joint order
+  int zero_ticks = 2048;           // the servo position of joint position 0
+  double current_limit_ma = 1000;  // goal current while holding or moving
+  double resist_current_ma = 150;  // RESIST: follows the limb at this current
+  int bus_watchdog_ms = 100;       // the servo stops on its own after this much silence
+};
+
 struct RobotBridgeConfig {
   std::string device;
+  std::string backend = "simulated";  // "simulated" or "dynamixel"
+  ServoLink link;
   std::vector<JointLimits> joints;
   double path_scale = 1;           // end-effector metres per unit of joint-0 position
   double max_resistance = 0;       // N·s/m (N·m·s/rad) at resistance_fraction 1

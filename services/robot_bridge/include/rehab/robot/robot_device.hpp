@@ -2,6 +2,7 @@
 // backend (a vendor SDK or fieldbus) implements the same two calls. Nothing above knows which.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <mutex>
 
@@ -44,7 +45,9 @@ class SimulatedRobotDevice : public RobotDevice {
   std::unique_ptr<dds::Reader<sim::SimRobotSensors>> reader_;
 };
 
-std::unique_ptr<RobotDevice> make_robot_device(const std::string& backend,
-                                               dds::Participant& participant);
+// The backend the configuration names; `log` takes the backend's own log lines.
+std::unique_ptr<RobotDevice> make_robot_device(const RobotBridgeConfig& config,
+                                               dds::Participant& participant,
+                                               std::function<void(const std::string&)> log);
 
 }  // namespace rehab::robot

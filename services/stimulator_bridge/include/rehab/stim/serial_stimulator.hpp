@@ -19,19 +19,13 @@
 #include <thread>
 #include <vector>
 
-#include "rehab/common/serial_port.hpp"
+#include "rehab/common/serial_link.hpp"
 #include "rehab/sciencemode/protocol.hpp"
 #include "rehab/stim/stimulator.hpp"
 
 namespace rehab::stim {
 
-struct SerialStimulatorOptions {
-  std::string port;  // e.g. /dev/ttyUSB0, or a fake device's pty
-  serial::Settings line;
-  std::chrono::milliseconds reopen_period{200};
-  // Where the backend's log lines go (the bridge's logger); default: nowhere.
-  std::function<void(const std::string&)> log;
-};
+using SerialStimulatorOptions = serial::LinkOptions;
 
 // The line settings of the devices (../shared/devices/README.md).
 constexpr serial::Settings kRehastim2Line{460800, 'E', 1, false};  // SM2-PDF §2.1 Table 4
@@ -48,21 +42,11 @@ class SerialStimulator : public Stimulator {
   std::vector<sciencemode::StimOutput> applied();
 
  private:
-  void run();
-  double now_s() const;
-  void close_port(const std::string& why);
-  void flush_log();
-
-  SerialStimulatorOptions opt_;
-  const std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
   std::mutex mutex_;  // guards protocol_ and wanted_
   std::unique_ptr<sciencemode::StimProtocol> protocol_;
   std::vector<sciencemode::StimOutput> wanted_;
   bool wanted_changed_ = false;
-  std::unique_ptr<serial::Port> port_;  // the I/O thread's alone
-  int wake_fd_ = -1;                    // eventfd: apply() wakes the I/O thread at once
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  std::unique_ptr<serial::LinkRunner> runner_;
 };
 
 }  // namespace rehab::stim

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "rehab/common/serial_link.hpp"
+
 namespace rehab::sciencemode {
 
 struct StimOutput {
@@ -56,28 +58,26 @@ class FaultKeeper {
   std::vector<std::string> log_;
 };
 
-class StimProtocol {
+class StimProtocol : public serial::LinkProtocol {
  public:
-  virtual ~StimProtocol() = default;
   virtual const char* name() const = 0;
-  virtual void on_link_open(double now_s) = 0;
-  virtual void on_link_closed(const std::string& why, double now_s) = 0;
   // The outputs wanted from now on (one per channel; missing channels are off).
   virtual void set_outputs(const std::vector<StimOutput>& outputs) = 0;
-  virtual void on_bytes(const std::uint8_t* bytes, std::size_t n, double now_s) = 0;
-  // The bytes to write now (empty: nothing to send).
-  virtual std::vector<std::uint8_t> poll(double now_s) = 0;
-  // The device's stop, to write before the port is closed (shutdown).
+  // The device's stop.
   virtual std::vector<std::uint8_t> stop_frame(double now_s) = 0;
+  // One frame: the stop.
+  std::vector<std::uint8_t> next_closing_frame(double now_s) override {
+    if (stop_sent_) return {};
+    stop_sent_ = true;
+    return stop_frame(now_s);
+  }
   // True while the device cannot be trusted to apply what the bridge commands, with why.
   virtual bool fault(double now_s, std::string& why) const = 0;
-  // The link stalled or broke (no answer in time): close the port and open it again.
-  virtual bool wants_reconnect() const = 0;
-  virtual bool awaiting_answer() const = 0;
   // The outputs the device applies, as its last acknowledgements say.
   virtual const std::vector<StimOutput>& applied() const = 0;
-  // Every event worth a log line since the last call.
-  virtual std::vector<std::string> take_log() = 0;
+
+ private:
+  bool stop_sent_ = false;
 };
 
 // What every PC side keeps the same way: the outputs wanted and applied, its faults, whether the
