@@ -1,12 +1,12 @@
 # Fake devices of the project's own: each speaks the device side of a real device's protocol on a
 # pseudo-terminal, so that the real backends are tested with their protocol stack in the loop.
-if(NOT TARGET rehab_sciencemode OR NOT TARGET rehab_dynamixel)
+if(NOT TARGET rehab_sciencemode OR NOT TARGET rehab_dynamixel OR NOT TARGET rehab_gateway)
   return()
 endif()
 add_library(rehab_fake_devices STATIC src/fake_rehastim2.cpp src/fake_rehamove3.cpp src/fake_stimulator.cpp
-                                      src/fake_dynamixel.cpp)
+                                      src/fake_dynamixel.cpp src/fake_cyton.cpp)
 target_include_directories(rehab_fake_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rehab_fake_devices PUBLIC rehab_sciencemode rehab_dynamixel PRIVATE rehab_warnings)
+target_link_libraries(rehab_fake_devices PUBLIC rehab_sciencemode rehab_dynamixel rehab_gateway PRIVATE rehab_warnings)
 
 add_executable(fake_stimulator fake_stimulator_main.cpp)
 target_link_libraries(fake_stimulator PRIVATE rehab_fake_devices rehab_common rehab_serial rehab_warnings)

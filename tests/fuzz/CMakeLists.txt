@@ -47,6 +47,8 @@ rehab_fuzzer(fuzz_idl_cdr rehab_mcap 4096 ${_c}/idl_cdr)
 rehab_fuzzer(fuzz_sciencemode rehab_fake_devices 2048 ${_c}/sciencemode)
 # Dynamixel Protocol 2.0 from the bus: the codec, the servo master and the fake servos.
 rehab_fuzzer(fuzz_dynamixel rehab_fake_devices 2048 ${_c}/dynamixel)
+# OpenBCI Cyton packets from the dongle: the parser and the link.
+rehab_fuzzer(fuzz_cyton rehab_gateway 2048 ${_c}/cyton)
 # The recordings written by tests/unit/mcap's fixture (one recovered after SIGKILL) and the crafted
 # ones of ../shared/data/hostile.
 rehab_fuzzer(fuzz_mcap_reader rehab_mcap 65536 FIXTURE mcap_js_files

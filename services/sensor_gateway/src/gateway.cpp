@@ -47,7 +47,7 @@ FileSourceConfig load_file_source(config::JsonObject o, const GatewayConfig& gw)
 
 GatewayConfig load_gateway_config(config::JsonObject root) {
   GatewayConfig c;
-  c.source = root.choice("source", {"simulated", "file"});
+  c.source = root.choice("source", {"simulated", "file", "cyton"});
   c.channels = static_cast<int>(root.integer("channels", 1, 8));
   c.sample_rate_hz = root.number("sample_rate_hz", 200, 10000);
   c.frame_samples = static_cast<int>(root.integer("frame_samples", 1, 10000));
@@ -63,6 +63,27 @@ GatewayConfig load_gateway_config(config::JsonObject root) {
     }
   } else if (root.has("file")) {
     root.fail("file", "only allowed with \"source\": \"file\"");
+  }
+  if (c.source == "cyton") {
+    // OpenBCI: "the Cyton with USB Dongle cannot and will not stream data over 250SPS".
+    if (c.sample_rate_hz != 250) {
+      root.fail("sample_rate_hz", "the Cyton streams 250 Hz over its USB dongle, not " +
+                                      std::to_string(c.sample_rate_hz) +
+                                      " (faster needs its WiFi shield; see docs/devices.md)");
+    }
+    auto o = root.object("cyton");
+    c.cyton.port = o.string("port");
+    if (c.cyton.port.empty()) o.fail("port", "empty");
+    c.cyton.gain = static_cast<int>(o.optional_integer("gain", 1, 24).value_or(24));
+    if (c.cyton.gain != 1 && c.cyton.gain != 2 && c.cyton.gain != 4 && c.cyton.gain != 6 &&
+        c.cyton.gain != 8 && c.cyton.gain != 12 && c.cyton.gain != 24) {
+      o.fail("gain", "the board's gains are 1, 2, 4, 6, 8, 12 and 24");
+    }
+    c.cyton.block_samples =
+        static_cast<int>(o.optional_integer("block_samples", 1, 250).value_or(c.frame_samples));
+    o.finish();
+  } else if (root.has("cyton")) {
+    root.fail("cyton", "only allowed with \"source\": \"cyton\"");
   }
   root.finish();
   return c;

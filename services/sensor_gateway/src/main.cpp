@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "rehab/common/node.hpp"
+#include "rehab/gateway/cyton.hpp"
 #include "rehab/gateway/file_source.hpp"
 #include "rehab/gateway/gateway.hpp"
 #include "rehab/gateway/health.hpp"
@@ -114,6 +115,15 @@ int run(int argc, char** argv) {
     std::unique_ptr<gateway::EmgSource>& source;
     ~ReleaseSourceFirst() { source.reset(); }
   } release_source_first{source};
+  if (cfg.source == "cyton") {
+    gateway::cyton::CytonConfig cc;
+    cc.port = cfg.cyton.port;
+    cc.channels = cfg.channels;
+    cc.gain = cfg.cyton.gain;
+    cc.block_samples = cfg.cyton.block_samples;
+    source = std::make_unique<gateway::cyton::CytonEmgSource>(
+        cc, [log](const std::string& l) { log->info("cyton: {}", l); });
+  }
   if (!source) {
     source = std::make_unique<SimulatedEmgSource>(participant, [&](const gateway::SourceBlock& b) {
       std::lock_guard<std::mutex> lock(gw_mutex);
@@ -122,8 +132,11 @@ int run(int argc, char** argv) {
   }
   health.set_state(msg::HEALTH_OK);
   log->info("running: source {}{}, {} ch at {} Hz, {} samples per frame", cfg.source,
-            cfg.source == "file" ? " " + cfg.file.path : std::string(), cfg.channels,
-            cfg.sample_rate_hz, cfg.frame_samples);
+            cfg.source == "file" ? " " + cfg.file.path
+            : cfg.source == "cyton"
+                ? " on " + cfg.cyton.port + " (250 Hz: the Cyton dongle's limit)"
+                : std::string(),
+            cfg.channels, cfg.sample_rate_hz, cfg.frame_samples);
   auto* file_source = dynamic_cast<gateway::FileEmgSource*>(source.get());
   std::uint64_t skipped_logged = 0;
   bool end_logged = false;

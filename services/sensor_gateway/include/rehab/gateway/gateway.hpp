@@ -29,8 +29,15 @@ struct FileSourceConfig {
   AtEnd at_end = AtEnd::kStop;
 };
 
+// An OpenBCI Cyton on its USB dongle as the source (see cyton.hpp).
+struct CytonSourceConfig {
+  std::string port;       // the dongle's serial port, e.g. /dev/ttyUSB0
+  int gain = 24;          // the board's programmable gain (its default)
+  int block_samples = 0;  // samples per channel per block (0: frame_samples)
+};
+
 struct GatewayConfig {
-  std::string source;          // "simulated" or "file"
+  std::string source;          // "simulated", "file" or "cyton"
   int channels = 0;            // 1..8
   double sample_rate_hz = 0;   // 200..10000
   int frame_samples = 0;       // samples per channel per published frame
@@ -38,6 +45,7 @@ struct GatewayConfig {
   double input_range_uv = 0;   // the amplifier's input range (±µV): a block holding a sample
                                // beyond it is refused (it cannot have come from the electrodes)
   FileSourceConfig file;       // source "file" only
+  CytonSourceConfig cyton;     // source "cyton" only
 };
 // Reads the gateway JSON. With "source": "file" the "file" object is required:
 //   {"path": P, "columns": [K, ...], "sample_rate_hz": F, "scale_uv": S, "offset": O,
