@@ -4,9 +4,9 @@ if(NOT TARGET rehab_sciencemode OR NOT TARGET rehab_dynamixel OR NOT TARGET reha
   return()
 endif()
 add_library(rehab_fake_devices STATIC src/fake_rehastim2.cpp src/fake_rehamove3.cpp src/fake_stimulator.cpp
-                                      src/fake_dynamixel.cpp src/fake_cyton.cpp)
+                                      src/fake_dynamixel.cpp src/fake_cyton.cpp src/fake_cia402.cpp)
 target_include_directories(rehab_fake_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rehab_fake_devices PUBLIC rehab_sciencemode rehab_dynamixel rehab_gateway PRIVATE rehab_warnings)
+target_link_libraries(rehab_fake_devices PUBLIC rehab_sciencemode rehab_dynamixel rehab_canopen rehab_gateway PRIVATE rehab_warnings)
 
 add_executable(fake_stimulator fake_stimulator_main.cpp)
 target_link_libraries(fake_stimulator PRIVATE rehab_fake_devices rehab_common rehab_serial rehab_warnings)

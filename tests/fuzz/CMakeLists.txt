@@ -49,6 +49,8 @@ rehab_fuzzer(fuzz_sciencemode rehab_fake_devices 2048 ${_c}/sciencemode)
 rehab_fuzzer(fuzz_dynamixel rehab_fake_devices 2048 ${_c}/dynamixel)
 # OpenBCI Cyton packets from the dongle: the parser and the link.
 rehab_fuzzer(fuzz_cyton rehab_gateway 2048 ${_c}/cyton)
+# CAN frames from the bus: the CiA 402 master and the fake drive.
+rehab_fuzzer(fuzz_canopen rehab_fake_devices 2048 ${_c}/canopen)
 # The recordings written by tests/unit/mcap's fixture (one recovered after SIGKILL) and the crafted
 # ones of ../shared/data/hostile.
 rehab_fuzzer(fuzz_mcap_reader rehab_mcap 65536 FIXTURE mcap_js_files

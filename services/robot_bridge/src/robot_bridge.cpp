@@ -7,7 +7,7 @@ namespace rehab::robot {
 RobotBridgeConfig load_robot_config(config::JsonObject root) {
   RobotBridgeConfig c;
   c.device = root.choice("device", {"lower_limb_end_effector", "upper_limb_exoskeleton"});
-  c.backend = root.choice("backend", {"simulated", "dynamixel"});
+  c.backend = root.choice("backend", {"simulated", "dynamixel", "cia402"});
   if (c.backend == "simulated" && root.has("link")) {
     root.fail("link", "a servo link is for a real backend, not \"simulated\"");
   }
@@ -44,6 +44,18 @@ RobotBridgeConfig load_robot_config(config::JsonObject root) {
     c.link.bus_watchdog_ms =
         static_cast<int>(l.optional_integer("bus_watchdog_ms", 20, 2540).value_or(100));
     if (c.link.bus_watchdog_ms % 20 != 0) l.fail("bus_watchdog_ms", "a multiple of 20 ms");
+    l.finish();
+  }
+  if (c.backend == "cia402") {
+    auto l = root.object("link");
+    c.can.interface = l.string("interface");
+    if (c.can.interface.empty()) l.fail("interface", "empty");
+    for (const double n : l.numbers("nodes", c.joints.size(), c.joints.size(), 1, 127)) {
+      if (n != static_cast<int>(n)) l.fail("nodes", "a node id is a whole number 1-127");
+      c.can.nodes.push_back(static_cast<int>(n));
+    }
+    c.can.counts_per_unit = l.number("counts_per_unit", 1, 1e9);
+    c.can.rated_current_a = l.number("rated_current_a", 0.01, 1000);
     l.finish();
   }
   root.finish();

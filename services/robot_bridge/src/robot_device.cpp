@@ -1,5 +1,6 @@
 #include "rehab/robot/robot_device.hpp"
 
+#include "rehab/robot/cia402_robot.hpp"
 #include "rehab/robot/dynamixel_robot.hpp"
 
 namespace rehab::robot {
@@ -60,6 +61,19 @@ std::unique_ptr<RobotDevice> make_robot_device(const RobotBridgeConfig& config,
   if (config.backend == "simulated") return std::make_unique<SimulatedRobotDevice>(participant);
   if (config.backend == "dynamixel")
     return std::make_unique<DynamixelRobot>(config.link, std::move(log));
+  if (config.backend == "cia402") {
+    std::vector<canopen::DriveConfig> drives;
+    for (const auto node : config.can.nodes) {
+      canopen::DriveConfig d;
+      d.node = static_cast<std::uint8_t>(node);
+      d.counts_per_unit = config.can.counts_per_unit;
+      d.rated_current_a = config.can.rated_current_a;
+      d.sends_sync = drives.empty();  // one SYNC per cycle for the whole bus
+      drives.push_back(d);
+    }
+    return std::make_unique<Cia402Robot>(std::make_unique<canopen::SocketCan>(config.can.interface),
+                                         std::move(drives), std::move(log));
+  }
   throw std::invalid_argument("unknown robot backend '" + config.backend + "'");
 }
 

@@ -39,10 +39,19 @@ struct ServoLink {
   int bus_watchdog_ms = 100;       // the servo stops on its own after this much silence
 };
 
+// CiA 402 drives on one CAN bus, one per joint ("link" in the configuration; backend "cia402").
+struct CanDriveLink {
+  std::string interface;       // SocketCAN interface, e.g. can0
+  std::vector<int> nodes;      // one CANopen node id per joint, in joint order
+  double counts_per_unit = 0;  // encoder counts per metre (or radian) of the joint
+  double rated_current_a = 0;  // the drive's rated current: current actual is per mille of it
+};
+
 struct RobotBridgeConfig {
   std::string device;
-  std::string backend = "simulated";  // "simulated" or "dynamixel"
-  ServoLink link;
+  std::string backend = "simulated";  // "simulated", "dynamixel" or "cia402"
+  ServoLink link;                     // dynamixel
+  CanDriveLink can;                   // cia402
   std::vector<JointLimits> joints;
   double path_scale = 1;           // end-effector metres per unit of joint-0 position
   double max_resistance = 0;       // N·s/m (N·m·s/rad) at resistance_fraction 1
